@@ -1,0 +1,16 @@
+//! Geometry of the infinite square grid: points, unit moves, the 8 lattice isometries, enclosing
+//! rectangles, the paper's λ corner strings, symmetry tests and pattern normal forms.
+//! Pure and allocation-light; it knows nothing of robots, teams, time, processes or I/O.
+
+mod iso;
+mod lambda;
+mod point;
+mod symmetry;
+
+pub use iso::{Frame, Iso};
+pub use lambda::{
+    anchored_candidates, lambda_candidates, lambda_string_naive, maximal_frame, Candidate, CornerRead, FrameChoice,
+    Rect, SortedCells,
+};
+pub use point::{Dir, Move, Point};
+pub use symmetry::{normal_form, same_pattern, symmetry_of};

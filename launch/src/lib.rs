@@ -1,0 +1,12 @@
+//! The launcher's library: scenario files and their validation, the deterministic in-process
+//! runtime, reports, lower bounds and the scenario generator. The binary is a thin CLI over it.
+
+pub mod bounds;
+pub mod generate;
+pub mod inprocess;
+pub mod report;
+pub mod scenario;
+
+pub use inprocess::{run_in_process, SimOptions, SimResult};
+pub use report::{Outcome, Report};
+pub use scenario::{Scenario, ScenarioError};

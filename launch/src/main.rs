@@ -1,0 +1,218 @@
+//! `launch`: the command line. Parses arguments, calls the library, prints, sets the exit code
+//! (0 success, 1 the run ended otherwise, 2 invalid input). No rules live here.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand, ValueEnum};
+use launch::generate::{generate, GenSpec, StartShape};
+use launch::inprocess::{replay, RunLog};
+use launch::{run_in_process, Scenario, SimOptions};
+use scheduler::Policy;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "launch", about = "Oblivious robots on the grid: run, replay and generate experiments")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Shape {
+    Box,
+    Tall,
+    Line,
+    LinePlusOne,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario in one process, deterministically from its seed.
+    Sim {
+        scenario: PathBuf,
+        /// Print the report as one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Ask every robot after every move and report the most enabled at once.
+        #[arg(long)]
+        check_unique_mover: bool,
+        /// Write the run log (scenario + schedule) to this file.
+        #[arg(long)]
+        log: Option<PathBuf>,
+    },
+    /// Write a random valid scenario to standard output.
+    Gen {
+        #[arg(long)]
+        robots: usize,
+        #[arg(long)]
+        apf: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Side of the start box (0: chosen from the robot count).
+        #[arg(long, default_value_t = 0)]
+        spread: i64,
+        #[arg(long, value_enum, default_value_t = Shape::Box)]
+        shape: Shape,
+        #[arg(long, value_enum, default_value = "async")]
+        scheduler: PolicyArg,
+    },
+    /// Re-execute a run log in-process and confirm it reaches the same configurations.
+    Replay {
+        run_log: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PolicyArg {
+    Fsync,
+    Ssync,
+    Async,
+    AsyncAdversarial,
+}
+
+impl From<PolicyArg> for Policy {
+    fn from(p: PolicyArg) -> Policy {
+        match p {
+            PolicyArg::Fsync => Policy::Fsync,
+            PolicyArg::Ssync => Policy::Ssync,
+            PolicyArg::Async => Policy::Async,
+            PolicyArg::AsyncAdversarial => Policy::AsyncAdversarial,
+        }
+    }
+}
+
+/// An error that is the user's input, not a failed run.
+struct InputError(anyhow::Error);
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(InputError(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn input<T>(r: anyhow::Result<T>) -> Result<T, InputError> {
+    r.map_err(InputError)
+}
+
+fn run(cli: Cli) -> Result<ExitCode, InputError> {
+    match cli.command {
+        Command::Sim {
+            scenario,
+            json,
+            check_unique_mover,
+            log,
+        } => {
+            let scn = input(Scenario::from_path(&scenario).map_err(anyhow::Error::from))?;
+            let opts = SimOptions {
+                check_unique_mover,
+                record_log: log.is_some(),
+            };
+            let result = input(run_in_process(&scn, &opts).map_err(anyhow::Error::from))?;
+            if let (Some(path), Some(run_log)) = (&log, &result.log) {
+                input(write_run_log(path, run_log))?;
+            }
+            print_report(&result.report, json);
+            Ok(exit_for(result.report.success))
+        }
+        Command::Gen {
+            robots,
+            apf,
+            seed,
+            spread,
+            shape,
+            scheduler,
+        } => {
+            let mut spec = GenSpec::new(robots, apf, seed);
+            spec.spread = spread;
+            spec.policy = scheduler.into();
+            spec.shape = match shape {
+                Shape::Box => StartShape::Box,
+                Shape::Tall => StartShape::Tall,
+                Shape::Line => StartShape::Line,
+                Shape::LinePlusOne => StartShape::LinePlusOne,
+            };
+            let scn = input(generate(&spec).map_err(anyhow::Error::from))?;
+            let text = input(toml::to_string(&scn.to_file()).context("serialising the scenario"))?;
+            let mut out = std::io::stdout().lock();
+            // A closed pipe is not worth a panic.
+            let _ = out.write_all(text.as_bytes());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Replay { run_log, json } => {
+            let log = input(read_run_log(&run_log))?;
+            match replay(&log) {
+                Ok(summary) => {
+                    if json {
+                        println!("{}", serde_json::json!({"replayed": true, "summary": summary}));
+                    } else {
+                        println!(
+                            "replay agrees: {} looks, {} landings, {} configurations, final fingerprint {:#x}",
+                            summary.looks, summary.landings, summary.configurations, summary.final_fingerprint
+                        );
+                    }
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(e) => {
+                    eprintln!("replay differs: {e}");
+                    Ok(ExitCode::from(1))
+                }
+            }
+        }
+    }
+}
+
+fn exit_for(success: bool) -> ExitCode {
+    if success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+fn print_report(report: &launch::Report, json: bool) {
+    if json {
+        match serde_json::to_string(report) {
+            Ok(s) => println!("{s}"),
+            Err(e) => eprintln!("error: cannot serialise the report: {e}"),
+        }
+    } else {
+        println!("{}", report.summary());
+    }
+}
+
+const RUN_LOG_MAGIC: &[u8; 8] = b"ROBOLOG1";
+
+/// Run logs are bincode 2 (serde) after an 8-byte magic, written to a temporary file and renamed,
+/// so a crash never leaves half a log under the final name.
+fn write_run_log(path: &Path, log: &RunLog) -> anyhow::Result<()> {
+    let body = bincode::serde::encode_to_vec(log, bincode::config::standard())
+        .context("encoding the run log")?;
+    let tmp = path.with_extension("partial");
+    let mut bytes = RUN_LOG_MAGIC.to_vec();
+    bytes.extend_from_slice(&body);
+    std::fs::write(&tmp, &bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+fn read_run_log(path: &Path) -> anyhow::Result<RunLog> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading run log {}", path.display()))?;
+    let body = bytes
+        .strip_prefix(RUN_LOG_MAGIC.as_slice())
+        .with_context(|| format!("{} is not a run log (bad magic)", path.display()))?;
+    let (log, _) = bincode::serde::decode_from_slice(body, bincode::config::standard())
+        .with_context(|| format!("{} is a damaged run log", path.display()))?;
+    Ok(log)
+}
