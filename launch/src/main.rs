@@ -57,6 +57,12 @@ enum Command {
         #[arg(long, value_enum, default_value = "async")]
         scheduler: PolicyArg,
     },
+    /// Print benchmark figures: compute per Look, in-process speed, moves against the bound.
+    Bench {
+        /// Random instances for the in-process campaign.
+        #[arg(long, default_value_t = 10_000)]
+        instances: usize,
+    },
     /// Re-execute a run log in-process and confirm it reaches the same configurations.
     Replay {
         run_log: PathBuf,
@@ -148,6 +154,10 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             let mut out = std::io::stdout().lock();
             // A closed pipe is not worth a panic.
             let _ = out.write_all(text.as_bytes());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench { instances } => {
+            println!("{}", launch::bench::algorithm_table(instances));
             Ok(ExitCode::SUCCESS)
         }
         Command::Replay { run_log, json } => {

@@ -5,7 +5,6 @@ use grid::{
     anchored_candidates, lambda_candidates, maximal_frame, Candidate, Frame, FrameChoice, Iso,
     Point,
 };
-use std::collections::HashMap;
 
 /// F3: the λ frame, x along the shorter SER side. `Err(())` when the configuration is symmetric.
 pub(crate) fn lambda_frame(points: &[Point]) -> Result<Candidate, ()> {
@@ -36,6 +35,7 @@ pub enum Lp1 {
 }
 
 /// LP1 in O(R): a line of R−1 ≥ 3 points is the only row (or column) holding R−1 robots.
+/// No hashing: the line's row is the one shared by two of the first three robots.
 pub fn lp1_frame(points: &[Point]) -> Lp1 {
     let r_count = points.len();
     if r_count < 4 {
@@ -44,13 +44,12 @@ pub fn lp1_frame(points: &[Point]) -> Lp1 {
     for horizontal in [true, false] {
         let key = |p: &Point| if horizontal { p.y } else { p.x };
         let along = |p: &Point| if horizontal { p.x } else { p.y };
-        let mut counts: HashMap<i64, usize> = HashMap::new();
-        for p in points {
-            *counts.entry(key(p)).or_default() += 1;
-        }
-        let Some((&line, _)) = counts.iter().find(|(_, &c)| c == r_count - 1) else {
+        // All but one robot share the line's key, so two of any three robots do.
+        let (a, b, c) = (key(&points[0]), key(&points[1]), key(&points[2]));
+        let line = if a == b || a == c { a } else { b };
+        if points.iter().filter(|p| key(p) == line).count() != r_count - 1 {
             continue;
-        };
+        }
         let Some(&r) = points.iter().find(|p| key(p) != line) else {
             continue;
         };
