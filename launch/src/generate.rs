@@ -126,6 +126,8 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
             pattern,
             positions,
             teams,
+            look_delay: scheduler::delay::DEFAULT_LOOK,
+            land_delay: scheduler::delay::DEFAULT_LAND,
         });
     }
     Err(GenerateError::GaveUp { tries, side })

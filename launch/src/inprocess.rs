@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::Instant;
 use thiserror::Error;
-use world_server::{Goal, Occupied, Slot, World};
+use world_server::{Epochs, Goal, Occupied, Slot, World};
 
 #[derive(Clone, Debug, Default)]
 pub struct SimOptions {
@@ -43,40 +43,6 @@ struct Pending {
     cycle: Cycle,
     mv: Move,
     stage: Stage,
-}
-
-/// Counts completed epochs: an epoch closes when every live robot has completed a cycle in it.
-struct Epochs {
-    done: Vec<bool>,
-    left: usize,
-    closed: u64,
-}
-
-impl Epochs {
-    fn new(n: usize) -> Epochs {
-        Epochs {
-            done: vec![false; n],
-            left: n,
-            closed: 0,
-        }
-    }
-
-    fn completed(&mut self, r: usize) {
-        if !self.done[r] {
-            self.done[r] = true;
-            self.left -= 1;
-            if self.left == 0 {
-                self.closed += 1;
-                self.done.iter_mut().for_each(|d| *d = false);
-                self.left = self.done.len();
-            }
-        }
-    }
-
-    /// Completed epochs, plus the one in progress if any robot has acted in it.
-    fn count(&self) -> u64 {
-        self.closed + u64::from(self.left < self.done.len())
-    }
 }
 
 fn policy_name(s: &Scenario) -> String {

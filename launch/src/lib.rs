@@ -5,6 +5,7 @@ pub mod bench;
 pub mod bounds;
 pub mod generate;
 pub mod inprocess;
+pub mod multiprocess;
 pub mod report;
 pub mod scenario;
 

@@ -5,6 +5,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use launch::generate::{generate, GenSpec, StartShape};
 use launch::inprocess::{replay, RunLog};
+use launch::multiprocess::{run_multiprocess, RunOptions};
+use std::time::Duration;
 use launch::{run_in_process, Scenario, SimOptions};
 use scheduler::Policy;
 use std::io::Write;
@@ -40,6 +42,22 @@ enum Command {
         /// Write the run log (scenario + schedule) to this file.
         #[arg(long)]
         log: Option<PathBuf>,
+    },
+    /// Run a scenario as separate processes (world-server, scheduler, one robot-agent per
+    /// robot) over iceoryx2. Without a scenario: a built-in 12-robot ASYNC experiment.
+    Run {
+        scenario: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+        /// Write the run log (scenario + schedule) to this file, for `launch replay`.
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Give up after this many seconds.
+        #[arg(long, default_value_t = 300)]
+        wall_limit_s: u64,
+        /// Report the run as stuck after this many milliseconds without progress.
+        #[arg(long, default_value_t = 3000)]
+        stall_ms: u64,
     },
     /// Write a random valid scenario to standard output.
     Gen {
@@ -130,6 +148,67 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 input(write_run_log(path, run_log))?;
             }
             print_report(&result.report, json);
+            Ok(exit_for(result.report.success))
+        }
+        Command::Run {
+            scenario,
+            json,
+            log,
+            wall_limit_s,
+            stall_ms,
+        } => {
+            let scn = match scenario {
+                Some(path) => input(Scenario::from_path(&path).map_err(anyhow::Error::from))?,
+                None => input(generate(&GenSpec::new(12, 4, 42)).map_err(anyhow::Error::from))?,
+            };
+            let bin_dir = input(
+                std::env::current_exe()
+                    .context("locating the launch executable")
+                    .map(|p| p.parent().map(Path::to_path_buf).unwrap_or_default()),
+            )?;
+            let opts = RunOptions {
+                bin_dir,
+                look_delay: scn.look_delay,
+                land_delay: scn.land_delay,
+                wall_limit: Duration::from_secs(wall_limit_s),
+                stall: Duration::from_millis(stall_ms),
+            };
+            let work = std::env::temp_dir().join(format!("robots-run-{}", std::process::id()));
+            let rt = input(
+                tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()
+                    .context("starting the tokio runtime"),
+            )?;
+            let result = rt.block_on(run_multiprocess(&scn, &opts, &work));
+            let _ = std::fs::remove_dir_all(&work);
+            let result = match result {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    return Ok(ExitCode::from(1));
+                }
+            };
+            if let Some(path) = &log {
+                input(write_run_log(path, &result.log))?;
+            }
+            if json {
+                let mut v = serde_json::to_value(&result.report).unwrap_or_default();
+                if let Some(o) = v.as_object_mut() {
+                    o.insert("processes".into(), serde_json::to_value(&result.processes).unwrap_or_default());
+                }
+                println!("{v}");
+            } else {
+                println!("{}", result.report.summary());
+                let p = &result.processes;
+                println!(
+                    "processes: world-server pid {} ({:.0} ms CPU), scheduler pid {} ({:.0} ms CPU), {} agents ({:.0} ms CPU in all)
+                     all agents connected after {:.0} ms; per agent: RSS {} KiB, PSS {} KiB, {} fds; shared memory {} KiB",
+                    p.world_server_pid, p.cpu_ms_world_server, p.scheduler_pid, p.cpu_ms_scheduler, p.agent_pids.len(),
+                    p.cpu_ms_agents_total, p.all_connected_ms, p.agent_rss_kib_median, p.agent_pss_kib_median,
+                    p.agent_fds_median, p.shared_memory_kib
+                );
+            }
             Ok(exit_for(result.report.success))
         }
         Command::Gen {

@@ -3,7 +3,8 @@
 
 use algorithm::{mid_run_reason, PatternPlan, Team};
 use grid::{symmetry_of, Point};
-use scheduler::Policy;
+use scheduler::delay::{DEFAULT_LAND, DEFAULT_LOOK};
+use scheduler::{Delay, Policy};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -51,6 +52,13 @@ pub struct SchedulerSection {
     /// SSYNC: each robot's chance to be in a round.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ssync_probability: Option<f64>,
+    /// Multi-process runs: delay injected before each Look, e.g.
+    /// `{ dist = "uniform", min_us = 0, max_us = 200 }` or `{ dist = "exponential", mean_us = 100 }`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub look_delay: Option<Delay>,
+    /// Multi-process runs: delay injected before each computed move lands.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub land_delay: Option<Delay>,
 }
 
 impl Default for SchedulerSection {
@@ -58,6 +66,8 @@ impl Default for SchedulerSection {
         SchedulerSection {
             kind: Policy::Async,
             ssync_probability: None,
+            look_delay: None,
+            land_delay: None,
         }
     }
 }
@@ -85,6 +95,8 @@ pub struct Scenario {
     pub pattern: Vec<Point>,
     pub positions: Vec<Point>,
     pub teams: Vec<Team>,
+    pub look_delay: Delay,
+    pub land_delay: Delay,
 }
 
 impl Scenario {
@@ -199,6 +211,11 @@ impl Scenario {
                 format!("{ssync_probability} is not in (0, 1]"),
             ));
         }
+        for (field, d) in [("scheduler.look_delay", &file.scheduler.look_delay), ("scheduler.land_delay", &file.scheduler.land_delay)] {
+            if let Some(p) = d.as_ref().and_then(|d| d.problem()) {
+                return Err(bad(field.into(), p));
+            }
+        }
         if file.max_activations == Some(0) {
             return Err(bad("max_activations".into(), "must be at least 1".into()));
         }
@@ -210,6 +227,8 @@ impl Scenario {
             pattern,
             positions,
             teams,
+            look_delay: file.scheduler.look_delay.unwrap_or(DEFAULT_LOOK),
+            land_delay: file.scheduler.land_delay.unwrap_or(DEFAULT_LAND),
         })
     }
 
@@ -221,6 +240,8 @@ impl Scenario {
             scheduler: SchedulerSection {
                 kind: self.policy,
                 ssync_probability: (self.policy == Policy::Ssync).then_some(self.ssync_probability),
+                look_delay: (self.look_delay != DEFAULT_LOOK).then_some(self.look_delay),
+                land_delay: (self.land_delay != DEFAULT_LAND).then_some(self.land_delay),
             },
             pattern: PatternSection {
                 points: self.pattern.iter().map(|p| [p.x, p.y]).collect(),

@@ -6,6 +6,8 @@ use algorithm::{Decision, Look, LookCell, Robogram, Team};
 use grid::{Iso, Move, Point};
 use world_server::Occupied;
 
+pub mod process;
+
 /// What one activation produced: the move in world coordinates and what the robot decided.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub struct Activation {

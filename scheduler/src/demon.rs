@@ -34,6 +34,8 @@ pub enum RobotPhase {
     Idle,
     /// Looked and computed; the move waits to land. `step` is false for a null move.
     Pending { step: bool },
+    /// Activated or scheduled and not yet heard back from: it cannot be chosen now.
+    Busy,
     /// Will never be activated again (crashed).
     Gone,
 }
@@ -94,7 +96,12 @@ impl Demon {
             .filter(|(_, p)| **p != RobotPhase::Gone)
             .map(|(i, _)| i as Slot)
             .collect();
-        if alive.is_empty() {
+        let selectable: Vec<Slot> = alive
+            .iter()
+            .copied()
+            .filter(|&r| phases[r as usize] != RobotPhase::Busy)
+            .collect();
+        if alive.is_empty() || (selectable.is_empty() && self.policy.is_async()) {
             return Step::Idle;
         }
         match self.policy {
@@ -115,10 +122,10 @@ impl Demon {
                 }
             }
             Policy::Async => {
-                let r = alive[self.rng.gen_range(0..alive.len())];
+                let r = selectable[self.rng.gen_range(0..selectable.len())];
                 self.act(r, phases)
             }
-            Policy::AsyncAdversarial => self.adversarial(&alive, phases, cycles_done),
+            Policy::AsyncAdversarial => self.adversarial(&alive, &selectable, phases, cycles_done),
         }
     }
 
@@ -132,7 +139,13 @@ impl Demon {
         }
     }
 
-    fn adversarial(&mut self, alive: &[Slot], phases: &[RobotPhase], cycles: &[u64]) -> Step {
+    fn adversarial(
+        &mut self,
+        alive: &[Slot],
+        selectable: &[Slot],
+        phases: &[RobotPhase],
+        cycles: &[u64],
+    ) -> Step {
         if let Some((held, _)) = &self.hold {
             if phases[*held as usize] != (RobotPhase::Pending { step: true }) {
                 self.hold = None;
@@ -147,7 +160,7 @@ impl Demon {
             }
         }
         let Some((held, base)) = &self.hold else {
-            let r = alive[self.rng.gen_range(0..alive.len())];
+            let r = selectable[self.rng.gen_range(0..selectable.len())];
             return self.act(r, phases);
         };
         let held = *held;
@@ -160,7 +173,14 @@ impl Demon {
             self.hold = None;
             return Step::Land { robot: held };
         }
-        let s = behind[self.rng.gen_range(0..behind.len())];
+        let ready: Vec<Slot> = behind
+            .into_iter()
+            .filter(|s| selectable.contains(s))
+            .collect();
+        if ready.is_empty() {
+            return Step::Idle; // the robots still behind are busy: wait for them
+        }
+        let s = ready[self.rng.gen_range(0..ready.len())];
         self.act(s, phases)
     }
 }

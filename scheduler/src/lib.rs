@@ -2,8 +2,11 @@
 //! frame, and when a computed move lands. Shared by both runtimes; it never sees the algorithm's
 //! decisions beyond "this pending move is a step", and it never touches positions.
 
+pub mod delay;
 pub mod demon;
+pub mod process;
 pub mod schedule;
 
+pub use delay::Delay;
 pub use demon::{Demon, Policy, RobotPhase, Step};
 pub use schedule::{Cycle, ScheduleEvent};

@@ -23,6 +23,8 @@ fn scenario(start: &[(i64, i64)], teams: &[Team], pattern: &[(i64, i64)], policy
         pattern: pts(pattern),
         positions: pts(start),
         teams: teams.to_vec(),
+        look_delay: scheduler::delay::DEFAULT_LOOK,
+        land_delay: scheduler::delay::DEFAULT_LAND,
     }
 }
 

@@ -8,6 +8,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use thiserror::Error;
 
+pub mod process;
+
 /// A robot's index in the run, fixed at start. Robots themselves never see it.
 pub type Slot = u32;
 
@@ -278,6 +280,40 @@ impl World {
             };
         }
         Goal::Reached { gathering: g }
+    }
+}
+
+/// Counts completed epochs: an epoch closes when every live robot has completed a cycle in it.
+pub struct Epochs {
+    done: Vec<bool>,
+    left: usize,
+    closed: u64,
+}
+
+impl Epochs {
+    pub fn new(n: usize) -> Epochs {
+        Epochs {
+            done: vec![false; n],
+            left: n,
+            closed: 0,
+        }
+    }
+
+    pub fn completed(&mut self, r: usize) {
+        if !self.done[r] {
+            self.done[r] = true;
+            self.left -= 1;
+            if self.left == 0 {
+                self.closed += 1;
+                self.done.iter_mut().for_each(|d| *d = false);
+                self.left = self.done.len();
+            }
+        }
+    }
+
+    /// Completed epochs, plus the one in progress if any robot has acted in it.
+    pub fn count(&self) -> u64 {
+        self.closed + u64::from(self.left < self.done.len())
     }
 }
 

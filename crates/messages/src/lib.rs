@@ -1,0 +1,11 @@
+//! The hot-path messages between processes (`#[repr(C)]`, `ZeroCopySend`, no serialization) and
+//! the one place where service names, limits and the run's iceoryx2 domain are declared.
+//! Nothing else in the project names an iceoryx2 type; this crate knows nothing of the rules.
+
+pub mod clock;
+pub mod types;
+pub mod transport;
+
+pub use clock::monotonic_ns;
+pub use transport::{Bus, BusError, Domain, Role};
+pub use types::*;

@@ -1,0 +1,110 @@
+//! Payload types. Fixed layout, plain integers; a direction is a `grid::Move` code (0 stay,
+//! 1 up, 2 down, 3 left, 4 right) and a frame an isometry index (0..8).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Header of the world snapshot. The payload is a `[Cell]`: first the `occupied` vertices with
+/// their counts (the anonymous view), then one entry per robot slot giving where that robot
+/// stands, so each agent can find the origin of its own Look (counts are 0 there).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::SnapshotHeader")]
+pub struct SnapshotHeader {
+    pub version: u64,
+    pub published_ns: u64,
+    /// 1 once the run is over: agents stop.
+    pub finished: u32,
+    pub occupied: u32,
+    pub robots: u32,
+    pub _pad: u32,
+}
+
+/// One occupied vertex and how many robots stand on it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::Cell")]
+pub struct Cell {
+    pub x: i64,
+    pub y: i64,
+    pub count: u32,
+    pub _pad: u32,
+}
+
+/// Scheduler → one agent: Look now, in this frame, as cycle `seq`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::Activation")]
+pub struct Activation {
+    pub seq: u64,
+    pub sent_ns: u64,
+    pub frame: u8,
+    pub _pad: [u8; 7],
+}
+
+pub const MOVE_KIND_MOVE: u8 = 0;
+pub const MOVE_KIND_HELLO: u8 = 1;
+
+/// Agent → world: the move computed in cycle (`slot`, `seq`) from snapshot `seen_version`, with
+/// the cycle's timestamps; or a hello when the agent has connected.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::MoveMsg")]
+pub struct MoveMsg {
+    pub slot: u32,
+    pub pid: u32,
+    pub kind: u8,
+    pub dir: u8,
+    pub frame: u8,
+    pub _pad: [u8; 5],
+    pub seq: u64,
+    pub seen_version: u64,
+    pub activation_sent_ns: u64,
+    pub activation_received_ns: u64,
+    pub snapshot_published_ns: u64,
+    pub compute_start_ns: u64,
+    pub compute_end_ns: u64,
+    pub sent_ns: u64,
+}
+
+/// Header of a landing order; the payload is a `[LandEntry]` applied as one batch.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::LandHeader")]
+pub struct LandHeader {
+    pub sent_ns: u64,
+    /// Microseconds of delay the scheduler injected before this landing.
+    pub injected_delay_us: u64,
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::LandEntry")]
+pub struct LandEntry {
+    pub slot: u32,
+    pub _pad: u32,
+    pub seq: u64,
+}
+
+pub const NOTE_RECEIVED: u8 = 1;
+pub const NOTE_APPLIED: u8 = 2;
+pub const NOTE_REFUSED: u8 = 3;
+pub const NOTE_ALL_CONNECTED: u8 = 4;
+pub const NOTE_FINISHED: u8 = 5;
+
+/// World → scheduler: what happened to a cycle, or to the run.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::WorldNote")]
+pub struct WorldNote {
+    pub kind: u8,
+    pub dir: u8,
+    pub frame: u8,
+    /// For APPLIED: 1 if this entry is the last of its batch.
+    pub last_of_batch: u8,
+    pub slot: u32,
+    pub seq: u64,
+    pub seen_version: u64,
+    pub version: u64,
+    pub fingerprint: u64,
+    pub at_ns: u64,
+}

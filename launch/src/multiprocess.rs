@@ -1,0 +1,360 @@
+//! The multi-process runtime's supervisor: creates the run's iceoryx2 domain and services,
+//! starts the world-server, the scheduler and one robot-agent per robot as OS processes (tokio),
+//! waits for the outcome, stops everything, removes the run's shared memory, builds the report.
+
+use crate::inprocess::RunLog;
+use crate::report::{FinalRobot, Outcome, Report};
+use crate::scenario::Scenario;
+use anyhow::{bail, Context};
+use messages::{Bus, Domain, Role};
+use scheduler::process::{SchedulerSetup, SchedulerSummary};
+use scheduler::Delay;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+use tokio::process::{Child, Command};
+use tracing::{info, warn};
+use world_server::process::{WorldSetup, WorldSummary};
+
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Folder holding the `world-server`, `scheduler` and `robot-agent` executables.
+    pub bin_dir: PathBuf,
+    pub look_delay: Delay,
+    pub land_delay: Delay,
+    /// Give up (and report a timeout) after this long.
+    pub wall_limit: Duration,
+    /// Report a run as stuck after this long without any message.
+    pub stall: Duration,
+}
+
+/// Per-role process figures.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ProcessFigures {
+    pub world_server_pid: u32,
+    pub scheduler_pid: u32,
+    pub agent_pids: Vec<u32>,
+    pub cpu_ms_world_server: f64,
+    pub cpu_ms_scheduler: f64,
+    pub cpu_ms_agents_total: f64,
+    pub agent_rss_kib_median: u64,
+    pub agent_pss_kib_median: u64,
+    pub agent_fds_median: u64,
+    pub shared_memory_kib: u64,
+    pub all_connected_ms: f64,
+}
+
+pub struct MultiResult {
+    pub report: Report,
+    pub processes: ProcessFigures,
+    pub log: RunLog,
+}
+
+/// Raises the soft file-descriptor limit to the hard one: the world and scheduler hold a few
+/// descriptors per agent.
+pub fn raise_fd_limit() {
+    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: plain syscalls on a valid rlimit struct.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < lim.rlim_max {
+            lim.rlim_cur = lim.rlim_max;
+            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+        }
+    }
+}
+
+fn marker_path(id: &str) -> PathBuf {
+    PathBuf::from(format!("/dev/shm/robots-run-{id}.launcher"))
+}
+
+/// Removes every file of a run's domain: its root folder and its prefixed shared-memory files.
+pub fn remove_domain(id: &str) {
+    let d = Domain::for_run(id);
+    let _ = std::fs::remove_dir_all(d.root());
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&d.prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    let _ = std::fs::remove_file(marker_path(id));
+}
+
+/// Cleans the domains of earlier runs whose launcher died (SIGKILL leaves them behind).
+pub fn clean_stale_runs() -> usize {
+    let mut cleaned = 0;
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return 0 };
+    for e in dir.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(id) = name.strip_prefix("robots-run-").and_then(|s| s.strip_suffix(".launcher")) else {
+            continue;
+        };
+        let pid: i32 = std::fs::read_to_string(e.path()).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0);
+        // SAFETY: kill with signal 0 only checks for existence.
+        let alive = pid > 0 && unsafe { libc::kill(pid, 0) } == 0;
+        if !alive {
+            remove_domain(id);
+            cleaned += 1;
+        }
+    }
+    cleaned
+}
+
+fn domain_bytes(id: &str) -> u64 {
+    let d = Domain::for_run(id);
+    let mut total = 0;
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&d.prefix) {
+                total += e.metadata().map(|m| m.len()).unwrap_or(0);
+            }
+        }
+    }
+    total
+}
+
+fn spawn(cmd: &mut Command, role: &str) -> anyhow::Result<Child> {
+    cmd.stdin(Stdio::null()).kill_on_drop(true);
+    // SAFETY: prctl in the child before exec; it only asks the kernel to kill the child when
+    // the launcher dies, so no process of a run outlives a launcher killed with SIGKILL.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    cmd.spawn().with_context(|| format!("starting the {role} process"))
+}
+
+fn proc_cpu_ms(pid: u32) -> f64 {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { return 0.0 };
+    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else { return 0.0 };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    (ticks(11) + ticks(12)) * 1000.0 / hz.max(1.0)
+}
+
+fn proc_mem_kib(pid: u32) -> (u64, u64) {
+    let Ok(s) = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")) else { return (0, 0) };
+    let field = |name: &str| {
+        s.lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    };
+    (field("Rss:"), field("Pss:"))
+}
+
+fn proc_fds(pid: u32) -> u64 {
+    std::fs::read_dir(format!("/proc/{pid}/fd")).map(|d| d.count() as u64).unwrap_or(0)
+}
+
+fn median_u64(mut v: Vec<u64>) -> u64 {
+    v.sort_unstable();
+    v.get(v.len() / 2).copied().unwrap_or(0)
+}
+
+fn pattern_arg(s: &Scenario) -> String {
+    s.pattern.iter().map(|p| format!("{},{}", p.x, p.y)).collect::<Vec<_>>().join(";")
+}
+
+/// Runs a scenario as separate processes. `work` receives the setup and summary files.
+pub async fn run_multiprocess(scn: &Scenario, opts: &RunOptions, work: &Path) -> anyhow::Result<MultiResult> {
+    let started = Instant::now();
+    let start_ns = messages::monotonic_ns();
+    raise_fd_limit();
+    let cleaned = clean_stale_runs();
+    if cleaned > 0 {
+        info!(cleaned, "removed shared memory of earlier runs whose launcher died");
+    }
+    let id = format!("{}x{}", std::process::id(), start_ns % 1_000_000_000);
+    std::fs::write(marker_path(&id), std::process::id().to_string()).context("writing the run marker in /dev/shm")?;
+    let result = supervise(scn, opts, work, &id, started, start_ns).await;
+    remove_domain(&id);
+    result
+}
+
+async fn supervise(
+    scn: &Scenario,
+    opts: &RunOptions,
+    work: &Path,
+    id: &str,
+    started: Instant,
+    start_ns: u64,
+) -> anyhow::Result<MultiResult> {
+    let n = scn.robots();
+    std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
+    let domain = Domain::for_run(id);
+    let bus = Bus::new(&domain, Role::Launcher, n)?;
+    let services = bus.create_services()?;
+
+    let world_setup = WorldSetup {
+        run_id: id.to_string(),
+        positions: scn.positions.clone(),
+        teams: scn.teams.clone(),
+        pattern: scn.pattern.clone(),
+        max_activations: scn.activation_budget(),
+        stall_ms: opts.stall.as_millis() as u64,
+    };
+    let sched_setup = SchedulerSetup {
+        run_id: id.to_string(),
+        robots: n,
+        policy: scn.policy,
+        seed: scn.seed,
+        ssync_probability: scn.ssync_probability,
+        look_delay: opts.look_delay,
+        land_delay: opts.land_delay,
+    };
+    let world_json = work.join("world-setup.json");
+    let sched_json = work.join("scheduler-setup.json");
+    let world_out = work.join("world-summary.json");
+    let sched_out = work.join("schedule.bin");
+    let _ = std::fs::remove_file(&world_out);
+    let _ = std::fs::remove_file(&sched_out);
+    std::fs::write(&world_json, serde_json::to_vec(&world_setup)?)?;
+    std::fs::write(&sched_json, serde_json::to_vec(&sched_setup)?)?;
+
+    let bin = |name: &str| opts.bin_dir.join(name);
+    let mut world = spawn(
+        Command::new(bin("world-server")).arg("--setup").arg(&world_json).arg("--summary").arg(&world_out),
+        "world-server",
+    )?;
+    let mut sched = spawn(
+        Command::new(bin("scheduler")).arg("--setup").arg(&sched_json).arg("--summary").arg(&sched_out),
+        "scheduler",
+    )?;
+    let pattern = pattern_arg(scn);
+    let mut agents = Vec::with_capacity(n);
+    for (slot, team) in scn.teams.iter().enumerate() {
+        let mut cmd = Command::new(bin("robot-agent"));
+        cmd.arg("--run-id").arg(id).arg("--slot").arg(slot.to_string()).arg("--robots").arg(n.to_string());
+        cmd.arg("--team").arg(team.to_string()).arg("--pattern").arg(&pattern);
+        agents.push(spawn(&mut cmd, "robot-agent")?);
+    }
+    let mut figures = ProcessFigures {
+        world_server_pid: world.id().unwrap_or(0),
+        scheduler_pid: sched.id().unwrap_or(0),
+        agent_pids: agents.iter().map(|a| a.id().unwrap_or(0)).collect(),
+        ..Default::default()
+    };
+    info!(robots = n, run = id, "processes started");
+
+    let deadline = tokio::time::sleep(opts.wall_limit);
+    tokio::pin!(deadline);
+    let mut interrupted = false;
+    let mut timed_out = false;
+    let world_status = tokio::select! {
+        s = world.wait() => Some(s),
+        _ = tokio::signal::ctrl_c() => { interrupted = true; None }
+        _ = &mut deadline => { timed_out = true; None }
+    };
+    // Sample the agents while they still run: memory, descriptors, CPU.
+    let mut rss = Vec::new();
+    let mut pss = Vec::new();
+    let mut fds = Vec::new();
+    for &pid in &figures.agent_pids {
+        let (r, p) = proc_mem_kib(pid);
+        rss.push(r);
+        pss.push(p);
+        fds.push(proc_fds(pid));
+        figures.cpu_ms_agents_total += proc_cpu_ms(pid);
+    }
+    figures.agent_rss_kib_median = median_u64(rss);
+    figures.agent_pss_kib_median = median_u64(pss);
+    figures.agent_fds_median = median_u64(fds);
+    figures.shared_memory_kib = domain_bytes(id) / 1024;
+
+    if world_status.is_some() {
+        let _ = tokio::time::timeout(Duration::from_secs(10), sched.wait()).await;
+    }
+    // Agents leave by themselves on the final snapshot; whoever has not after a grace period
+    // is killed.
+    let grace = Instant::now() + Duration::from_secs(2);
+    for a in &mut agents {
+        let left = grace.saturating_duration_since(Instant::now());
+        if tokio::time::timeout(left, a.wait()).await.is_err() {
+            let _ = a.start_kill();
+            let _ = a.wait().await;
+        }
+    }
+    for p in [&mut world, &mut sched] {
+        if p.try_wait().ok().flatten().is_none() {
+            let _ = p.start_kill();
+            let _ = p.wait().await;
+        }
+    }
+    drop(services);
+    drop(bus);
+    if interrupted {
+        bail!("interrupted (Ctrl-C); every process was stopped and the run's shared memory removed");
+    }
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let summary: Option<WorldSummary> = std::fs::read(&world_out).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    let sched_summary: Option<SchedulerSummary> = std::fs::read(&sched_out)
+        .ok()
+        .and_then(|b| bincode::serde::decode_from_slice(&b, bincode::config::standard()).ok().map(|(s, _)| s));
+    let Some(summary) = summary else {
+        if timed_out {
+            bail!("the run did not finish within {:?}", opts.wall_limit);
+        }
+        bail!("the world-server ended without a summary ({:?})", world_status);
+    };
+    let sched_summary = sched_summary.unwrap_or(SchedulerSummary {
+        events: Vec::new(),
+        activations_sent: 0,
+        injected_look_delay_us: 0,
+        injected_land_delay_us: 0,
+        cpu_ms: 0.0,
+    });
+    figures.cpu_ms_world_server = summary.cpu_ms;
+    figures.cpu_ms_scheduler = sched_summary.cpu_ms;
+    figures.all_connected_ms = summary.all_connected_ns.saturating_sub(start_ns) as f64 / 1e6;
+
+    let mut outcome = match summary.outcome.as_str() {
+        "success" => Outcome::Success,
+        "timeout" => Outcome::Timeout,
+        _ => Outcome::Stuck,
+    };
+    if summary.collisions > 0 {
+        outcome = Outcome::Collision;
+    }
+    let report = Report {
+        success: outcome == Outcome::Success,
+        outcome,
+        reason: summary.reason.clone(),
+        runtime: "multi-process".into(),
+        scheduler: serde_json::to_value(scn.policy).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+        seed: scn.seed,
+        robots: n,
+        collisions: summary.collisions,
+        max_multiplicity_points: summary.max_multiplicity_points,
+        moves: summary.moves,
+        activations: summary.activations,
+        epochs: summary.epochs,
+        move_lower_bound: crate::bounds::move_lower_bound(&scn.positions, &scn.teams, &scn.pattern),
+        irregular_decisions: 0,
+        max_enabled: None,
+        moves_by_stage: Default::default(),
+        gathering_vertex: summary.gathering.map(|g| [g.x, g.y]),
+        wall_ms,
+        final_positions: summary
+            .positions
+            .iter()
+            .zip(&summary.teams)
+            .map(|(p, t)| FinalRobot { at: [p.x, p.y], team: *t })
+            .collect(),
+    };
+    if summary.refused_moves > 0 {
+        warn!(refused = summary.refused_moves, "the world-server refused moves");
+    }
+    Ok(MultiResult {
+        report,
+        processes: figures,
+        log: RunLog { scenario: scn.clone(), runtime: "multi-process".into(), events: sched_summary.events },
+    })
+}

@@ -1,0 +1,101 @@
+//! The robot-agent process: one robot. It blocks until the scheduler activates it, Looks at the
+//! latest snapshot, runs the pure algorithm and publishes one move. The only things it carries
+//! across activations are its ports and a copy of the newest snapshot; the brain gets a Look.
+
+use crate::activate;
+use algorithm::{PatternPlan, Team, TwoTeams};
+use grid::{Iso, Point};
+use messages::transport::{latest_snapshot, notify, send, wait};
+use messages::*;
+use std::time::Duration;
+use tracing::{debug, info};
+use world_server::Occupied;
+
+pub struct AgentSetup {
+    pub run_id: String,
+    pub slot: u32,
+    pub robots: usize,
+    pub team: Team,
+    pub pattern: Vec<Point>,
+}
+
+pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
+    let plan = PatternPlan::new(&setup.pattern)?;
+    let robogram = TwoTeams::new(plan);
+    let domain = Domain::for_run(&setup.run_id);
+    let bus = Bus::new(&domain, Role::Agent(setup.slot), setup.robots)?;
+    let ports = bus.agent_ports(setup.slot)?;
+    let pid = std::process::id();
+    send(
+        &ports.moves,
+        MoveMsg { slot: setup.slot, pid, kind: MOVE_KIND_HELLO, ..Default::default() },
+    )?;
+    notify(&ports.world)?;
+    debug!(slot = setup.slot, "connected");
+    let mut cells: Vec<Cell> = Vec::new();
+    let mut header = SnapshotHeader::default();
+    let mut have_snapshot = false;
+    loop {
+        // A lost or coalesced notification costs at most one timeout: the activation itself
+        // waits in its subscriber.
+        wait(&ports.wake, Duration::from_millis(100))?;
+        let received_ns = monotonic_ns();
+        if let Some(h) = latest_snapshot(&ports.snapshot, &mut cells)? {
+            header = h;
+            have_snapshot = true;
+        }
+        if have_snapshot && header.finished == 1 {
+            info!(slot = setup.slot, "run over; exiting");
+            return Ok(());
+        }
+        let mut activation = None;
+        while let Some(s) = ports.activation.receive().map_err(|e| anyhow::anyhow!("activation: {e:?}"))? {
+            activation = Some(*s.payload());
+        }
+        let (Some(act), true) = (activation, have_snapshot) else {
+            if activation.is_some() {
+                debug!(slot = setup.slot, "activated before the first snapshot arrived");
+            }
+            continue;
+        };
+        // Look: the newest snapshot (re-read so that the Look is as fresh as possible).
+        if let Some(h) = latest_snapshot(&ports.snapshot, &mut cells)? {
+            header = h;
+        }
+        let occ = header.occupied as usize;
+        let me = cells.get(occ + setup.slot as usize).map(|c| Point::new(c.x, c.y));
+        let Some(me) = me else {
+            debug!(slot = setup.slot, cells = cells.len(), occ, "snapshot lacks this robot's slot");
+            continue;
+        };
+        let view: Vec<Occupied> = cells[..occ.min(cells.len())]
+            .iter()
+            .map(|c| Occupied { at: Point::new(c.x, c.y), count: c.count })
+            .collect();
+        let frame = Iso::from_index(act.frame).unwrap_or(Iso::IDENTITY);
+        let compute_start_ns = monotonic_ns();
+        let Some(a) = activate(&robogram, &view, me, frame, setup.team) else { continue };
+        let compute_end_ns = monotonic_ns();
+        debug!(slot = setup.slot, seq = act.seq, version = header.version, mv = %a.world_move, stage = ?a.decision.stage, "computed");
+        send(
+            &ports.moves,
+            MoveMsg {
+                slot: setup.slot,
+                pid,
+                kind: MOVE_KIND_MOVE,
+                dir: a.world_move.code(),
+                frame: act.frame,
+                _pad: [0; 5],
+                seq: act.seq,
+                seen_version: header.version,
+                activation_sent_ns: act.sent_ns,
+                activation_received_ns: received_ns,
+                snapshot_published_ns: header.published_ns,
+                compute_start_ns,
+                compute_end_ns,
+                sent_ns: monotonic_ns(),
+            },
+        )?;
+        notify(&ports.world)?;
+    }
+}

@@ -1,0 +1,33 @@
+//! `scheduler`: a thin shell over `scheduler::process::serve`.
+
+use anyhow::Context;
+use clap::Parser;
+use scheduler::process::{serve, SchedulerSetup};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(about = "The scheduler process of a multi-process run (started by `launch run`)")]
+struct Args {
+    #[arg(long)]
+    setup: PathBuf,
+    /// Where to write the schedule log (bincode) at the end.
+    #[arg(long)]
+    summary: PathBuf,
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let _span = tracing::info_span!("scheduler").entered();
+    let text = std::fs::read_to_string(&args.setup).with_context(|| format!("reading {}", args.setup.display()))?;
+    let setup: SchedulerSetup = serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
+    let summary = serve(&setup)?;
+    let bytes = bincode::serde::encode_to_vec(&summary, bincode::config::standard())?;
+    let tmp = args.summary.with_extension("partial");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &args.summary)?;
+    Ok(())
+}

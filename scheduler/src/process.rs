@@ -1,0 +1,241 @@
+//! The scheduler process: the adversary and the clock of a multi-process run. It asks the same
+//! `Demon` as the in-process runtime who acts next, injects the configured delays, activates
+//! agents, orders landings, and records every decision in the schedule log.
+
+use crate::delay::Delay;
+use crate::demon::{Demon, Policy, RobotPhase, Step};
+use crate::schedule::{Cycle, ScheduleEvent};
+use grid::Move;
+use messages::transport::{drain, notify, publish_land, send, wait};
+use messages::*;
+use serde::{Deserialize, Serialize};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::Duration;
+use tracing::{debug, info};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SchedulerSetup {
+    pub run_id: String,
+    pub robots: usize,
+    pub policy: Policy,
+    pub seed: u64,
+    pub ssync_probability: f64,
+    pub look_delay: Delay,
+    pub land_delay: Delay,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SchedulerSummary {
+    pub events: Vec<ScheduleEvent>,
+    pub activations_sent: u64,
+    pub injected_look_delay_us: u64,
+    pub injected_land_delay_us: u64,
+    pub cpu_ms: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Timer {
+    Activate { robot: u32, frame: u8 },
+    Land { robots: Vec<u32>, delay_us: u64 },
+    Round { robots: Vec<(u32, u8)> },
+}
+
+fn cpu_ms_self() -> f64 {
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `ru` is a valid rusage to write into.
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    let t = |tv: libc::timeval| tv.tv_sec as f64 * 1e3 + tv.tv_usec as f64 / 1e3;
+    t(ru.ru_utime) + t(ru.ru_stime)
+}
+
+pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
+    let n = setup.robots;
+    let domain = Domain::for_run(&setup.run_id);
+    let bus = Bus::new(&domain, Role::Scheduler, n)?;
+    let ports = bus.scheduler_ports()?;
+    let mut demon = Demon::new(setup.policy, setup.seed, setup.ssync_probability);
+    let mut phases = vec![RobotPhase::Idle; n];
+    let mut cycles_done = vec![0u64; n];
+    let mut seq = vec![0u64; n];
+    let mut events = Vec::new();
+    let mut timers: BinaryHeap<Reverse<(u64, u64, Timer)>> = BinaryHeap::new();
+    let mut timer_id = 0u64;
+    let mut landing: Vec<Cycle> = Vec::new();
+    // FSYNC/SSYNC: the robots of the round in progress and how many have answered.
+    let mut round: Option<(Vec<u32>, usize)> = None;
+    let (mut look_us, mut land_us, mut sent) = (0u64, 0u64, 0u64);
+    // When each outstanding activation was sent (0: none): re-sent if unanswered for long.
+    let mut outstanding = vec![(0u64, 0u8); n];
+    const RESEND_NS: u64 = 500_000_000;
+
+    // Wait until every agent has connected.
+    let mut connected = false;
+    let deadline = monotonic_ns() + 150_000_000_000;
+    while !connected {
+        wait(&ports.inbox, Duration::from_millis(50))?;
+        drain(&ports.inbox)?;
+        while let Some(s) = ports.notes.receive().map_err(|e| anyhow::anyhow!("notes: {e:?}"))? {
+            match s.payload().kind {
+                NOTE_ALL_CONNECTED => connected = true,
+                NOTE_FINISHED => anyhow::bail!("the world-server ended the run before all agents connected"),
+                _ => {}
+            }
+        }
+        if monotonic_ns() > deadline {
+            anyhow::bail!("agents did not connect in 150 s");
+        }
+    }
+    info!(robots = n, "all agents connected; scheduling starts");
+
+    loop {
+        // 1. Decide: ask the demon while someone can be chosen.
+        if round.is_none() && timers.iter().all(|t| !matches!(t.0 .2, Timer::Round { .. })) {
+            loop {
+                let step = demon.next(&phases, &cycles_done);
+                let now = monotonic_ns();
+                match step {
+                    Step::Idle => break,
+                    Step::Look { robot, frame } => {
+                        let d = setup.look_delay.sample_us(demon.unit());
+                        look_us += d;
+                        phases[robot as usize] = RobotPhase::Busy;
+                        timer_id += 1;
+                        timers.push(Reverse((now + d * 1000, timer_id, Timer::Activate { robot, frame: frame.index() })));
+                    }
+                    Step::Land { robot } => {
+                        let d = setup.land_delay.sample_us(demon.unit());
+                        land_us += d;
+                        phases[robot as usize] = RobotPhase::Busy;
+                        timer_id += 1;
+                        timers.push(Reverse((now + d * 1000, timer_id, Timer::Land { robots: vec![robot], delay_us: d })));
+                    }
+                    Step::Round { robots } => {
+                        let d = setup.look_delay.sample_us(demon.unit());
+                        look_us += d;
+                        for (r, _) in &robots {
+                            phases[*r as usize] = RobotPhase::Busy;
+                        }
+                        timer_id += 1;
+                        let robots = robots.into_iter().map(|(r, f)| (r, f.index())).collect();
+                        timers.push(Reverse((now + d * 1000, timer_id, Timer::Round { robots })));
+                        break;
+                    }
+                }
+            }
+        }
+        // 2. Fire due timers.
+        let now = monotonic_ns();
+        while timers.peek().is_some_and(|t| t.0 .0 <= now) {
+            let Some(Reverse((_, _, timer))) = timers.pop() else { break };
+            match timer {
+                Timer::Activate { robot, frame } => {
+                    activate(&ports, robot, frame, &mut seq, false)?;
+                    outstanding[robot as usize] = (monotonic_ns(), frame);
+                    sent += 1;
+                }
+                Timer::Round { robots } => {
+                    for &(robot, frame) in &robots {
+                        activate(&ports, robot, frame, &mut seq, false)?;
+                        outstanding[robot as usize] = (monotonic_ns(), frame);
+                        sent += 1;
+                    }
+                    round = Some((robots.iter().map(|r| r.0).collect(), 0));
+                }
+                Timer::Land { robots, delay_us } => {
+                    let entries: Vec<LandEntry> = robots
+                        .iter()
+                        .map(|&r| LandEntry { slot: r, _pad: 0, seq: seq[r as usize] })
+                        .collect();
+                    publish_land(&ports.land, LandHeader { sent_ns: monotonic_ns(), injected_delay_us: delay_us }, &entries)?;
+                    notify(&ports.world)?;
+                }
+            }
+        }
+        // Activations lost in transit (an agent restarting, a notification dropped) are re-sent
+        // with the same cycle id; the world ignores a second move for the same cycle.
+        let now = monotonic_ns();
+        for r in 0..n {
+            let (at, frame) = outstanding[r];
+            if at != 0 && now - at > RESEND_NS {
+                debug!(slot = r, seq = seq[r], "re-sending an unanswered activation");
+                activate(&ports, r as u32, frame, &mut seq, true)?;
+                outstanding[r].0 = now;
+            }
+        }
+        // 3. Wait for the world (or the next timer) and take in its notes.
+        let next_due = timers.peek().map(|t| t.0 .0.saturating_sub(monotonic_ns()));
+        let timeout = next_due.map_or(Duration::from_millis(50), |ns| Duration::from_nanos(ns.min(50_000_000)));
+        if timeout > Duration::from_micros(20) {
+            wait(&ports.inbox, timeout)?;
+        }
+        drain(&ports.inbox)?;
+        while let Some(s) = ports.notes.receive().map_err(|e| anyhow::anyhow!("notes: {e:?}"))? {
+            let note = *s.payload();
+            let r = note.slot as usize;
+            match note.kind {
+                NOTE_RECEIVED if r < n => {
+                    outstanding[r].0 = 0;
+                    let mv = Move::from_code(note.dir).unwrap_or(Move::Stay);
+                    events.push(ScheduleEvent::Look {
+                        cycle: Cycle { robot: note.slot, seq: note.seq },
+                        frame: note.frame,
+                        version: note.seen_version,
+                        world_move: mv,
+                    });
+                    if let Some((robots, answered)) = &mut round {
+                        *answered += 1;
+                        if *answered == robots.len() {
+                            let d = setup.land_delay.sample_us(demon.unit());
+                            land_us += d;
+                            timer_id += 1;
+                            timers.push(Reverse((monotonic_ns() + d * 1000, timer_id, Timer::Land { robots: robots.clone(), delay_us: d })));
+                        }
+                    } else {
+                        phases[r] = RobotPhase::Pending { step: !mv.is_stay() };
+                    }
+                }
+                NOTE_APPLIED if r < n => {
+                    landing.push(Cycle { robot: note.slot, seq: note.seq });
+                    phases[r] = RobotPhase::Idle;
+                    cycles_done[r] += 1;
+                    if note.last_of_batch == 1 {
+                        events.push(ScheduleEvent::Land {
+                            cycles: std::mem::take(&mut landing),
+                            version_after: note.version,
+                            fingerprint: note.fingerprint,
+                        });
+                        if round.as_ref().is_some_and(|(robots, _)| robots.contains(&note.slot)) {
+                            round = None;
+                        }
+                    }
+                }
+                NOTE_REFUSED if r < n => {
+                    phases[r] = RobotPhase::Idle;
+                    debug!(slot = r, "move refused by the world");
+                }
+                NOTE_FINISHED => {
+                    info!(activations = sent, "run finished");
+                    return Ok(SchedulerSummary {
+                        events,
+                        activations_sent: sent,
+                        injected_look_delay_us: look_us,
+                        injected_land_delay_us: land_us,
+                        cpu_ms: cpu_ms_self(),
+                    });
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+fn activate(ports: &transport::SchedulerPorts, robot: u32, frame: u8, seq: &mut [u64], again: bool) -> anyhow::Result<()> {
+    let r = robot as usize;
+    if !again {
+        seq[r] += 1;
+    }
+    send(&ports.activate[r], Activation { seq: seq[r], sent_ns: monotonic_ns(), frame, _pad: [0; 7] })?;
+    notify(&ports.wake[r])?;
+    Ok(())
+}

@@ -1,0 +1,251 @@
+//! The world-server process: the only source of truth for positions in a multi-process run.
+//! It receives moves, applies landings ordered by the scheduler with the shared `World` rules,
+//! publishes snapshots, and decides when the run is over. No policy or algorithm lives here.
+
+use crate::{Epochs, Goal, Slot, World};
+use algorithm::Team;
+use grid::{Move, Point};
+use messages::transport::{drain, notify, publish_snapshot, send, wait};
+use messages::*;
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+use tracing::{debug, info, warn};
+
+/// What the world-server is started with (a JSON file written by the launcher).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct WorldSetup {
+    pub run_id: String,
+    pub positions: Vec<Point>,
+    pub teams: Vec<Team>,
+    pub pattern: Vec<Point>,
+    pub max_activations: u64,
+    /// Report the run as stuck after this long without any message.
+    pub stall_ms: u64,
+}
+
+/// What the world-server reports at the end (a JSON file read by the launcher).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct WorldSummary {
+    pub outcome: String,
+    pub reason: String,
+    pub collisions: u64,
+    pub max_multiplicity_points: usize,
+    pub moves: u64,
+    pub activations: u64,
+    pub epochs: u64,
+    pub refused_moves: u64,
+    pub positions: Vec<Point>,
+    pub teams: Vec<Team>,
+    pub gathering: Option<Point>,
+    pub started_ns: u64,
+    pub all_connected_ns: u64,
+    pub finished_ns: u64,
+    pub cpu_ms: f64,
+}
+
+pub fn cpu_ms_self() -> f64 {
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `ru` is a valid rusage to write into.
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    let t = |tv: libc::timeval| tv.tv_sec as f64 * 1e3 + tv.tv_usec as f64 / 1e3;
+    t(ru.ru_utime) + t(ru.ru_stime)
+}
+
+struct Received {
+    seq: u64,
+    mv: Move,
+}
+
+/// Runs the world-server until the run is over; returns its summary.
+pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
+    let started_ns = monotonic_ns();
+    let n = setup.positions.len();
+    let domain = Domain::for_run(&setup.run_id);
+    let bus = Bus::new(&domain, Role::World, n)?;
+    let ports = bus.world_ports()?;
+    let mut world = World::new(setup.positions.clone(), setup.teams.clone());
+    let mut cells = Vec::with_capacity(2 * n);
+    let publish = |world: &World, cells: &mut Vec<Cell>, finished: bool| -> anyhow::Result<()> {
+        cells.clear();
+        let occ = world.occupied();
+        cells.extend(occ.iter().map(|o| Cell { x: o.at.x, y: o.at.y, count: o.count, _pad: 0 }));
+        cells.extend(world.positions().iter().map(|p| Cell { x: p.x, y: p.y, count: 0, _pad: 0 }));
+        let header = SnapshotHeader {
+            version: world.version(),
+            published_ns: monotonic_ns(),
+            finished: finished as u32,
+            occupied: occ.len() as u32,
+            robots: world.len() as u32,
+            _pad: 0,
+        };
+        publish_snapshot(&ports.snapshot, header, cells)?;
+        Ok(())
+    };
+    publish(&world, &mut cells, false)?;
+    let note = |n: WorldNote| -> anyhow::Result<()> {
+        send(&ports.notes, WorldNote { at_ns: monotonic_ns(), ..n })?;
+        Ok(())
+    };
+
+    let mut connected = vec![false; n];
+    let mut connected_count = 0;
+    let mut all_connected_ns = 0;
+    let mut received: Vec<Option<Received>> = (0..n).map(|_| None).collect();
+    let mut last_applied = vec![0u64; n];
+    let mut stayed_at: Vec<Option<u64>> = vec![None; n];
+    let mut epochs = Epochs::new(n);
+    let mut activations = 0u64;
+    let mut refused = 0u64;
+    let mut last_activity = monotonic_ns();
+    let stall_ns = setup.stall_ms * 1_000_000;
+
+    let (outcome, reason) = loop {
+        wait(&ports.inbox, Duration::from_millis(20))?;
+        drain(&ports.inbox)?;
+        let mut activity = false;
+        while let Some(s) = ports.moves.receive().map_err(|e| anyhow::anyhow!("receiving moves: {e:?}"))? {
+            let m = *s.payload();
+            activity = true;
+            let slot = m.slot as usize;
+            if slot >= n {
+                refused += 1;
+                warn!(slot = m.slot, "move from an unknown robot slot refused");
+                continue;
+            }
+            if m.kind == MOVE_KIND_HELLO {
+                if !connected[slot] {
+                    connected[slot] = true;
+                    connected_count += 1;
+                    debug!(slot, pid = m.pid, "agent connected");
+                    if connected_count == n {
+                        // Every agent's snapshot subscriber exists now: publish again so that
+                        // each holds the current snapshot before its first activation.
+                        publish(&world, &mut cells, false)?;
+                        all_connected_ns = monotonic_ns();
+                        info!(robots = n, ms = (all_connected_ns - started_ns) as f64 / 1e6, "all agents connected");
+                        note(WorldNote { kind: NOTE_ALL_CONNECTED, ..Default::default() })?;
+                    }
+                }
+                continue;
+            }
+            let Some(mv) = Move::from_code(m.dir) else {
+                refused += 1;
+                warn!(slot, dir = m.dir, "move that is not a single step refused");
+                note(WorldNote { kind: NOTE_REFUSED, slot: m.slot, seq: m.seq, ..Default::default() })?;
+                continue;
+            };
+            let duplicate = m.seq <= last_applied[slot] || received[slot].as_ref().is_some_and(|r| r.seq == m.seq);
+            if duplicate {
+                refused += 1;
+                debug!(slot, seq = m.seq, "repeated move refused");
+                continue;
+            }
+            activations += 1;
+            stayed_at[slot] = mv.is_stay().then_some(m.seen_version);
+            received[slot] = Some(Received { seq: m.seq, mv });
+            note(WorldNote {
+                kind: NOTE_RECEIVED,
+                dir: m.dir,
+                frame: m.frame,
+                slot: m.slot,
+                seq: m.seq,
+                seen_version: m.seen_version,
+                ..Default::default()
+            })?;
+        }
+        let mut notified = false;
+        while let Some(s) = ports.land.receive().map_err(|e| anyhow::anyhow!("receiving landings: {e:?}"))? {
+            activity = true;
+            let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(s.payload().len());
+            let mut cycles = Vec::with_capacity(s.payload().len());
+            for e in s.payload() {
+                let slot = e.slot as usize;
+                match received.get_mut(slot).and_then(|r| r.take_if(|r| r.seq == e.seq)) {
+                    Some(r) => {
+                        batch.push((e.slot, r.mv));
+                        cycles.push((e.slot, e.seq, r.mv));
+                        last_applied[slot] = e.seq;
+                        epochs.completed(slot);
+                    }
+                    None => {
+                        refused += 1;
+                        debug!(slot, seq = e.seq, "landing for a move never received (or already applied) refused");
+                    }
+                }
+            }
+            if batch.is_empty() {
+                continue;
+            }
+            let changed = world.apply(&batch)?;
+            debug!(version = world.version(), moves = world.moves(), "landed {} cycle(s)", batch.len());
+            if changed {
+                publish(&world, &mut cells, false)?;
+            }
+            let last = cycles.len() - 1;
+            for (i, (slot, seq, mv)) in cycles.into_iter().enumerate() {
+                note(WorldNote {
+                    kind: NOTE_APPLIED,
+                    dir: mv.code(),
+                    slot,
+                    seq,
+                    version: world.version(),
+                    fingerprint: world.fingerprint(),
+                    last_of_batch: (i == last) as u8,
+                    ..Default::default()
+                })?;
+            }
+            notified = true;
+        }
+        if notified || activity {
+            notify(&ports.scheduler)?;
+        }
+        let now = monotonic_ns();
+        if activity {
+            last_activity = now;
+        }
+        if connected_count < n {
+            if now - started_ns > 120_000_000_000 {
+                break ("stuck".to_string(), format!("only {connected_count} of {n} agents connected in 120 s"));
+            }
+            continue;
+        }
+        let quiescent = !received.iter().flatten().any(|r| !r.mv.is_stay())
+            && stayed_at.iter().all(|v| *v == Some(world.version()));
+        if quiescent {
+            break match world.goal(&setup.pattern) {
+                Goal::Reached { .. } => ("success".into(), "goal reached and every robot activated since stays put".into()),
+                Goal::NotYet { reason } => ("stuck".into(), format!("every robot stays but the goal is not reached: {reason}")),
+            };
+        }
+        if activations >= setup.max_activations {
+            break ("timeout".into(), format!("activation budget of {} spent", setup.max_activations));
+        }
+        if now - last_activity > stall_ns {
+            break (
+                "stuck".into(),
+                format!("no message for {} ms: no robot made progress", setup.stall_ms),
+            );
+        }
+    };
+    publish(&world, &mut cells, true)?;
+    note(WorldNote { kind: NOTE_FINISHED, version: world.version(), ..Default::default() })?;
+    notify(&ports.scheduler)?;
+    info!(%outcome, %reason, moves = world.moves(), "run finished");
+    Ok(WorldSummary {
+        outcome,
+        reason,
+        collisions: world.collisions(),
+        max_multiplicity_points: world.max_multiplicity_points(),
+        moves: world.moves(),
+        activations,
+        epochs: epochs.count(),
+        refused_moves: refused,
+        positions: world.positions().to_vec(),
+        teams: world.teams().to_vec(),
+        gathering: world.gathering(),
+        started_ns,
+        all_connected_ns,
+        finished_ns: monotonic_ns(),
+        cpu_ms: cpu_ms_self(),
+    })
+}
