@@ -42,7 +42,10 @@ pub fn compute_per_look(n: usize, samples: usize) -> f64 {
         let cells: Vec<LookCell> = scn
             .positions
             .iter()
-            .map(|p| LookCell { at: p.sub(me), multiple: false })
+            .map(|p| LookCell {
+                at: p.sub(me),
+                multiple: false,
+            })
             .collect();
         let Ok(look) = Look::new(cells) else { continue };
         let t = Instant::now();
@@ -73,8 +76,12 @@ pub fn in_process_campaign(instances: usize, seed: u64) -> SimFigures {
         let s = seed.wrapping_add(i as u64);
         let robots = 4 + (s % 17) as usize;
         let apf = 1 + (s / 17) as usize % (robots - 3);
-        let Ok(scn) = generate(&GenSpec::new(robots, apf, s)) else { continue };
-        let Ok(r) = run_in_process(&scn, &SimOptions::default()) else { continue };
+        let Ok(scn) = generate(&GenSpec::new(robots, apf, s)) else {
+            continue;
+        };
+        let Ok(r) = run_in_process(&scn, &SimOptions::default()) else {
+            continue;
+        };
         let r = r.report;
         busy += r.wall_ms / 1e3;
         activations += r.activations;
@@ -96,17 +103,27 @@ pub fn in_process_campaign(instances: usize, seed: u64) -> SimFigures {
 /// The algorithm benchmark table.
 pub fn algorithm_table(instances: usize) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "compute time per Look (release build, median of 2000 Looks on a random start)");
+    let _ = writeln!(
+        out,
+        "compute time per Look (release build, median of 2000 Looks on a random start)"
+    );
     let _ = writeln!(out, "{:>6}  {:>12}", "N", "median us");
     for n in [10, 100, 1000] {
         let _ = writeln!(out, "{:>6}  {:>12.2}", n, compute_per_look(n, 2000));
     }
     let f = in_process_campaign(instances, 1);
-    let _ = writeln!(out, "\nin-process runtime: {} random instances (4..20 robots, ASYNC)", f.instances);
+    let _ = writeln!(
+        out,
+        "\nin-process runtime: {} random instances (4..20 robots, ASYNC)",
+        f.instances
+    );
     let _ = writeln!(out, "  wall time            {:.2} s", f.wall_s);
     let _ = writeln!(out, "  activations / s      {:.0}", f.activations_per_s);
-    let _ = writeln!(out, "  moves / lower bound  median {:.2}, p90 {:.2}", f.ratio_median, f.ratio_p90);
+    let _ = writeln!(
+        out,
+        "  moves / lower bound  median {:.2}, p90 {:.2}",
+        f.ratio_median, f.ratio_p90
+    );
     let _ = writeln!(out, "  failed runs          {}", f.failures);
     out
 }
-

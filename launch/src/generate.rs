@@ -12,7 +12,9 @@ use thiserror::Error;
 
 #[derive(Debug, Error, PartialEq, Eq)]
 pub enum GenerateError {
-    #[error("--apf {apf} leaves {gather} gather robot(s) of {robots}: the algorithm needs at least 3")]
+    #[error(
+        "--apf {apf} leaves {gather} gather robot(s) of {robots}: the algorithm needs at least 3"
+    )]
     TooFewGather {
         robots: usize,
         apf: usize,
@@ -87,7 +89,11 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
         });
     }
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let side = if spec.spread > 0 { spec.spread } else { default_spread(robots) };
+    let side = if spec.spread > 0 {
+        spec.spread
+    } else {
+        default_spread(robots)
+    };
     let (w, h) = match spec.shape {
         StartShape::Tall => ((side / 2).max(1), side * 2),
         StartShape::Line | StartShape::LinePlusOne => (side.max(robots as i64 + 2), 1),
@@ -133,12 +139,20 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
     Err(GenerateError::GaveUp { tries, side })
 }
 
-fn start_positions(rng: &mut ChaCha8Rng, shape: StartShape, robots: usize, w: i64, h: i64) -> Vec<Point> {
+fn start_positions(
+    rng: &mut ChaCha8Rng,
+    shape: StartShape,
+    robots: usize,
+    w: i64,
+    h: i64,
+) -> Vec<Point> {
     match shape {
         StartShape::Box | StartShape::Tall => {
             let mut set = std::collections::BTreeSet::new();
             if (w * h) as usize <= robots * 4 {
-                let mut cells: Vec<Point> = (0..w).flat_map(|x| (0..h).map(move |y| Point::new(x, y))).collect();
+                let mut cells: Vec<Point> = (0..w)
+                    .flat_map(|x| (0..h).map(move |y| Point::new(x, y)))
+                    .collect();
                 cells.shuffle(rng);
                 return cells.into_iter().take(robots).collect();
             }
@@ -152,12 +166,18 @@ fn start_positions(rng: &mut ChaCha8Rng, shape: StartShape, robots: usize, w: i6
         StartShape::Line => {
             let mut xs: Vec<i64> = (0..w).collect();
             xs.shuffle(rng);
-            xs.into_iter().take(robots).map(|x| Point::new(x, 0)).collect()
+            xs.into_iter()
+                .take(robots)
+                .map(|x| Point::new(x, 0))
+                .collect()
         }
         StartShape::LinePlusOne => {
             let line = robots - 1;
             let mut v: Vec<Point> = (0..line as i64).map(|x| Point::new(x, 0)).collect();
-            let off = Point::new(rng.gen_range(-2..line as i64 + 3), rng.gen_range(1..(w.max(3))));
+            let off = Point::new(
+                rng.gen_range(-2..line as i64 + 3),
+                rng.gen_range(1..(w.max(3))),
+            );
             v.push(off);
             v
         }
@@ -172,7 +192,9 @@ fn pattern_points(rng: &mut ChaCha8Rng, k: usize, side: i64, line: bool) -> Vec<
         return xs.into_iter().take(k).map(|x| Point::new(x, 0)).collect();
     }
     let side = side.max((k as f64).sqrt().ceil() as i64);
-    let mut cells: Vec<Point> = (0..side).flat_map(|x| (0..side).map(move |y| Point::new(x, y))).collect();
+    let mut cells: Vec<Point> = (0..side)
+        .flat_map(|x| (0..side).map(move |y| Point::new(x, y)))
+        .collect();
     cells.shuffle(rng);
     cells.truncate(k);
     cells
@@ -186,7 +208,12 @@ mod tests {
     #[test]
     fn generated_scenarios_validate() {
         for seed in 0..30 {
-            for shape in [StartShape::Box, StartShape::Tall, StartShape::Line, StartShape::LinePlusOne] {
+            for shape in [
+                StartShape::Box,
+                StartShape::Tall,
+                StartShape::Line,
+                StartShape::LinePlusOne,
+            ] {
                 let mut spec = GenSpec::new(9, 3, seed);
                 spec.shape = shape;
                 let Ok(s) = generate(&spec) else { continue };
@@ -199,7 +226,10 @@ mod tests {
 
     #[test]
     fn refuses_impossible_requests() {
-        assert!(matches!(generate(&GenSpec::new(4, 2, 0)), Err(GenerateError::TooFewGather { .. })));
+        assert!(matches!(
+            generate(&GenSpec::new(4, 2, 0)),
+            Err(GenerateError::TooFewGather { .. })
+        ));
         assert_eq!(generate(&GenSpec::new(4, 0, 0)), Err(GenerateError::NoApf));
     }
 }

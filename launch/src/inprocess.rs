@@ -78,16 +78,23 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
     let mut snapshot = world.occupied();
     let mut snapshot_version = world.version();
 
-    let check = |world: &World, snap: &[Occupied], rng: &mut ChaCha8Rng, max: &mut Option<usize>| {
-        let enabled = (0..world.len())
-            .filter(|&r| {
-                let frame = Iso::from_index(rng.gen_range(0..8)).unwrap_or(Iso::IDENTITY);
-                activate(&robogram, snap, world.positions()[r], frame, world.teams()[r])
+    let check =
+        |world: &World, snap: &[Occupied], rng: &mut ChaCha8Rng, max: &mut Option<usize>| {
+            let enabled = (0..world.len())
+                .filter(|&r| {
+                    let frame = Iso::from_index(rng.gen_range(0..8)).unwrap_or(Iso::IDENTITY);
+                    activate(
+                        &robogram,
+                        snap,
+                        world.positions()[r],
+                        frame,
+                        world.teams()[r],
+                    )
                     .is_some_and(|a| !a.world_move.is_stay())
-            })
-            .count();
-        *max = Some(max.unwrap_or(0).max(enabled));
-    };
+                })
+                .count();
+            *max = Some(max.unwrap_or(0).max(enabled));
+        };
     if opts.check_unique_mover {
         check(&world, &snapshot, &mut checker, &mut max_enabled);
     }
@@ -134,7 +141,13 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
             activations += 1;
             seq[r] += 1;
             let cycle = Cycle { robot, seq: seq[r] };
-            let act = activate(&robogram, &snapshot, world.positions()[r], frame, world.teams()[r]);
+            let act = activate(
+                &robogram,
+                &snapshot,
+                world.positions()[r],
+                frame,
+                world.teams()[r],
+            );
             let (mv, stage) = match act {
                 Some(a) => (a.world_move, a.decision.stage),
                 None => (Move::Stay, Stage::Undefined),
@@ -143,7 +156,9 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
                 irregular += 1;
             }
             stayed_at[r] = mv.is_stay().then_some(world.version());
-            phases[r] = RobotPhase::Pending { step: !mv.is_stay() };
+            phases[r] = RobotPhase::Pending {
+                step: !mv.is_stay(),
+            };
             pending[r] = Some(Pending { cycle, mv, stage });
             if opts.record_log {
                 events.push(ScheduleEvent::Look {
@@ -191,7 +206,10 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
         outcome
     };
     let reason = if outcome == Outcome::Collision {
-        format!("{} collision(s); the run then ended: {reason}", world.collisions())
+        format!(
+            "{} collision(s); the run then ended: {reason}",
+            world.collisions()
+        )
     } else {
         reason
     };
@@ -251,7 +269,9 @@ pub enum ReplayError {
     UnknownRobot { index: usize, robot: Slot },
     #[error("event {index}: Look at version {version}, which is no longer (or not yet) known")]
     UnknownVersion { index: usize, version: u64 },
-    #[error("event {index}: robot {robot} computes {replayed} on replay but the log says {logged}")]
+    #[error(
+        "event {index}: robot {robot} computes {replayed} on replay but the log says {logged}"
+    )]
     DifferentDecision {
         index: usize,
         robot: Slot,
@@ -293,9 +313,13 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
     })?;
     let robogram = TwoTeams::new(plan);
     let mut world = World::new(scn.positions.clone(), scn.teams.clone());
-    // Snapshots and positions by version, kept while a pending Look may still refer to them.
+    // Snapshots and positions by version: a multi-process log records a Look when its move
+    // reaches the world, possibly after later versions, so every version is kept.
     let mut history: BTreeMap<u64, (Vec<Occupied>, Vec<grid::Point>)> = BTreeMap::new();
-    history.insert(world.version(), (world.occupied(), world.positions().to_vec()));
+    history.insert(
+        world.version(),
+        (world.occupied(), world.positions().to_vec()),
+    );
     let mut pending: BTreeMap<(Slot, u64), (Move, u64)> = BTreeMap::new();
     let (mut looks, mut landings) = (0, 0);
     for (index, ev) in log.events.iter().enumerate() {
@@ -339,13 +363,14 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
             } => {
                 let mut batch = Vec::with_capacity(cycles.len());
                 for c in cycles {
-                    let (mv, _) = pending.remove(&(c.robot, c.seq)).ok_or(
-                        ReplayError::LandWithoutLook {
-                            index,
-                            robot: c.robot,
-                            seq: c.seq,
-                        },
-                    )?;
+                    let (mv, _) =
+                        pending
+                            .remove(&(c.robot, c.seq))
+                            .ok_or(ReplayError::LandWithoutLook {
+                                index,
+                                robot: c.robot,
+                                seq: c.seq,
+                            })?;
                     batch.push((c.robot, mv));
                 }
                 world.apply(&batch).map_err(|e| ReplayError::World {
@@ -364,13 +389,6 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                 history
                     .entry(world.version())
                     .or_insert_with(|| (world.occupied(), world.positions().to_vec()));
-                let oldest = pending
-                    .values()
-                    .map(|(_, v)| *v)
-                    .min()
-                    .unwrap_or(world.version())
-                    .min(world.version());
-                history.retain(|v, _| *v >= oldest);
                 landings += 1;
             }
         }

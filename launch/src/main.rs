@@ -6,15 +6,18 @@ use clap::{Parser, Subcommand, ValueEnum};
 use launch::generate::{generate, GenSpec, StartShape};
 use launch::inprocess::{replay, RunLog};
 use launch::multiprocess::{run_multiprocess, RunOptions};
-use std::time::Duration;
 use launch::{run_in_process, Scenario, SimOptions};
 use scheduler::Policy;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser)]
-#[command(name = "launch", about = "Oblivious robots on the grid: run, replay and generate experiments")]
+#[command(
+    name = "launch",
+    about = "Oblivious robots on the grid: run, replay and generate experiments"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -195,7 +198,10 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             if json {
                 let mut v = serde_json::to_value(&result.report).unwrap_or_default();
                 if let Some(o) = v.as_object_mut() {
-                    o.insert("processes".into(), serde_json::to_value(&result.processes).unwrap_or_default());
+                    o.insert(
+                        "processes".into(),
+                        serde_json::to_value(&result.processes).unwrap_or_default(),
+                    );
                 }
                 println!("{v}");
             } else {
@@ -244,7 +250,10 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             match replay(&log) {
                 Ok(summary) => {
                     if json {
-                        println!("{}", serde_json::json!({"replayed": true, "summary": summary}));
+                        println!(
+                            "{}",
+                            serde_json::json!({"replayed": true, "summary": summary})
+                        );
                     } else {
                         println!(
                             "replay agrees: {} looks, {} landings, {} configurations, final fingerprint {:#x}",
@@ -292,12 +301,14 @@ fn write_run_log(path: &Path, log: &RunLog) -> anyhow::Result<()> {
     let mut bytes = RUN_LOG_MAGIC.to_vec();
     bytes.extend_from_slice(&body);
     std::fs::write(&tmp, &bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }
 
 fn read_run_log(path: &Path) -> anyhow::Result<RunLog> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading run log {}", path.display()))?;
+    let bytes =
+        std::fs::read(path).with_context(|| format!("reading run log {}", path.display()))?;
     let body = bytes
         .strip_prefix(RUN_LOG_MAGIC.as_slice())
         .with_context(|| format!("{} is not a run log (bad magic)", path.display()))?;

@@ -32,6 +32,8 @@ pub struct RunOptions {
 /// Per-role process figures.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct ProcessFigures {
+    /// The run's id: its shared memory is `/dev/shm/r<id>_*` and `/dev/shm/robots-run-<id>*`.
+    pub run_id: String,
     pub world_server_pid: u32,
     pub scheduler_pid: u32,
     pub agent_pids: Vec<u32>,
@@ -54,7 +56,10 @@ pub struct MultiResult {
 /// Raises the soft file-descriptor limit to the hard one: the world and scheduler hold a few
 /// descriptors per agent.
 pub fn raise_fd_limit() {
-    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
     // SAFETY: plain syscalls on a valid rlimit struct.
     unsafe {
         if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < lim.rlim_max {
@@ -85,13 +90,21 @@ pub fn remove_domain(id: &str) {
 /// Cleans the domains of earlier runs whose launcher died (SIGKILL leaves them behind).
 pub fn clean_stale_runs() -> usize {
     let mut cleaned = 0;
-    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return 0 };
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+        return 0;
+    };
     for e in dir.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let Some(id) = name.strip_prefix("robots-run-").and_then(|s| s.strip_suffix(".launcher")) else {
+        let Some(id) = name
+            .strip_prefix("robots-run-")
+            .and_then(|s| s.strip_suffix(".launcher"))
+        else {
             continue;
         };
-        let pid: i32 = std::fs::read_to_string(e.path()).ok().and_then(|s| s.trim().parse().ok()).unwrap_or(0);
+        let pid: i32 = std::fs::read_to_string(e.path())
+            .ok()
+            .and_then(|s| s.trim().parse().ok())
+            .unwrap_or(0);
         // SAFETY: kill with signal 0 only checks for existence.
         let alive = pid > 0 && unsafe { libc::kill(pid, 0) } == 0;
         if !alive {
@@ -125,12 +138,17 @@ fn spawn(cmd: &mut Command, role: &str) -> anyhow::Result<Child> {
             Ok(())
         });
     }
-    cmd.spawn().with_context(|| format!("starting the {role} process"))
+    cmd.spawn()
+        .with_context(|| format!("starting the {role} process"))
 }
 
 fn proc_cpu_ms(pid: u32) -> f64 {
-    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { return 0.0 };
-    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else { return 0.0 };
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return 0.0;
+    };
+    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else {
+        return 0.0;
+    };
     let f: Vec<&str> = rest.split_whitespace().collect();
     let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     // SAFETY: sysconf has no preconditions.
@@ -139,7 +157,9 @@ fn proc_cpu_ms(pid: u32) -> f64 {
 }
 
 fn proc_mem_kib(pid: u32) -> (u64, u64) {
-    let Ok(s) = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")) else { return (0, 0) };
+    let Ok(s) = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")) else {
+        return (0, 0);
+    };
     let field = |name: &str| {
         s.lines()
             .find(|l| l.starts_with(name))
@@ -151,7 +171,9 @@ fn proc_mem_kib(pid: u32) -> (u64, u64) {
 }
 
 fn proc_fds(pid: u32) -> u64 {
-    std::fs::read_dir(format!("/proc/{pid}/fd")).map(|d| d.count() as u64).unwrap_or(0)
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .map(|d| d.count() as u64)
+        .unwrap_or(0)
 }
 
 fn median_u64(mut v: Vec<u64>) -> u64 {
@@ -160,20 +182,32 @@ fn median_u64(mut v: Vec<u64>) -> u64 {
 }
 
 fn pattern_arg(s: &Scenario) -> String {
-    s.pattern.iter().map(|p| format!("{},{}", p.x, p.y)).collect::<Vec<_>>().join(";")
+    s.pattern
+        .iter()
+        .map(|p| format!("{},{}", p.x, p.y))
+        .collect::<Vec<_>>()
+        .join(";")
 }
 
 /// Runs a scenario as separate processes. `work` receives the setup and summary files.
-pub async fn run_multiprocess(scn: &Scenario, opts: &RunOptions, work: &Path) -> anyhow::Result<MultiResult> {
+pub async fn run_multiprocess(
+    scn: &Scenario,
+    opts: &RunOptions,
+    work: &Path,
+) -> anyhow::Result<MultiResult> {
     let started = Instant::now();
     let start_ns = messages::monotonic_ns();
     raise_fd_limit();
     let cleaned = clean_stale_runs();
     if cleaned > 0 {
-        info!(cleaned, "removed shared memory of earlier runs whose launcher died");
+        info!(
+            cleaned,
+            "removed shared memory of earlier runs whose launcher died"
+        );
     }
     let id = format!("{}x{}", std::process::id(), start_ns % 1_000_000_000);
-    std::fs::write(marker_path(&id), std::process::id().to_string()).context("writing the run marker in /dev/shm")?;
+    std::fs::write(marker_path(&id), std::process::id().to_string())
+        .context("writing the run marker in /dev/shm")?;
     let result = supervise(scn, opts, work, &id, started, start_ns).await;
     remove_domain(&id);
     result
@@ -221,22 +255,39 @@ async fn supervise(
 
     let bin = |name: &str| opts.bin_dir.join(name);
     let mut world = spawn(
-        Command::new(bin("world-server")).arg("--setup").arg(&world_json).arg("--summary").arg(&world_out),
+        Command::new(bin("world-server"))
+            .arg("--setup")
+            .arg(&world_json)
+            .arg("--summary")
+            .arg(&world_out),
         "world-server",
     )?;
     let mut sched = spawn(
-        Command::new(bin("scheduler")).arg("--setup").arg(&sched_json).arg("--summary").arg(&sched_out),
+        Command::new(bin("scheduler"))
+            .arg("--setup")
+            .arg(&sched_json)
+            .arg("--summary")
+            .arg(&sched_out),
         "scheduler",
     )?;
     let pattern = pattern_arg(scn);
     let mut agents = Vec::with_capacity(n);
     for (slot, team) in scn.teams.iter().enumerate() {
         let mut cmd = Command::new(bin("robot-agent"));
-        cmd.arg("--run-id").arg(id).arg("--slot").arg(slot.to_string()).arg("--robots").arg(n.to_string());
-        cmd.arg("--team").arg(team.to_string()).arg("--pattern").arg(&pattern);
+        cmd.arg("--run-id")
+            .arg(id)
+            .arg("--slot")
+            .arg(slot.to_string())
+            .arg("--robots")
+            .arg(n.to_string());
+        cmd.arg("--team")
+            .arg(team.to_string())
+            .arg("--pattern")
+            .arg(&pattern);
         agents.push(spawn(&mut cmd, "robot-agent")?);
     }
     let mut figures = ProcessFigures {
+        run_id: id.to_string(),
         world_server_pid: world.id().unwrap_or(0),
         scheduler_pid: sched.id().unwrap_or(0),
         agent_pids: agents.iter().map(|a| a.id().unwrap_or(0)).collect(),
@@ -291,18 +342,27 @@ async fn supervise(
     drop(services);
     drop(bus);
     if interrupted {
-        bail!("interrupted (Ctrl-C); every process was stopped and the run's shared memory removed");
+        bail!(
+            "interrupted (Ctrl-C); every process was stopped and the run's shared memory removed"
+        );
     }
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    let summary: Option<WorldSummary> = std::fs::read(&world_out).ok().and_then(|b| serde_json::from_slice(&b).ok());
-    let sched_summary: Option<SchedulerSummary> = std::fs::read(&sched_out)
+    let summary: Option<WorldSummary> = std::fs::read(&world_out)
         .ok()
-        .and_then(|b| bincode::serde::decode_from_slice(&b, bincode::config::standard()).ok().map(|(s, _)| s));
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let sched_summary: Option<SchedulerSummary> = std::fs::read(&sched_out).ok().and_then(|b| {
+        bincode::serde::decode_from_slice(&b, bincode::config::standard())
+            .ok()
+            .map(|(s, _)| s)
+    });
     let Some(summary) = summary else {
         if timed_out {
             bail!("the run did not finish within {:?}", opts.wall_limit);
         }
-        bail!("the world-server ended without a summary ({:?})", world_status);
+        bail!(
+            "the world-server ended without a summary ({:?})",
+            world_status
+        );
     };
     let sched_summary = sched_summary.unwrap_or(SchedulerSummary {
         events: Vec::new(),
@@ -328,7 +388,10 @@ async fn supervise(
         outcome,
         reason: summary.reason.clone(),
         runtime: "multi-process".into(),
-        scheduler: serde_json::to_value(scn.policy).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+        scheduler: serde_json::to_value(scn.policy)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default(),
         seed: scn.seed,
         robots: n,
         collisions: summary.collisions,
@@ -346,15 +409,25 @@ async fn supervise(
             .positions
             .iter()
             .zip(&summary.teams)
-            .map(|(p, t)| FinalRobot { at: [p.x, p.y], team: *t })
+            .map(|(p, t)| FinalRobot {
+                at: [p.x, p.y],
+                team: *t,
+            })
             .collect(),
     };
     if summary.refused_moves > 0 {
-        warn!(refused = summary.refused_moves, "the world-server refused moves");
+        warn!(
+            refused = summary.refused_moves,
+            "the world-server refused moves"
+        );
     }
     Ok(MultiResult {
         report,
         processes: figures,
-        log: RunLog { scenario: scn.clone(), runtime: "multi-process".into(), events: sched_summary.events },
+        log: RunLog {
+            scenario: scn.clone(),
+            runtime: "multi-process".into(),
+            events: sched_summary.events,
+        },
     })
 }

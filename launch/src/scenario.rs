@@ -55,10 +55,39 @@ pub struct SchedulerSection {
     /// Multi-process runs: delay injected before each Look, e.g.
     /// `{ dist = "uniform", min_us = 0, max_us = 200 }` or `{ dist = "exponential", mean_us = 100 }`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub look_delay: Option<Delay>,
+    pub look_delay: Option<DelayEntry>,
     /// Multi-process runs: delay injected before each computed move lands.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub land_delay: Option<Delay>,
+    pub land_delay: Option<DelayEntry>,
+}
+
+/// A delay distribution as written in a scenario file.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "dist", rename_all = "lowercase", deny_unknown_fields)]
+pub enum DelayEntry {
+    Zero,
+    Uniform { min_us: u64, max_us: u64 },
+    Exponential { mean_us: u64 },
+}
+
+impl From<DelayEntry> for Delay {
+    fn from(d: DelayEntry) -> Delay {
+        match d {
+            DelayEntry::Zero => Delay::Zero,
+            DelayEntry::Uniform { min_us, max_us } => Delay::Uniform { min_us, max_us },
+            DelayEntry::Exponential { mean_us } => Delay::Exponential { mean_us },
+        }
+    }
+}
+
+impl From<Delay> for DelayEntry {
+    fn from(d: Delay) -> DelayEntry {
+        match d {
+            Delay::Zero => DelayEntry::Zero,
+            Delay::Uniform { min_us, max_us } => DelayEntry::Uniform { min_us, max_us },
+            Delay::Exponential { mean_us } => DelayEntry::Exponential { mean_us },
+        }
+    }
 }
 
 impl Default for SchedulerSection {
@@ -128,7 +157,10 @@ impl Scenario {
             if !in_range(r.at) {
                 return Err(bad(
                     format!("robots[{i}].at"),
-                    format!("{:?} is out of range: coordinates must lie in [-{MAX_COORD}, {MAX_COORD}]", r.at),
+                    format!(
+                        "{:?} is out of range: coordinates must lie in [-{MAX_COORD}, {MAX_COORD}]",
+                        r.at
+                    ),
                 ));
             }
         }
@@ -140,16 +172,27 @@ impl Scenario {
                 ));
             }
         }
-        let positions: Vec<Point> = file.robots.iter().map(|r| Point::new(r.at[0], r.at[1])).collect();
+        let positions: Vec<Point> = file
+            .robots
+            .iter()
+            .map(|r| Point::new(r.at[0], r.at[1]))
+            .collect();
         let teams: Vec<Team> = file.robots.iter().map(|r| r.team).collect();
-        let pattern: Vec<Point> = file.pattern.points.iter().map(|p| Point::new(p[0], p[1])).collect();
+        let pattern: Vec<Point> = file
+            .pattern
+            .points
+            .iter()
+            .map(|p| Point::new(p[0], p[1]))
+            .collect();
 
         let mut seen = std::collections::HashMap::new();
         for (i, p) in positions.iter().enumerate() {
             if let Some(j) = seen.insert(*p, i) {
                 return Err(bad(
                     format!("robots[{i}].at"),
-                    format!("{p} is also the start of robots[{j}]: start positions must be distinct"),
+                    format!(
+                        "{p} is also the start of robots[{j}]: start positions must be distinct"
+                    ),
                 ));
             }
         }
@@ -163,7 +206,10 @@ impl Scenario {
             }
         }
         if pattern.is_empty() {
-            return Err(bad("pattern.points".into(), "the pattern needs at least one point".into()));
+            return Err(bad(
+                "pattern.points".into(),
+                "the pattern needs at least one point".into(),
+            ));
         }
         let apf = teams.iter().filter(|t| **t == Team::Apf).count();
         let gather = teams.len() - apf;
@@ -196,8 +242,8 @@ impl Scenario {
                 ),
             ));
         }
-        let plan = PatternPlan::new(&pattern)
-            .map_err(|e| bad("pattern.points".into(), e.to_string()))?;
+        let plan =
+            PatternPlan::new(&pattern).map_err(|e| bad("pattern.points".into(), e.to_string()))?;
         if let Some(why) = mid_run_reason(&positions, &plan) {
             return Err(bad(
                 "robots".into(),
@@ -211,8 +257,11 @@ impl Scenario {
                 format!("{ssync_probability} is not in (0, 1]"),
             ));
         }
-        for (field, d) in [("scheduler.look_delay", &file.scheduler.look_delay), ("scheduler.land_delay", &file.scheduler.land_delay)] {
-            if let Some(p) = d.as_ref().and_then(|d| d.problem()) {
+        for (field, d) in [
+            ("scheduler.look_delay", &file.scheduler.look_delay),
+            ("scheduler.land_delay", &file.scheduler.land_delay),
+        ] {
+            if let Some(p) = d.map(Delay::from).and_then(|d| d.problem()) {
                 return Err(bad(field.into(), p));
             }
         }
@@ -227,8 +276,8 @@ impl Scenario {
             pattern,
             positions,
             teams,
-            look_delay: file.scheduler.look_delay.unwrap_or(DEFAULT_LOOK),
-            land_delay: file.scheduler.land_delay.unwrap_or(DEFAULT_LAND),
+            look_delay: file.scheduler.look_delay.map_or(DEFAULT_LOOK, Delay::from),
+            land_delay: file.scheduler.land_delay.map_or(DEFAULT_LAND, Delay::from),
         })
     }
 
@@ -240,8 +289,8 @@ impl Scenario {
             scheduler: SchedulerSection {
                 kind: self.policy,
                 ssync_probability: (self.policy == Policy::Ssync).then_some(self.ssync_probability),
-                look_delay: (self.look_delay != DEFAULT_LOOK).then_some(self.look_delay),
-                land_delay: (self.land_delay != DEFAULT_LAND).then_some(self.land_delay),
+                look_delay: (self.look_delay != DEFAULT_LOOK).then_some(self.look_delay.into()),
+                land_delay: (self.land_delay != DEFAULT_LAND).then_some(self.land_delay.into()),
             },
             pattern: PatternSection {
                 points: self.pattern.iter().map(|p| [p.x, p.y]).collect(),
@@ -250,7 +299,10 @@ impl Scenario {
                 .positions
                 .iter()
                 .zip(&self.teams)
-                .map(|(p, t)| RobotEntry { at: [p.x, p.y], team: *t })
+                .map(|(p, t)| RobotEntry {
+                    at: [p.x, p.y],
+                    team: *t,
+                })
                 .collect(),
         }
     }
@@ -332,7 +384,9 @@ team = "apf"
     fn team_sizes() {
         let e = err(&GOOD.replace("[[0, 0], [2, 0]]", "[[0, 0]]"));
         assert!(e.contains("APF team has 2") && e.contains("1 point"), "{e}");
-        let two_gather = GOOD.replacen("team = \"gather\"", "team = \"apf\"", 1).replace("[[0, 0], [2, 0]]", "[[0, 0], [2, 0], [5, 5]]");
+        let two_gather = GOOD
+            .replacen("team = \"gather\"", "team = \"apf\"", 1)
+            .replace("[[0, 0], [2, 0]]", "[[0, 0], [2, 0], [5, 5]]");
         let e = err(&two_gather);
         assert!(e.contains("at least 3") && e.contains("|T_g| > 2"), "{e}");
     }
@@ -346,7 +400,10 @@ team = "apf"
             .replace("at = [0, 5]", "at = [2, 2]")
             .replace("at = [4, 4]", "at = [1, 1]");
         let e = err(&sym);
-        assert!(e.contains("symmetric") && (e.contains("rotation") || e.contains("reflection")), "{e}");
+        assert!(
+            e.contains("symmetric") && (e.contains("rotation") || e.contains("reflection")),
+            "{e}"
+        );
     }
 
     #[test]
@@ -378,8 +435,14 @@ team = "apf"
     #[test]
     fn out_of_range_and_bad_probability() {
         let e = err(&GOOD.replace("at = [4, 4]", "at = [4, 4000000]"));
-        assert!(e.contains("robots[4].at") && e.contains("out of range"), "{e}");
-        let e = err(&GOOD.replace("kind = \"async\"", "kind = \"ssync\"\nssync_probability = 1.5"));
+        assert!(
+            e.contains("robots[4].at") && e.contains("out of range"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace(
+            "kind = \"async\"",
+            "kind = \"ssync\"\nssync_probability = 1.5",
+        ));
         assert!(e.contains("ssync_probability"), "{e}");
         let e = err(&GOOD.replace("kind = \"async\"", "kind = \"bogus\""));
         assert!(e.contains("bogus"), "{e}");

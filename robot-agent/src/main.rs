@@ -26,7 +26,9 @@ fn parse_pattern(s: &str) -> anyhow::Result<Vec<Point>> {
     s.split(';')
         .filter(|p| !p.is_empty())
         .map(|p| {
-            let (x, y) = p.split_once(',').with_context(|| format!("pattern point {p:?} is not x,y"))?;
+            let (x, y) = p
+                .split_once(',')
+                .with_context(|| format!("pattern point {p:?} is not x,y"))?;
             Ok(Point::new(x.trim().parse()?, y.trim().parse()?))
         })
         .collect()

@@ -26,12 +26,17 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
     let bus = Bus::new(&domain, Role::Agent(setup.slot), setup.robots)?;
     let ports = bus.agent_ports(setup.slot)?;
     let pid = std::process::id();
-    send(
-        &ports.moves,
-        MoveMsg { slot: setup.slot, pid, kind: MOVE_KIND_HELLO, ..Default::default() },
-    )?;
+    let hello = MoveMsg {
+        slot: setup.slot,
+        pid,
+        kind: MOVE_KIND_HELLO,
+        ..Default::default()
+    };
+    send(&ports.moves, hello)?;
     notify(&ports.world)?;
     debug!(slot = setup.slot, "connected");
+    // A hello sent before the world-server subscribed is lost: repeat it until activated.
+    let mut activated_once = false;
     let mut cells: Vec<Cell> = Vec::new();
     let mut header = SnapshotHeader::default();
     let mut have_snapshot = false;
@@ -49,12 +54,25 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
             return Ok(());
         }
         let mut activation = None;
-        while let Some(s) = ports.activation.receive().map_err(|e| anyhow::anyhow!("activation: {e:?}"))? {
+        while let Some(s) = ports
+            .activation
+            .receive()
+            .map_err(|e| anyhow::anyhow!("activation: {e:?}"))?
+        {
             activation = Some(*s.payload());
+        }
+        if activation.is_some() {
+            activated_once = true;
+        } else if !activated_once {
+            send(&ports.moves, hello)?;
+            notify(&ports.world)?;
         }
         let (Some(act), true) = (activation, have_snapshot) else {
             if activation.is_some() {
-                debug!(slot = setup.slot, "activated before the first snapshot arrived");
+                debug!(
+                    slot = setup.slot,
+                    "activated before the first snapshot arrived"
+                );
             }
             continue;
         };
@@ -63,18 +81,30 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
             header = h;
         }
         let occ = header.occupied as usize;
-        let me = cells.get(occ + setup.slot as usize).map(|c| Point::new(c.x, c.y));
+        let me = cells
+            .get(occ + setup.slot as usize)
+            .map(|c| Point::new(c.x, c.y));
         let Some(me) = me else {
-            debug!(slot = setup.slot, cells = cells.len(), occ, "snapshot lacks this robot's slot");
+            debug!(
+                slot = setup.slot,
+                cells = cells.len(),
+                occ,
+                "snapshot lacks this robot's slot"
+            );
             continue;
         };
         let view: Vec<Occupied> = cells[..occ.min(cells.len())]
             .iter()
-            .map(|c| Occupied { at: Point::new(c.x, c.y), count: c.count })
+            .map(|c| Occupied {
+                at: Point::new(c.x, c.y),
+                count: c.count,
+            })
             .collect();
         let frame = Iso::from_index(act.frame).unwrap_or(Iso::IDENTITY);
         let compute_start_ns = monotonic_ns();
-        let Some(a) = activate(&robogram, &view, me, frame, setup.team) else { continue };
+        let Some(a) = activate(&robogram, &view, me, frame, setup.team) else {
+            continue;
+        };
         let compute_end_ns = monotonic_ns();
         debug!(slot = setup.slot, seq = act.seq, version = header.version, mv = %a.world_move, stage = ?a.decision.stage, "computed");
         send(

@@ -3,8 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Externally tagged so that bincode run logs can carry it; scenario files use their own
+/// `{ dist = "..." }` form and convert.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "dist", rename_all = "lowercase", deny_unknown_fields)]
+#[serde(rename_all = "lowercase")]
 pub enum Delay {
     /// No injected delay.
     Zero,
@@ -33,8 +35,12 @@ impl Delay {
             Delay::Uniform { min_us, max_us } if min_us > max_us => {
                 Some(format!("min_us {min_us} is larger than max_us {max_us}"))
             }
-            Delay::Uniform { max_us, .. } if max_us > 60_000_000 => Some("max_us above 60 s".into()),
-            Delay::Exponential { mean_us } if mean_us > 10_000_000 => Some("mean_us above 10 s".into()),
+            Delay::Uniform { max_us, .. } if max_us > 60_000_000 => {
+                Some("max_us above 60 s".into())
+            }
+            Delay::Exponential { mean_us } if mean_us > 10_000_000 => {
+                Some("mean_us above 10 s".into())
+            }
             _ => None,
         }
     }
@@ -42,7 +48,10 @@ impl Delay {
 
 /// The default delays: short enough that a 40-robot ASYNC run ends in seconds, long and random
 /// enough that Looks and landings interleave (moves land on stale Looks).
-pub const DEFAULT_LOOK: Delay = Delay::Uniform { min_us: 0, max_us: 200 };
+pub const DEFAULT_LOOK: Delay = Delay::Uniform {
+    min_us: 0,
+    max_us: 200,
+};
 pub const DEFAULT_LAND: Delay = Delay::Exponential { mean_us: 150 };
 
 #[cfg(test)]
@@ -51,14 +60,25 @@ mod tests {
 
     #[test]
     fn draws_stay_in_range() {
-        let d = Delay::Uniform { min_us: 10, max_us: 20 };
+        let d = Delay::Uniform {
+            min_us: 10,
+            max_us: 20,
+        };
         for i in 0..100 {
             let v = d.sample_us(i as f64 / 100.0);
             assert!((10..=20).contains(&v));
         }
         let e = Delay::Exponential { mean_us: 100 };
-        let mean: f64 = (0..10_000).map(|i| e.sample_us((i as f64 + 0.5) / 10_000.0) as f64).sum::<f64>() / 10_000.0;
+        let mean: f64 = (0..10_000)
+            .map(|i| e.sample_us((i as f64 + 0.5) / 10_000.0) as f64)
+            .sum::<f64>()
+            / 10_000.0;
         assert!((mean - 100.0).abs() < 5.0, "{mean}");
-        assert!(Delay::Uniform { min_us: 5, max_us: 1 }.problem().is_some());
+        assert!(Delay::Uniform {
+            min_us: 5,
+            max_us: 1
+        }
+        .problem()
+        .is_some());
     }
 }

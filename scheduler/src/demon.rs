@@ -227,10 +227,15 @@ mod tests {
         let mut landed_0 = false;
         for _ in 0..100 {
             match d.next(&phases, &cycles) {
-                Step::Look { robot, .. } => phases[robot as usize] = RobotPhase::Pending { step: false },
+                Step::Look { robot, .. } => {
+                    phases[robot as usize] = RobotPhase::Pending { step: false }
+                }
                 Step::Land { robot } => {
                     if robot == 0 {
-                        assert!(cycles[1] >= 1 && cycles[2] >= 1, "landed before others cycled");
+                        assert!(
+                            cycles[1] >= 1 && cycles[2] >= 1,
+                            "landed before others cycled"
+                        );
                         landed_0 = true;
                         break;
                     }

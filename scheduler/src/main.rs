@@ -22,8 +22,10 @@ fn main() -> anyhow::Result<()> {
         .init();
     let args = Args::parse();
     let _span = tracing::info_span!("scheduler").entered();
-    let text = std::fs::read_to_string(&args.setup).with_context(|| format!("reading {}", args.setup.display()))?;
-    let setup: SchedulerSetup = serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
+    let text = std::fs::read_to_string(&args.setup)
+        .with_context(|| format!("reading {}", args.setup.display()))?;
+    let setup: SchedulerSetup =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
     let summary = serve(&setup)?;
     let bytes = bincode::serde::encode_to_vec(&summary, bincode::config::standard())?;
     let tmp = args.summary.with_extension("partial");

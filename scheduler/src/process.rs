@@ -75,10 +75,16 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     while !connected {
         wait(&ports.inbox, Duration::from_millis(50))?;
         drain(&ports.inbox)?;
-        while let Some(s) = ports.notes.receive().map_err(|e| anyhow::anyhow!("notes: {e:?}"))? {
+        while let Some(s) = ports
+            .notes
+            .receive()
+            .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?
+        {
             match s.payload().kind {
                 NOTE_ALL_CONNECTED => connected = true,
-                NOTE_FINISHED => anyhow::bail!("the world-server ended the run before all agents connected"),
+                NOTE_FINISHED => {
+                    anyhow::bail!("the world-server ended the run before all agents connected")
+                }
                 _ => {}
             }
         }
@@ -90,7 +96,11 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
 
     loop {
         // 1. Decide: ask the demon while someone can be chosen.
-        if round.is_none() && timers.iter().all(|t| !matches!(t.0 .2, Timer::Round { .. })) {
+        if round.is_none()
+            && timers
+                .iter()
+                .all(|t| !matches!(t.0 .2, Timer::Round { .. }))
+        {
             loop {
                 let step = demon.next(&phases, &cycles_done);
                 let now = monotonic_ns();
@@ -101,14 +111,28 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         look_us += d;
                         phases[robot as usize] = RobotPhase::Busy;
                         timer_id += 1;
-                        timers.push(Reverse((now + d * 1000, timer_id, Timer::Activate { robot, frame: frame.index() })));
+                        timers.push(Reverse((
+                            now + d * 1000,
+                            timer_id,
+                            Timer::Activate {
+                                robot,
+                                frame: frame.index(),
+                            },
+                        )));
                     }
                     Step::Land { robot } => {
                         let d = setup.land_delay.sample_us(demon.unit());
                         land_us += d;
                         phases[robot as usize] = RobotPhase::Busy;
                         timer_id += 1;
-                        timers.push(Reverse((now + d * 1000, timer_id, Timer::Land { robots: vec![robot], delay_us: d })));
+                        timers.push(Reverse((
+                            now + d * 1000,
+                            timer_id,
+                            Timer::Land {
+                                robots: vec![robot],
+                                delay_us: d,
+                            },
+                        )));
                     }
                     Step::Round { robots } => {
                         let d = setup.look_delay.sample_us(demon.unit());
@@ -127,7 +151,9 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
         // 2. Fire due timers.
         let now = monotonic_ns();
         while timers.peek().is_some_and(|t| t.0 .0 <= now) {
-            let Some(Reverse((_, _, timer))) = timers.pop() else { break };
+            let Some(Reverse((_, _, timer))) = timers.pop() else {
+                break;
+            };
             match timer {
                 Timer::Activate { robot, frame } => {
                     activate(&ports, robot, frame, &mut seq, false)?;
@@ -145,9 +171,20 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                 Timer::Land { robots, delay_us } => {
                     let entries: Vec<LandEntry> = robots
                         .iter()
-                        .map(|&r| LandEntry { slot: r, _pad: 0, seq: seq[r as usize] })
+                        .map(|&r| LandEntry {
+                            slot: r,
+                            _pad: 0,
+                            seq: seq[r as usize],
+                        })
                         .collect();
-                    publish_land(&ports.land, LandHeader { sent_ns: monotonic_ns(), injected_delay_us: delay_us }, &entries)?;
+                    publish_land(
+                        &ports.land,
+                        LandHeader {
+                            sent_ns: monotonic_ns(),
+                            injected_delay_us: delay_us,
+                        },
+                        &entries,
+                    )?;
                     notify(&ports.world)?;
                 }
             }
@@ -158,19 +195,29 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
         for r in 0..n {
             let (at, frame) = outstanding[r];
             if at != 0 && now - at > RESEND_NS {
-                debug!(slot = r, seq = seq[r], "re-sending an unanswered activation");
+                debug!(
+                    slot = r,
+                    seq = seq[r],
+                    "re-sending an unanswered activation"
+                );
                 activate(&ports, r as u32, frame, &mut seq, true)?;
                 outstanding[r].0 = now;
             }
         }
         // 3. Wait for the world (or the next timer) and take in its notes.
         let next_due = timers.peek().map(|t| t.0 .0.saturating_sub(monotonic_ns()));
-        let timeout = next_due.map_or(Duration::from_millis(50), |ns| Duration::from_nanos(ns.min(50_000_000)));
+        let timeout = next_due.map_or(Duration::from_millis(50), |ns| {
+            Duration::from_nanos(ns.min(50_000_000))
+        });
         if timeout > Duration::from_micros(20) {
             wait(&ports.inbox, timeout)?;
         }
         drain(&ports.inbox)?;
-        while let Some(s) = ports.notes.receive().map_err(|e| anyhow::anyhow!("notes: {e:?}"))? {
+        while let Some(s) = ports
+            .notes
+            .receive()
+            .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?
+        {
             let note = *s.payload();
             let r = note.slot as usize;
             match note.kind {
@@ -178,7 +225,10 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     outstanding[r].0 = 0;
                     let mv = Move::from_code(note.dir).unwrap_or(Move::Stay);
                     events.push(ScheduleEvent::Look {
-                        cycle: Cycle { robot: note.slot, seq: note.seq },
+                        cycle: Cycle {
+                            robot: note.slot,
+                            seq: note.seq,
+                        },
                         frame: note.frame,
                         version: note.seen_version,
                         world_move: mv,
@@ -189,14 +239,26 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                             let d = setup.land_delay.sample_us(demon.unit());
                             land_us += d;
                             timer_id += 1;
-                            timers.push(Reverse((monotonic_ns() + d * 1000, timer_id, Timer::Land { robots: robots.clone(), delay_us: d })));
+                            timers.push(Reverse((
+                                monotonic_ns() + d * 1000,
+                                timer_id,
+                                Timer::Land {
+                                    robots: robots.clone(),
+                                    delay_us: d,
+                                },
+                            )));
                         }
                     } else {
-                        phases[r] = RobotPhase::Pending { step: !mv.is_stay() };
+                        phases[r] = RobotPhase::Pending {
+                            step: !mv.is_stay(),
+                        };
                     }
                 }
                 NOTE_APPLIED if r < n => {
-                    landing.push(Cycle { robot: note.slot, seq: note.seq });
+                    landing.push(Cycle {
+                        robot: note.slot,
+                        seq: note.seq,
+                    });
                     phases[r] = RobotPhase::Idle;
                     cycles_done[r] += 1;
                     if note.last_of_batch == 1 {
@@ -205,7 +267,10 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                             version_after: note.version,
                             fingerprint: note.fingerprint,
                         });
-                        if round.as_ref().is_some_and(|(robots, _)| robots.contains(&note.slot)) {
+                        if round
+                            .as_ref()
+                            .is_some_and(|(robots, _)| robots.contains(&note.slot))
+                        {
                             round = None;
                         }
                     }
@@ -230,12 +295,26 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     }
 }
 
-fn activate(ports: &transport::SchedulerPorts, robot: u32, frame: u8, seq: &mut [u64], again: bool) -> anyhow::Result<()> {
+fn activate(
+    ports: &transport::SchedulerPorts,
+    robot: u32,
+    frame: u8,
+    seq: &mut [u64],
+    again: bool,
+) -> anyhow::Result<()> {
     let r = robot as usize;
     if !again {
         seq[r] += 1;
     }
-    send(&ports.activate[r], Activation { seq: seq[r], sent_ns: monotonic_ns(), frame, _pad: [0; 7] })?;
+    send(
+        &ports.activate[r],
+        Activation {
+            seq: seq[r],
+            sent_ns: monotonic_ns(),
+            frame,
+            _pad: [0; 7],
+        },
+    )?;
     notify(&ports.wake[r])?;
     Ok(())
 }

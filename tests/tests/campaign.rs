@@ -43,12 +43,18 @@ fn check(spec: GenSpec) -> Result<(), TestCaseError> {
         check_unique_mover: true,
         record_log: false,
     };
-    let r = run_in_process(&scn, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?.report;
+    let r = run_in_process(&scn, &opts)
+        .map_err(|e| TestCaseError::fail(e.to_string()))?
+        .report;
     let toml = toml::to_string(&scn.to_file()).unwrap_or_default();
     prop_assert_eq!(r.outcome, Outcome::Success, "{}\n{}", r.reason, toml);
     prop_assert_eq!(r.collisions, 0);
     prop_assert!(r.max_multiplicity_points <= 1, "{}", toml);
-    prop_assert!(r.max_enabled.unwrap_or(0) <= 1, "two robots enabled\n{}", toml);
+    prop_assert!(
+        r.max_enabled.unwrap_or(0) <= 1,
+        "two robots enabled\n{}",
+        toml
+    );
     prop_assert_eq!(r.irregular_decisions, 0, "{}", toml);
     Ok(())
 }

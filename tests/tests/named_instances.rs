@@ -14,7 +14,13 @@ fn pts(v: &[(i64, i64)]) -> Vec<Point> {
     v.iter().map(|&p| Point::from(p)).collect()
 }
 
-fn scenario(start: &[(i64, i64)], teams: &[Team], pattern: &[(i64, i64)], policy: Policy, seed: u64) -> Scenario {
+fn scenario(
+    start: &[(i64, i64)],
+    teams: &[Team],
+    pattern: &[(i64, i64)],
+    policy: Policy,
+    seed: u64,
+) -> Scenario {
     Scenario {
         seed,
         policy,
@@ -33,15 +39,35 @@ fn scenario(start: &[(i64, i64)], teams: &[Team], pattern: &[(i64, i64)], policy
 fn succeeds_everywhere(start: &[(i64, i64)], teams: &[Team], pattern: &[(i64, i64)]) {
     let file = scenario(start, teams, pattern, Policy::Async, 0).to_file();
     let valid = Scenario::validate(file, Path::new("named")).unwrap_or_else(|e| panic!("{e}"));
-    for policy in [Policy::Fsync, Policy::Ssync, Policy::Async, Policy::AsyncAdversarial] {
+    for policy in [
+        Policy::Fsync,
+        Policy::Ssync,
+        Policy::Async,
+        Policy::AsyncAdversarial,
+    ] {
         for seed in 0..6 {
-            let scn = Scenario { policy, seed, ..valid.clone() };
-            let opts = SimOptions { check_unique_mover: true, record_log: false };
+            let scn = Scenario {
+                policy,
+                seed,
+                ..valid.clone()
+            };
+            let opts = SimOptions {
+                check_unique_mover: true,
+                record_log: false,
+            };
             let r = run_in_process(&scn, &opts).unwrap().report;
-            assert_eq!(r.outcome, Outcome::Success, "{policy:?} seed {seed}: {}", r.reason);
+            assert_eq!(
+                r.outcome,
+                Outcome::Success,
+                "{policy:?} seed {seed}: {}",
+                r.reason
+            );
             assert_eq!(r.collisions, 0);
             assert!(r.max_multiplicity_points <= 1);
-            assert!(r.max_enabled.unwrap_or(0) <= 1, "{policy:?} seed {seed}: two movers");
+            assert!(
+                r.max_enabled.unwrap_or(0) <= 1,
+                "{policy:?} seed {seed}: two movers"
+            );
             assert_eq!(r.irregular_decisions, 0);
         }
     }
@@ -57,12 +83,21 @@ fn decisions(config: &[(i64, i64)], teams: &[Team], pattern: &[(i64, i64)]) -> V
         .map(|(&me, &team)| {
             let per_frame: Vec<(Stage, Move)> = Iso::all()
                 .map(|f| {
-                    let cells = cfg.iter().map(|&p| LookCell { at: f.apply(p.sub(me)), multiple: false }).collect();
+                    let cells = cfg
+                        .iter()
+                        .map(|&p| LookCell {
+                            at: f.apply(p.sub(me)),
+                            multiple: false,
+                        })
+                        .collect();
                     let d = decide(&Look::new(cells).unwrap(), team, &plan);
                     (d.stage, f.inverse().apply_move(d.mv))
                 })
                 .collect();
-            assert!(per_frame.windows(2).all(|w| w[0] == w[1]), "frames disagree at {me}: {per_frame:?}");
+            assert!(
+                per_frame.windows(2).all(|w| w[0] == w[1]),
+                "frames disagree at {me}: {per_frame:?}"
+            );
             per_frame[0]
         })
         .collect()
@@ -76,7 +111,11 @@ fn single_mover(ds: &[(Stage, Move)]) -> (usize, Move) {
 
 #[test]
 fn t01_baseline() {
-    succeeds_everywhere(&[(0, 0), (3, 1), (1, 4), (5, 2), (2, 6), (6, 5)], &[G, A, G, A, G, G], &[(0, 0), (1, 1)]);
+    succeeds_everywhere(
+        &[(0, 0), (3, 1), (1, 4), (5, 2), (2, 6), (6, 5)],
+        &[G, A, G, A, G, G],
+        &[(0, 0), (1, 1)],
+    );
 }
 
 #[test]
@@ -89,7 +128,11 @@ fn stage1_tail_climbs_alone() {
 #[test]
 fn t02_thresholds_are_inequalities() {
     // n + 2 = 9 and 2(M + 2) = 10 differ: with the paper's equalities Stage 1 never ends.
-    succeeds_everywhere(&[(0, 0), (2, 1), (4, 0), (6, 2), (7, 1)], &[G, G, A, G, A], &[(0, 0), (1, 3)]);
+    succeeds_everywhere(
+        &[(0, 0), (2, 1), (4, 0), (6, 2), (7, 1)],
+        &[G, G, A, G, A],
+        &[(0, 0), (1, 3)],
+    );
 }
 
 #[test]
@@ -102,7 +145,20 @@ fn stage2_head_walks_left() {
 
 #[test]
 fn t03_single_point_pattern_long_line() {
-    succeeds_everywhere(&[(0, 0), (1, 2), (3, 1), (4, 4), (6, 0), (2, 5), (5, 3), (7, 2)], &[G, G, G, G, A, G, G, G], &[(3, 3)]);
+    succeeds_everywhere(
+        &[
+            (0, 0),
+            (1, 2),
+            (3, 1),
+            (4, 4),
+            (6, 0),
+            (2, 5),
+            (5, 3),
+            (7, 2),
+        ],
+        &[G, G, G, G, A, G, G, G],
+        &[(3, 3)],
+    );
 }
 
 #[test]
@@ -115,12 +171,20 @@ fn t04_t05_line_starts() {
 
 #[test]
 fn t06_square_enclosing_rectangle() {
-    succeeds_everywhere(&[(0, 0), (3, 0), (1, 1), (0, 3), (3, 2)], &[G, A, G, G, A], &[(0, 0), (0, 1)]);
+    succeeds_everywhere(
+        &[(0, 0), (3, 0), (1, 1), (0, 3), (3, 2)],
+        &[G, A, G, G, A],
+        &[(0, 0), (0, 1)],
+    );
 }
 
 #[test]
 fn t07_wide_start_rotates_to_tall() {
-    succeeds_everywhere(&[(0, 0), (9, 1), (4, 0), (2, 1), (7, 0)], &[G, G, A, G, G], &[(0, 0)]);
+    succeeds_everywhere(
+        &[(0, 0), (9, 1), (4, 0), (2, 1), (7, 0)],
+        &[G, G, A, G, G],
+        &[(0, 0)],
+    );
 }
 
 #[test]
@@ -132,7 +196,11 @@ fn t08_p10_tail_avoids_the_mirror_axis() {
     assert!(ds.iter().all(|d| d.0 == Stage::TailSide), "{ds:?}");
     let (who, mv) = single_mover(&ds);
     assert_eq!(who, 4);
-    assert_eq!(Point::new(0, 5).step(mv), Point::new(-1, 5), "the tail must go left, away from the axis");
+    assert_eq!(
+        Point::new(0, 5).step(mv),
+        Point::new(-1, 5),
+        "the tail must go left, away from the axis"
+    );
     succeeds_everywhere(&cfg, &[G, G, A, G, G], &[(0, 0)]);
 }
 
@@ -165,8 +233,16 @@ fn stage5_line_plus_one_marker() {
 
 #[test]
 fn t09_lp1_with_r_near_the_left_end() {
-    succeeds_everywhere(&[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (1, 3)], &[A, G, G, A, G, G], &[(0, 0), (1, 0)]);
-    succeeds_everywhere(&[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (1, 3)], &[G, G, G, A, G, A], &[(0, 0), (1, 0)]);
+    succeeds_everywhere(
+        &[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (1, 3)],
+        &[A, G, G, A, G, G],
+        &[(0, 0), (1, 0)],
+    );
+    succeeds_everywhere(
+        &[(0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (1, 3)],
+        &[G, G, G, A, G, A],
+        &[(0, 0), (1, 0)],
+    );
 }
 
 #[test]
@@ -189,34 +265,94 @@ fn stage6_dispatch_and_transit_have_one_mover() {
 
 #[test]
 fn t13_column_pattern() {
-    succeeds_everywhere(&[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2), (3, 6)], &[G, A, G, A, G, A, G], &[(0, 0), (0, 1), (0, 2)]);
+    succeeds_everywhere(
+        &[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2), (3, 6)],
+        &[G, A, G, A, G, A, G],
+        &[(0, 0), (0, 1), (0, 2)],
+    );
 }
 
 #[test]
 fn t14_horizontal_line_pattern() {
-    succeeds_everywhere(&[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2), (3, 6), (7, 5)], &[G, A, G, A, G, A, G, A], &[(0, 0), (1, 0), (2, 0), (4, 0)]);
+    succeeds_everywhere(
+        &[
+            (0, 0),
+            (2, 1),
+            (5, 0),
+            (1, 3),
+            (4, 4),
+            (6, 2),
+            (3, 6),
+            (7, 5),
+        ],
+        &[G, A, G, A, G, A, G, A],
+        &[(0, 0), (1, 0), (2, 0), (4, 0)],
+    );
 }
 
 #[test]
 fn t15_symmetric_patterns_normalise_uniquely() {
-    succeeds_everywhere(&[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2), (3, 6), (7, 5)], &[G, A, G, A, G, A, G, A], &[(0, 0), (1, 0), (0, 1), (1, 1)]);
-    succeeds_everywhere(&[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2), (3, 6), (7, 5), (8, 1)], &[G, A, G, A, G, A, G, A, A], &[(1, 0), (0, 1), (1, 1), (2, 1), (1, 2)]);
+    succeeds_everywhere(
+        &[
+            (0, 0),
+            (2, 1),
+            (5, 0),
+            (1, 3),
+            (4, 4),
+            (6, 2),
+            (3, 6),
+            (7, 5),
+        ],
+        &[G, A, G, A, G, A, G, A],
+        &[(0, 0), (1, 0), (0, 1), (1, 1)],
+    );
+    succeeds_everywhere(
+        &[
+            (0, 0),
+            (2, 1),
+            (5, 0),
+            (1, 3),
+            (4, 4),
+            (6, 2),
+            (3, 6),
+            (7, 5),
+            (8, 1),
+        ],
+        &[G, A, G, A, G, A, G, A, A],
+        &[(1, 0), (0, 1), (1, 1), (2, 1), (1, 2)],
+    );
 }
 
 #[test]
 fn t16_pattern_with_empty_rows() {
-    succeeds_everywhere(&[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2)], &[G, A, G, A, G, A], &[(0, 0), (0, 3), (1, 3)]);
+    succeeds_everywhere(
+        &[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2)],
+        &[G, A, G, A, G, A],
+        &[(0, 0), (0, 3), (1, 3)],
+    );
 }
 
 #[test]
 fn t17_wide_pattern_keeps_the_lane_off_the_tail_column() {
-    succeeds_everywhere(&[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2), (3, 5)], &[G, A, G, A, G, A, G], &[(0, 0), (2, 0), (1, 2)]);
+    succeeds_everywhere(
+        &[(0, 0), (2, 1), (5, 0), (1, 3), (4, 4), (6, 2), (3, 5)],
+        &[G, A, G, A, G, A, G],
+        &[(0, 0), (2, 0), (1, 2)],
+    );
 }
 
 #[test]
 fn t19_scale() {
     let scn = launch::generate::generate(&launch::generate::GenSpec::new(30, 12, 7)).unwrap();
-    let r = run_in_process(&scn, &SimOptions { check_unique_mover: true, record_log: false }).unwrap().report;
+    let r = run_in_process(
+        &scn,
+        &SimOptions {
+            check_unique_mover: true,
+            record_log: false,
+        },
+    )
+    .unwrap()
+    .report;
     assert_eq!(r.outcome, Outcome::Success, "{}", r.reason);
     assert!(r.max_enabled.unwrap_or(0) <= 1);
 }
@@ -225,8 +361,17 @@ fn t19_scale() {
 
 #[test]
 fn two_gather_robots_livelock_or_stick() {
-    let scn = scenario(&[(3, 0), (3, 3), (0, 1), (4, 2)], &[A, A, G, G], &[(0, 1), (1, 3)], Policy::Async, 1);
-    assert!(Scenario::validate(scn.to_file(), Path::new("neg")).is_err(), "validation must refuse |T_g| = 2");
+    let scn = scenario(
+        &[(3, 0), (3, 3), (0, 1), (4, 2)],
+        &[A, A, G, G],
+        &[(0, 1), (1, 3)],
+        Policy::Async,
+        1,
+    );
+    assert!(
+        Scenario::validate(scn.to_file(), Path::new("neg")).is_err(),
+        "validation must refuse |T_g| = 2"
+    );
     let r = run_in_process(&scn, &SimOptions::default()).unwrap().report;
     assert_ne!(r.outcome, Outcome::Success, "{}", r.reason);
 }
@@ -241,13 +386,21 @@ fn mid_run_start_with_gather_robot_on_a_target_gets_stuck() {
     assert_eq!(r.outcome, Outcome::Stuck, "{}", r.reason);
     // With an APF robot on that target the same start happens to succeed.
     let lucky = scenario(&start, &[G, G, G, A, A], &pattern, Policy::Async, 3);
-    let r = run_in_process(&lucky, &SimOptions::default()).unwrap().report;
+    let r = run_in_process(&lucky, &SimOptions::default())
+        .unwrap()
+        .report;
     assert_eq!(r.outcome, Outcome::Success, "{}", r.reason);
 }
 
 #[test]
 fn symmetric_start_never_moves() {
-    let scn = scenario(&[(0, 0), (2, 0), (0, 2), (2, 2), (1, 1)], &[G, G, G, A, A], &[(0, 0), (0, 1)], Policy::Async, 0);
+    let scn = scenario(
+        &[(0, 0), (2, 0), (0, 2), (2, 2), (1, 1)],
+        &[G, G, G, A, A],
+        &[(0, 0), (0, 1)],
+        Policy::Async,
+        0,
+    );
     let r = run_in_process(&scn, &SimOptions::default()).unwrap().report;
     assert_eq!(r.outcome, Outcome::Stuck);
     assert_eq!(r.moves, 0);
@@ -259,13 +412,24 @@ fn every_stage_moves_someone_across_a_small_campaign() {
     use std::collections::BTreeSet;
     let mut seen = BTreeSet::new();
     for seed in 0..40 {
-        let spec = launch::generate::GenSpec::new(7 + (seed as usize % 5), 1 + (seed as usize % 3), seed);
+        let spec =
+            launch::generate::GenSpec::new(7 + (seed as usize % 5), 1 + (seed as usize % 3), seed);
         let scn = launch::generate::generate(&spec).unwrap();
         let r = run_in_process(&scn, &SimOptions::default()).unwrap().report;
         assert!(r.success, "{}", r.reason);
         seen.extend(r.moves_by_stage.keys().cloned());
     }
-    for stage in ["tail_up", "head_left", "tail_side", "line", "marker", "dispatch", "tail_leaves", "travelling", "head_leaves"] {
+    for stage in [
+        "tail_up",
+        "head_left",
+        "tail_side",
+        "line",
+        "marker",
+        "dispatch",
+        "tail_leaves",
+        "travelling",
+        "head_leaves",
+    ] {
         assert!(seen.contains(stage), "no move in stage {stage}: {seen:?}");
     }
 }

@@ -331,7 +331,12 @@ mod tests {
     #[test]
     fn gathering_vertex_is_fixed_by_the_first_gather_multiplicity() {
         use Team::*;
-        let mut w = world(&[((0, 0), Apf), ((1, 0), Gather), ((2, 0), Gather), ((5, 5), Apf)]);
+        let mut w = world(&[
+            ((0, 0), Apf),
+            ((1, 0), Gather),
+            ((2, 0), Gather),
+            ((5, 5), Apf),
+        ]);
         w.apply(&[(1, Move::LEFT)]).unwrap();
         assert_eq!(w.gathering(), Some(Point::new(0, 0)));
         assert_eq!(w.collisions(), 0);
@@ -347,11 +352,21 @@ mod tests {
     #[test]
     fn apf_meeting_and_off_gathering_meeting_are_collisions() {
         use Team::*;
-        let mut w = world(&[((0, 0), Apf), ((1, 0), Apf), ((3, 0), Gather), ((4, 0), Gather)]);
+        let mut w = world(&[
+            ((0, 0), Apf),
+            ((1, 0), Apf),
+            ((3, 0), Gather),
+            ((4, 0), Gather),
+        ]);
         w.apply(&[(1, Move::LEFT)]).unwrap();
         assert_eq!(w.collisions(), 1);
         assert_eq!(w.gathering(), None);
-        let mut w = world(&[((0, 0), Gather), ((1, 0), Gather), ((5, 0), Gather), ((6, 0), Apf)]);
+        let mut w = world(&[
+            ((0, 0), Gather),
+            ((1, 0), Gather),
+            ((5, 0), Gather),
+            ((6, 0), Apf),
+        ]);
         w.apply(&[(1, Move::LEFT)]).unwrap();
         w.apply(&[(2, Move::RIGHT)]).unwrap();
         assert_eq!(w.collisions(), 1);
@@ -364,7 +379,10 @@ mod tests {
         assert!(w.apply(&[(0, Move::RIGHT), (1, Move::RIGHT)]).unwrap());
         assert_eq!(w.collisions(), 0);
         assert_eq!(w.moves(), 2);
-        assert_eq!(w.apply(&[(0, Move::UP), (0, Move::UP)]), Err(MoveError::TwiceInBatch(0)));
+        assert_eq!(
+            w.apply(&[(0, Move::UP), (0, Move::UP)]),
+            Err(MoveError::TwiceInBatch(0))
+        );
         assert_eq!(w.apply(&[(7, Move::UP)]), Err(MoveError::UnknownSlot(7)));
         assert!(!w.apply(&[(0, Move::Stay)]).unwrap());
     }
@@ -372,7 +390,12 @@ mod tests {
     #[test]
     fn goal_check() {
         use Team::*;
-        let w = world(&[((0, 0), Gather), ((0, 0), Gather), ((3, 3), Apf), ((4, 3), Apf)]);
+        let w = world(&[
+            ((0, 0), Gather),
+            ((0, 0), Gather),
+            ((3, 3), Apf),
+            ((4, 3), Apf),
+        ]);
         let pat = [Point::new(0, 0), Point::new(0, 1)];
         assert_eq!(
             w.goal(&pat),
@@ -380,7 +403,12 @@ mod tests {
                 gathering: Point::new(0, 0)
             }
         );
-        let w = world(&[((0, 0), Gather), ((1, 0), Gather), ((3, 3), Apf), ((4, 3), Apf)]);
+        let w = world(&[
+            ((0, 0), Gather),
+            ((1, 0), Gather),
+            ((3, 3), Apf),
+            ((4, 3), Apf),
+        ]);
         assert!(matches!(w.goal(&pat), Goal::NotYet { .. }));
     }
 }

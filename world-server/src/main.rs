@@ -23,11 +23,14 @@ fn main() -> anyhow::Result<()> {
         .init();
     let args = Args::parse();
     let _span = tracing::info_span!("world-server").entered();
-    let text = std::fs::read_to_string(&args.setup).with_context(|| format!("reading {}", args.setup.display()))?;
-    let setup: WorldSetup = serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
+    let text = std::fs::read_to_string(&args.setup)
+        .with_context(|| format!("reading {}", args.setup.display()))?;
+    let setup: WorldSetup =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
     let summary = serve(&setup)?;
     let tmp = args.summary.with_extension("partial");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::write(&tmp, serde_json::to_vec_pretty(&summary)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, &args.summary)?;
     Ok(())
 }

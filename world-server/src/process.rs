@@ -68,8 +68,18 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let publish = |world: &World, cells: &mut Vec<Cell>, finished: bool| -> anyhow::Result<()> {
         cells.clear();
         let occ = world.occupied();
-        cells.extend(occ.iter().map(|o| Cell { x: o.at.x, y: o.at.y, count: o.count, _pad: 0 }));
-        cells.extend(world.positions().iter().map(|p| Cell { x: p.x, y: p.y, count: 0, _pad: 0 }));
+        cells.extend(occ.iter().map(|o| Cell {
+            x: o.at.x,
+            y: o.at.y,
+            count: o.count,
+            _pad: 0,
+        }));
+        cells.extend(world.positions().iter().map(|p| Cell {
+            x: p.x,
+            y: p.y,
+            count: 0,
+            _pad: 0,
+        }));
         let header = SnapshotHeader {
             version: world.version(),
             published_ns: monotonic_ns(),
@@ -83,7 +93,13 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     };
     publish(&world, &mut cells, false)?;
     let note = |n: WorldNote| -> anyhow::Result<()> {
-        send(&ports.notes, WorldNote { at_ns: monotonic_ns(), ..n })?;
+        send(
+            &ports.notes,
+            WorldNote {
+                at_ns: monotonic_ns(),
+                ..n
+            },
+        )?;
         Ok(())
     };
 
@@ -103,7 +119,11 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         wait(&ports.inbox, Duration::from_millis(20))?;
         drain(&ports.inbox)?;
         let mut activity = false;
-        while let Some(s) = ports.moves.receive().map_err(|e| anyhow::anyhow!("receiving moves: {e:?}"))? {
+        while let Some(s) = ports
+            .moves
+            .receive()
+            .map_err(|e| anyhow::anyhow!("receiving moves: {e:?}"))?
+        {
             let m = *s.payload();
             activity = true;
             let slot = m.slot as usize;
@@ -122,8 +142,15 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         // each holds the current snapshot before its first activation.
                         publish(&world, &mut cells, false)?;
                         all_connected_ns = monotonic_ns();
-                        info!(robots = n, ms = (all_connected_ns - started_ns) as f64 / 1e6, "all agents connected");
-                        note(WorldNote { kind: NOTE_ALL_CONNECTED, ..Default::default() })?;
+                        info!(
+                            robots = n,
+                            ms = (all_connected_ns - started_ns) as f64 / 1e6,
+                            "all agents connected"
+                        );
+                        note(WorldNote {
+                            kind: NOTE_ALL_CONNECTED,
+                            ..Default::default()
+                        })?;
                     }
                 }
                 continue;
@@ -131,10 +158,16 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             let Some(mv) = Move::from_code(m.dir) else {
                 refused += 1;
                 warn!(slot, dir = m.dir, "move that is not a single step refused");
-                note(WorldNote { kind: NOTE_REFUSED, slot: m.slot, seq: m.seq, ..Default::default() })?;
+                note(WorldNote {
+                    kind: NOTE_REFUSED,
+                    slot: m.slot,
+                    seq: m.seq,
+                    ..Default::default()
+                })?;
                 continue;
             };
-            let duplicate = m.seq <= last_applied[slot] || received[slot].as_ref().is_some_and(|r| r.seq == m.seq);
+            let duplicate = m.seq <= last_applied[slot]
+                || received[slot].as_ref().is_some_and(|r| r.seq == m.seq);
             if duplicate {
                 refused += 1;
                 debug!(slot, seq = m.seq, "repeated move refused");
@@ -154,13 +187,20 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             })?;
         }
         let mut notified = false;
-        while let Some(s) = ports.land.receive().map_err(|e| anyhow::anyhow!("receiving landings: {e:?}"))? {
+        while let Some(s) = ports
+            .land
+            .receive()
+            .map_err(|e| anyhow::anyhow!("receiving landings: {e:?}"))?
+        {
             activity = true;
             let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(s.payload().len());
             let mut cycles = Vec::with_capacity(s.payload().len());
             for e in s.payload() {
                 let slot = e.slot as usize;
-                match received.get_mut(slot).and_then(|r| r.take_if(|r| r.seq == e.seq)) {
+                match received
+                    .get_mut(slot)
+                    .and_then(|r| r.take_if(|r| r.seq == e.seq))
+                {
                     Some(r) => {
                         batch.push((e.slot, r.mv));
                         cycles.push((e.slot, e.seq, r.mv));
@@ -169,7 +209,11 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     }
                     None => {
                         refused += 1;
-                        debug!(slot, seq = e.seq, "landing for a move never received (or already applied) refused");
+                        debug!(
+                            slot,
+                            seq = e.seq,
+                            "landing for a move never received (or already applied) refused"
+                        );
                     }
                 }
             }
@@ -177,7 +221,12 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 continue;
             }
             let changed = world.apply(&batch)?;
-            debug!(version = world.version(), moves = world.moves(), "landed {} cycle(s)", batch.len());
+            debug!(
+                version = world.version(),
+                moves = world.moves(),
+                "landed {} cycle(s)",
+                batch.len()
+            );
             if changed {
                 publish(&world, &mut cells, false)?;
             }
@@ -205,7 +254,10 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         }
         if connected_count < n {
             if now - started_ns > 120_000_000_000 {
-                break ("stuck".to_string(), format!("only {connected_count} of {n} agents connected in 120 s"));
+                break (
+                    "stuck".to_string(),
+                    format!("only {connected_count} of {n} agents connected in 120 s"),
+                );
             }
             continue;
         }
@@ -213,22 +265,38 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             && stayed_at.iter().all(|v| *v == Some(world.version()));
         if quiescent {
             break match world.goal(&setup.pattern) {
-                Goal::Reached { .. } => ("success".into(), "goal reached and every robot activated since stays put".into()),
-                Goal::NotYet { reason } => ("stuck".into(), format!("every robot stays but the goal is not reached: {reason}")),
+                Goal::Reached { .. } => (
+                    "success".into(),
+                    "goal reached and every robot activated since stays put".into(),
+                ),
+                Goal::NotYet { reason } => (
+                    "stuck".into(),
+                    format!("every robot stays but the goal is not reached: {reason}"),
+                ),
             };
         }
         if activations >= setup.max_activations {
-            break ("timeout".into(), format!("activation budget of {} spent", setup.max_activations));
+            break (
+                "timeout".into(),
+                format!("activation budget of {} spent", setup.max_activations),
+            );
         }
         if now - last_activity > stall_ns {
             break (
                 "stuck".into(),
-                format!("no message for {} ms: no robot made progress", setup.stall_ms),
+                format!(
+                    "no message for {} ms: no robot made progress",
+                    setup.stall_ms
+                ),
             );
         }
     };
     publish(&world, &mut cells, true)?;
-    note(WorldNote { kind: NOTE_FINISHED, version: world.version(), ..Default::default() })?;
+    note(WorldNote {
+        kind: NOTE_FINISHED,
+        version: world.version(),
+        ..Default::default()
+    })?;
     notify(&ports.scheduler)?;
     info!(%outcome, %reason, moves = world.moves(), "run finished");
     Ok(WorldSummary {

@@ -31,7 +31,10 @@ pub enum Lp1 {
     NotLp1,
     /// `r` is equally far from both endpoints: the state is symmetric.
     Symmetric,
-    Holds { r: Point, frame: Frame },
+    Holds {
+        r: Point,
+        frame: Frame,
+    },
 }
 
 /// LP1 in O(R): a line of R−1 ≥ 3 points is the only row (or column) holding R−1 robots.
@@ -123,8 +126,17 @@ mod tests {
 
     #[test]
     fn lp1_symmetric_and_absent() {
-        assert_eq!(lp1_frame(&pts(&[(0, 0), (1, 0), (2, 0), (1, 3)])), Lp1::Symmetric);
-        assert_eq!(lp1_frame(&pts(&[(0, 0), (1, 0), (3, 0), (1, 3)])), Lp1::NotLp1);
-        assert_eq!(lp1_frame(&pts(&[(0, 0), (1, 0), (2, 0), (3, 0)])), Lp1::NotLp1);
+        assert_eq!(
+            lp1_frame(&pts(&[(0, 0), (1, 0), (2, 0), (1, 3)])),
+            Lp1::Symmetric
+        );
+        assert_eq!(
+            lp1_frame(&pts(&[(0, 0), (1, 0), (3, 0), (1, 3)])),
+            Lp1::NotLp1
+        );
+        assert_eq!(
+            lp1_frame(&pts(&[(0, 0), (1, 0), (2, 0), (3, 0)])),
+            Lp1::NotLp1
+        );
     }
 }

@@ -51,7 +51,10 @@ impl Look {
         if let Some(w) = cells.windows(2).find(|w| w[0].at == w[1].at) {
             return Err(LookError::Duplicate(w[0].at));
         }
-        if cells.binary_search_by_key(&Point::ORIGIN, |c| c.at).is_err() {
+        if cells
+            .binary_search_by_key(&Point::ORIGIN, |c| c.at)
+            .is_err()
+        {
             return Err(LookError::MissingSelf);
         }
         Ok(Look { cells })

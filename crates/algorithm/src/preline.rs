@@ -50,13 +50,10 @@ pub(crate) fn preline_action(
         }
         // P10: C' mirror-symmetric about its vertical centre. Moving right would reach the axis
         // and make the configuration symmetric (D4): go left instead, past the left edge.
-        let mirrored = cfg
-            .points()
-            .filter(|&p| p != tail)
-            .all(|p| {
-                let q = Point::new(cx_min + cx_max - p.x, p.y);
-                q != tail && cfg.contains(q)
-            });
+        let mirrored = cfg.points().filter(|&p| p != tail).all(|p| {
+            let q = Point::new(cx_min + cx_max - p.x, p.y);
+            q != tail && cfg.contains(q)
+        });
         return (
             Stage::TailSide,
             Some(if mirrored { Move::LEFT } else { Move::RIGHT }),

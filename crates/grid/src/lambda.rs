@@ -54,10 +54,7 @@ pub struct SortedCells {
 impl SortedCells {
     /// Cells from points already translated into the first quadrant. Duplicates are merged.
     pub fn from_points(points: impl IntoIterator<Item = Point>, w: i64, h: i64) -> SortedCells {
-        let mut keys: Vec<u64> = points
-            .into_iter()
-            .map(|p| (p.y * w + p.x) as u64)
-            .collect();
+        let mut keys: Vec<u64> = points.into_iter().map(|p| (p.y * w + p.x) as u64).collect();
         keys.sort_unstable();
         keys.dedup();
         SortedCells { w, h, keys }
@@ -75,7 +72,9 @@ impl SortedCells {
         if p.x < 0 || p.y < 0 || p.x >= self.w || p.y >= self.h {
             return false;
         }
-        self.keys.binary_search(&((p.y * self.w + p.x) as u64)).is_ok()
+        self.keys
+            .binary_search(&((p.y * self.w + p.x) as u64))
+            .is_ok()
     }
 
     fn decode(&self, k: u64) -> Point {

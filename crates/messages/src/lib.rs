@@ -3,8 +3,8 @@
 //! Nothing else in the project names an iceoryx2 type; this crate knows nothing of the rules.
 
 pub mod clock;
-pub mod types;
 pub mod transport;
+pub mod types;
 
 pub use clock::monotonic_ns;
 pub use transport::{Bus, BusError, Domain, Role};

@@ -265,11 +265,17 @@ impl Bus {
                 .create()
                 .map_err(err(format!("creating activation service {slot}")))
         } else {
-            b.open().map_err(err(format!("opening activation service {slot}")))
+            b.open()
+                .map_err(err(format!("opening activation service {slot}")))
         }
     }
 
-    fn event(&self, name: &str, many_notifiers: bool, create: bool) -> Result<EventFactory, BusError> {
+    fn event(
+        &self,
+        name: &str,
+        many_notifiers: bool,
+        create: bool,
+    ) -> Result<EventFactory, BusError> {
         let b = self.node.service_builder(&service_name(name)?).event();
         if create {
             let notifiers = if many_notifiers { self.robots + 4 } else { 2 };
@@ -280,7 +286,8 @@ impl Bus {
                 .create()
                 .map_err(err(format!("creating event service {name}")))
         } else {
-            b.open().map_err(err(format!("opening event service {name}")))
+            b.open()
+                .map_err(err(format!("opening event service {name}")))
         }
     }
 
@@ -313,21 +320,43 @@ impl Bus {
             .allocation_strategy(AllocationStrategy::Static)
             .create()
             .map_err(err("snapshot publisher"))?;
-        let notes = self.pubsub_notes(false)?.publisher_builder().create().map_err(err("notes publisher"))?;
+        let notes = self
+            .pubsub_notes(false)?
+            .publisher_builder()
+            .create()
+            .map_err(err("notes publisher"))?;
         let ports = WorldPorts {
             snapshot,
-            moves: self.pubsub_moves(false)?.subscriber_builder().create().map_err(err("moves subscriber"))?,
-            land: self.pubsub_land(false)?.subscriber_builder().create().map_err(err("land subscriber"))?,
+            moves: self
+                .pubsub_moves(false)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("moves subscriber"))?,
+            land: self
+                .pubsub_land(false)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("land subscriber"))?,
             notes,
-            inbox: self.event(WORLD_INBOX, true, false)?.listener_builder().create().map_err(err("world inbox"))?,
+            inbox: self
+                .event(WORLD_INBOX, true, false)?
+                .listener_builder()
+                .create()
+                .map_err(err("world inbox"))?,
             scheduler: self
                 .event(SCHEDULER_INBOX, false, false)?
                 .notifier_builder()
                 .create()
                 .map_err(err("scheduler notifier"))?,
         };
-        ports.snapshot.update_connections().map_err(err("snapshot connections"))?;
-        ports.notes.update_connections().map_err(err("notes connections"))?;
+        ports
+            .snapshot
+            .update_connections()
+            .map_err(err("snapshot connections"))?;
+        ports
+            .notes
+            .update_connections()
+            .map_err(err("notes connections"))?;
         Ok(ports)
     }
 
@@ -356,13 +385,21 @@ impl Bus {
                 .allocation_strategy(AllocationStrategy::Static)
                 .create()
                 .map_err(err("land publisher"))?,
-            notes: self.pubsub_notes(false)?.subscriber_builder().create().map_err(err("notes subscriber"))?,
+            notes: self
+                .pubsub_notes(false)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("notes subscriber"))?,
             inbox: self
                 .event(SCHEDULER_INBOX, false, false)?
                 .listener_builder()
                 .create()
                 .map_err(err("scheduler inbox"))?,
-            world: self.event(WORLD_INBOX, true, false)?.notifier_builder().create().map_err(err("world notifier"))?,
+            world: self
+                .event(WORLD_INBOX, true, false)?
+                .notifier_builder()
+                .create()
+                .map_err(err("world notifier"))?,
             activate,
             wake,
         })
@@ -370,17 +407,36 @@ impl Bus {
 
     pub fn agent_ports(&self, slot: u32) -> Result<AgentPorts, BusError> {
         let ports = AgentPorts {
-            snapshot: self.pubsub_snapshot(false)?.subscriber_builder().create().map_err(err("snapshot subscriber"))?,
+            snapshot: self
+                .pubsub_snapshot(false)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("snapshot subscriber"))?,
             activation: self
                 .pubsub_activation(slot, false)?
                 .subscriber_builder()
                 .create()
                 .map_err(err("activation subscriber"))?,
-            wake: self.event(&wake_name(slot), false, false)?.listener_builder().create().map_err(err("wake listener"))?,
-            moves: self.pubsub_moves(false)?.publisher_builder().create().map_err(err("moves publisher"))?,
-            world: self.event(WORLD_INBOX, true, false)?.notifier_builder().create().map_err(err("world notifier"))?,
+            wake: self
+                .event(&wake_name(slot), false, false)?
+                .listener_builder()
+                .create()
+                .map_err(err("wake listener"))?,
+            moves: self
+                .pubsub_moves(false)?
+                .publisher_builder()
+                .create()
+                .map_err(err("moves publisher"))?,
+            world: self
+                .event(WORLD_INBOX, true, false)?
+                .notifier_builder()
+                .create()
+                .map_err(err("world notifier"))?,
         };
-        ports.moves.update_connections().map_err(err("moves connections"))?;
+        ports
+            .moves
+            .update_connections()
+            .map_err(err("moves connections"))?;
         Ok(ports)
     }
 }
@@ -397,29 +453,43 @@ pub fn wait(listener: &Listener<Svc>, timeout: Duration) -> Result<bool, BusErro
 /// Drains pending notifications without blocking.
 pub fn drain(listener: &Listener<Svc>) -> Result<bool, BusError> {
     let mut got = false;
-    listener.try_wait(|_| got = true).map_err(err("draining a listener"))?;
+    listener
+        .try_wait(|_| got = true)
+        .map_err(err("draining a listener"))?;
     Ok(got)
 }
 
 /// Sends one plain value.
 /// Connections are refreshed first, so a subscriber that appeared since the last send gets it.
-pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(p: &Publisher<Svc, T, ()>, v: T) -> Result<(), BusError> {
-    p.update_connections().map_err(err("updating connections"))?;
+pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    p: &Publisher<Svc, T, ()>,
+    v: T,
+) -> Result<(), BusError> {
+    p.update_connections()
+        .map_err(err("updating connections"))?;
     p.send_copy(v).map_err(err("sending"))?;
     Ok(())
 }
 
 /// Wakes a listener.
 pub fn notify(n: &Notifier<Svc>) -> Result<(), BusError> {
-    n.update_connections().map_err(err("updating listener connections"))?;
+    n.update_connections()
+        .map_err(err("updating listener connections"))?;
     n.notify().map_err(err("notifying"))?;
     Ok(())
 }
 
 /// Publishes a snapshot: the header and the occupied cells.
-pub fn publish_snapshot(p: &Publisher<Svc, [Cell], SnapshotHeader>, header: SnapshotHeader, cells: &[Cell]) -> Result<(), BusError> {
-    p.update_connections().map_err(err("updating connections"))?;
-    let mut s = p.loan_slice_uninit(cells.len().max(1)).map_err(err("loaning a snapshot"))?;
+pub fn publish_snapshot(
+    p: &Publisher<Svc, [Cell], SnapshotHeader>,
+    header: SnapshotHeader,
+    cells: &[Cell],
+) -> Result<(), BusError> {
+    p.update_connections()
+        .map_err(err("updating connections"))?;
+    let mut s = p
+        .loan_slice_uninit(cells.len().max(1))
+        .map_err(err("loaning a snapshot"))?;
     *s.user_header_mut() = header;
     let s = s.write_from_fn(|i| cells.get(i).copied().unwrap_or_default());
     s.send().map_err(err("sending a snapshot"))?;
@@ -427,9 +497,16 @@ pub fn publish_snapshot(p: &Publisher<Svc, [Cell], SnapshotHeader>, header: Snap
 }
 
 /// Publishes a landing order.
-pub fn publish_land(p: &Publisher<Svc, [LandEntry], LandHeader>, header: LandHeader, entries: &[LandEntry]) -> Result<(), BusError> {
-    p.update_connections().map_err(err("updating connections"))?;
-    let mut s = p.loan_slice_uninit(entries.len().max(1)).map_err(err("loaning a landing"))?;
+pub fn publish_land(
+    p: &Publisher<Svc, [LandEntry], LandHeader>,
+    header: LandHeader,
+    entries: &[LandEntry],
+) -> Result<(), BusError> {
+    p.update_connections()
+        .map_err(err("updating connections"))?;
+    let mut s = p
+        .loan_slice_uninit(entries.len().max(1))
+        .map_err(err("loaning a landing"))?;
     *s.user_header_mut() = header;
     let s = s.write_from_fn(|i| entries.get(i).copied().unwrap_or_default());
     s.send().map_err(err("sending a landing"))?;
@@ -438,7 +515,10 @@ pub fn publish_land(p: &Publisher<Svc, [LandEntry], LandHeader>, header: LandHea
 
 /// The newest snapshot waiting on `sub`, copied out (older ones are dropped); `None` when no
 /// new snapshot arrived since the last call.
-pub fn latest_snapshot(sub: &Subscriber<Svc, [Cell], SnapshotHeader>, into: &mut Vec<Cell>) -> Result<Option<SnapshotHeader>, BusError> {
+pub fn latest_snapshot(
+    sub: &Subscriber<Svc, [Cell], SnapshotHeader>,
+    into: &mut Vec<Cell>,
+) -> Result<Option<SnapshotHeader>, BusError> {
     let mut header = None;
     while let Some(s) = sub.receive().map_err(err("receiving a snapshot"))? {
         into.clear();
