@@ -43,7 +43,7 @@ pub fn compute_per_look(n: usize, samples: usize) -> f64 {
             .positions
             .iter()
             .map(|p| LookCell {
-                at: p.sub(me),
+                at: p.minus(me),
                 multiple: false,
             })
             .collect();

@@ -69,7 +69,7 @@ mod tests {
         let pat = [Point::new(0, 0), Point::new(0, 1), Point::new(1, 3)];
         let placed: Vec<Point> = pat
             .iter()
-            .map(|p| Iso::from_index(3).unwrap().apply(*p).add(Point::new(7, 7)))
+            .map(|p| Iso::from_index(3).unwrap().apply(*p).plus(Point::new(7, 7)))
             .collect();
         assert_eq!(apf_bound(&placed, &pat), 0);
         assert_eq!(gather_bound(&[Point::new(2, 2); 3]), 0);

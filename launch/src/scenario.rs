@@ -394,7 +394,6 @@ team = "apf"
     #[test]
     fn symmetric_start_names_the_isometry() {
         let sym = GOOD
-            .replace("at = [0, 0]", "at = [0, 0]")
             .replace("at = [1, 0]", "at = [2, 0]")
             .replace("at = [3, 1]", "at = [0, 2]")
             .replace("at = [0, 5]", "at = [2, 2]")

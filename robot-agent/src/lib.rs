@@ -21,7 +21,7 @@ pub fn look_from_snapshot(snapshot: &[Occupied], me: Point, frame: Iso) -> Optio
     let cells = snapshot
         .iter()
         .map(|o| LookCell {
-            at: frame.apply(o.at.sub(me)),
+            at: frame.apply(o.at.minus(me)),
             multiple: o.count >= 2,
         })
         .collect();

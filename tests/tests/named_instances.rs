@@ -86,7 +86,7 @@ fn decisions(config: &[(i64, i64)], teams: &[Team], pattern: &[(i64, i64)]) -> V
                     let cells = cfg
                         .iter()
                         .map(|&p| LookCell {
-                            at: f.apply(p.sub(me)),
+                            at: f.apply(p.minus(me)),
                             multiple: false,
                         })
                         .collect();

@@ -121,7 +121,7 @@ pub fn decide(look: &Look, team: Team, plan: &PatternPlan) -> Decision {
             let m = rc.y + 1;
             let wide = (plan.width + 2).max(robots as i64);
             let is_marked = m % 2 == 1
-                && m - 1 >= (n + 2).max(2 * (plan.height + 2))
+                && m > (n + 2).max(2 * (plan.height + 2)) // the spec's m − 1 ≥ …
                 && n >= wide
                 && rc.x > line_end;
             if !is_marked {

@@ -25,7 +25,8 @@ pub struct DispatchState {
 
 /// P13 as repaired ("Marked", D6): m odd and at least the thresholds, n ≥ N + 2.
 pub(crate) fn marked(n: i64, m: i64, plan: &PatternPlan) -> bool {
-    m % 2 == 1 && m - 1 >= (n + 2).max(2 * (plan.height + 2)) && n >= plan.width + 2
+    // The spec writes m − 1 ≥ max(n + 2, 2(M + 2)).
+    m % 2 == 1 && m > (n + 2).max(2 * (plan.height + 2)) && n >= plan.width + 2
 }
 
 /// Whether `x` is a lane cell on the way to `next` (spec 4.3, "require X on a lane cell").

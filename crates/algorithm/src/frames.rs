@@ -77,8 +77,8 @@ pub fn lp1_frame(points: &[Point]) -> Lp1 {
         let (near, far) = if d0 < d1 { (e0, e1) } else { (e1, e0) };
         let target = Point::new((r_count - 2) as i64, 0);
         for iso in Iso::all() {
-            let ve = iso.apply(near.sub(far));
-            let vr = iso.apply(r.sub(far));
+            let ve = iso.apply(near.minus(far));
+            let vr = iso.apply(r.minus(far));
             if ve == target && vr.y > 0 {
                 return Lp1::Holds {
                     r,

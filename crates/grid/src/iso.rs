@@ -97,11 +97,11 @@ pub struct Frame {
 
 impl Frame {
     pub fn to_canonical(&self, p: Point) -> Point {
-        self.iso.apply(p).sub(self.offset)
+        self.iso.apply(p).minus(self.offset)
     }
 
     pub fn from_canonical(&self, q: Point) -> Point {
-        self.iso.inverse().apply(q.add(self.offset))
+        self.iso.inverse().apply(q.plus(self.offset))
     }
 
     /// A move given in canonical coordinates, expressed in the frame the points came from.

@@ -135,7 +135,7 @@ pub fn lambda_candidates(points: &[Point], tall_only: bool) -> Vec<Candidate> {
         if tall_only && w > h {
             continue;
         }
-        let cells = SortedCells::from_points(buf.iter().map(|p| p.sub(r.min)), w, h);
+        let cells = SortedCells::from_points(buf.iter().map(|p| p.minus(r.min)), w, h);
         out.push(Candidate {
             frame: Frame { iso, offset: r.min },
             cells,
@@ -152,7 +152,7 @@ pub fn anchored_candidates(points: &[Point], anchor: Point, tall_only: bool) -> 
     for iso in Iso::all() {
         let origin = iso.apply(anchor);
         buf.clear();
-        buf.extend(points.iter().map(|&p| iso.apply(p).sub(origin)));
+        buf.extend(points.iter().map(|&p| iso.apply(p).minus(origin)));
         let Some(r) = Rect::enclosing(&buf) else {
             return out;
         };
@@ -310,9 +310,9 @@ mod tests {
         #[test]
         fn cells_membership_and_rows(pts in points_strategy()) {
             let r = Rect::enclosing(&pts).unwrap();
-            let cells = SortedCells::from_points(pts.iter().map(|p| p.sub(r.min)), r.width(), r.height());
+            let cells = SortedCells::from_points(pts.iter().map(|p| p.minus(r.min)), r.width(), r.height());
             for p in &pts {
-                prop_assert!(cells.contains(p.sub(r.min)));
+                prop_assert!(cells.contains(p.minus(r.min)));
             }
             prop_assert_eq!(cells.len(), pts.len());
             let mut count = 0;

@@ -20,11 +20,11 @@ impl Point {
         Point { x, y }
     }
 
-    pub fn add(self, o: Point) -> Point {
+    pub fn plus(self, o: Point) -> Point {
         Point::new(self.x + o.x, self.y + o.y)
     }
 
-    pub fn sub(self, o: Point) -> Point {
+    pub fn minus(self, o: Point) -> Point {
         Point::new(self.x - o.x, self.y - o.y)
     }
 
@@ -34,7 +34,7 @@ impl Point {
     }
 
     pub fn step(self, m: Move) -> Point {
-        self.add(m.vector())
+        self.plus(m.vector())
     }
 }
 

@@ -18,8 +18,8 @@ pub fn symmetry_of(points: &[Point], multiple: &[Point]) -> Option<Iso> {
         let Some(ir) = Rect::enclosing(&img) else {
             continue;
         };
-        let shift = r.min.sub(ir.min);
-        let maps = |p: Point| g.apply(p).add(shift);
+        let shift = r.min.minus(ir.min);
+        let maps = |p: Point| g.apply(p).plus(shift);
         let fixes_set = points.iter().all(|&p| set.contains(&maps(p)));
         let fixes_mu = multiple.iter().all(|&p| mu.contains(&maps(p)));
         let moves_one = points.iter().any(|&p| maps(p) != p);
@@ -100,7 +100,7 @@ mod tests {
         #[test]
         fn pattern_equality_is_invariant(p in any_set(), g in 0u8..8, dx in -50i64..50, dy in -50i64..50) {
             let g = Iso::from_index(g).unwrap();
-            let moved: Vec<Point> = p.iter().map(|&q| g.apply(q).add(Point::new(dx, dy))).collect();
+            let moved: Vec<Point> = p.iter().map(|&q| g.apply(q).plus(Point::new(dx, dy))).collect();
             prop_assert!(same_pattern(&p, &moved));
             prop_assert_eq!(normal_form(&p).len(), p.len());
         }
@@ -108,16 +108,16 @@ mod tests {
         #[test]
         fn symmetry_is_invariant(p in any_set(), g in 0u8..8, dx in -50i64..50) {
             let g = Iso::from_index(g).unwrap();
-            let moved: Vec<Point> = p.iter().map(|&q| g.apply(q).add(Point::new(dx, 3))).collect();
+            let moved: Vec<Point> = p.iter().map(|&q| g.apply(q).plus(Point::new(dx, 3))).collect();
             prop_assert_eq!(symmetry_of(&p, &[]).is_some(), symmetry_of(&moved, &[]).is_some());
         }
 
         #[test]
         fn symmetry_agrees_with_lambda_ties(p in any_set()) {
-            // A configuration is symmetric iff two maximal λ frames disagree on a point (spec 2.4),
-            // except that the λ frame only looks at tall readings: check with all 8.
+            // A configuration is symmetric iff two maximal tall λ readings disagree on a point
+            // (spec 2.4). With all 8 readings a line would tie with its own transpose.
             let sym = symmetry_of(&p, &[]).is_some();
-            let choice = crate::lambda::maximal_frame(&p, lambda_candidates(&p, false));
+            let choice = crate::lambda::maximal_frame(&p, lambda_candidates(&p, true));
             let tie = matches!(choice, crate::lambda::FrameChoice::Symmetric { .. });
             prop_assert_eq!(sym, tie);
         }
