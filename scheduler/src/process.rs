@@ -13,6 +13,7 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::time::Duration;
 use tracing::{debug, info};
+use world_server::process::cpu_ms_self;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SchedulerSetup {
@@ -39,14 +40,6 @@ enum Timer {
     Activate { robot: u32, frame: u8 },
     Land { robots: Vec<u32>, delay_us: u64 },
     Round { robots: Vec<(u32, u8)> },
-}
-
-fn cpu_ms_self() -> f64 {
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: `ru` is a valid rusage to write into.
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
-    let t = |tv: libc::timeval| tv.tv_sec as f64 * 1e3 + tv.tv_usec as f64 / 1e3;
-    t(ru.ru_utime) + t(ru.ru_stime)
 }
 
 pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
