@@ -178,7 +178,9 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
             let r = robot as usize;
             if let Some(p) = pending[r].take() {
                 if !p.mv.is_stay() {
-                    *moves_by_stage.entry(stage_name(p.stage)).or_default() += 1;
+                    *moves_by_stage
+                        .entry(p.stage.name().to_string())
+                        .or_default() += 1;
                 }
                 batch.push((robot, p.mv));
                 cycles.push(p.cycle);
@@ -242,13 +244,6 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
             events,
         }),
     })
-}
-
-pub fn stage_name(s: Stage) -> String {
-    serde_json::to_value(s)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_else(|| format!("{s:?}"))
 }
 
 pub fn final_positions(world: &World) -> Vec<FinalRobot> {
@@ -400,4 +395,16 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
         configurations: world.version(),
         final_fingerprint: world.fingerprint(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use algorithm::Stage;
+
+    #[test]
+    fn report_stage_names_are_the_serde_names() {
+        for s in Stage::ALL {
+            assert_eq!(serde_json::to_value(s).unwrap(), s.name());
+        }
+    }
 }

@@ -208,11 +208,14 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 println!("{}", result.report.summary());
                 let p = &result.processes;
                 println!(
-                    "processes: world-server pid {} ({:.0} ms CPU), scheduler pid {} ({:.0} ms CPU), {} agents ({:.0} ms CPU in all)
-                     all agents connected after {:.0} ms; per agent: RSS {} KiB, PSS {} KiB, {} fds; shared memory {} KiB",
-                    p.world_server_pid, p.cpu_ms_world_server, p.scheduler_pid, p.cpu_ms_scheduler, p.agent_pids.len(),
-                    p.cpu_ms_agents_total, p.all_connected_ms, p.agent_rss_kib_median, p.agent_pss_kib_median,
-                    p.agent_fds_median, p.shared_memory_kib
+                    "processes: world-server pid {} ({:.0} ms CPU), scheduler pid {} ({:.0} ms CPU), {} agents ({:.0} ms CPU in all)",
+                    p.world_server_pid, p.cpu_ms_world_server, p.scheduler_pid, p.cpu_ms_scheduler,
+                    p.agent_pids.len(), p.cpu_ms_agents_total
+                );
+                println!(
+                    "all agents connected after {:.0} ms; per agent (median): RSS {} KiB, PSS {} KiB, {} fds; shared memory {} KiB",
+                    p.all_connected_ms, p.agent_rss_kib_median, p.agent_pss_kib_median, p.agent_fds_median,
+                    p.shared_memory_kib
                 );
             }
             Ok(exit_for(result.report.success))

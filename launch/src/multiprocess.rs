@@ -109,6 +109,8 @@ pub fn clean_stale_runs() -> usize {
         let alive = pid > 0 && unsafe { libc::kill(pid, 0) } == 0;
         if !alive {
             remove_domain(id);
+            // The dead launcher's work folder (setup and summary files) goes too.
+            let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("robots-run-{pid}")));
             cleaned += 1;
         }
     }
@@ -234,6 +236,7 @@ async fn supervise(
         pattern: scn.pattern.clone(),
         max_activations: scn.activation_budget(),
         stall_ms: opts.stall.as_millis() as u64,
+        wall_limit_ms: opts.wall_limit.as_millis() as u64,
     };
     let sched_setup = SchedulerSetup {
         run_id: id.to_string(),
@@ -295,13 +298,17 @@ async fn supervise(
     };
     info!(robots = n, run = id, "processes started");
 
-    let deadline = tokio::time::sleep(opts.wall_limit);
+    // The world-server ends the run itself at the wall limit; this is the last resort.
+    let deadline = tokio::time::sleep(opts.wall_limit + Duration::from_secs(30));
+    let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .context("installing the SIGTERM handler")?;
     tokio::pin!(deadline);
     let mut interrupted = false;
     let mut timed_out = false;
     let world_status = tokio::select! {
         s = world.wait() => Some(s),
         _ = tokio::signal::ctrl_c() => { interrupted = true; None }
+        _ = terminate.recv() => { interrupted = true; None }
         _ = &mut deadline => { timed_out = true; None }
     };
     // Sample the agents while they still run: memory, descriptors, CPU.
@@ -343,7 +350,7 @@ async fn supervise(
     drop(bus);
     if interrupted {
         bail!(
-            "interrupted (Ctrl-C); every process was stopped and the run's shared memory removed"
+            "interrupted (SIGINT or SIGTERM); every process was stopped and the run's shared memory removed"
         );
     }
     let wall_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -400,9 +407,9 @@ async fn supervise(
         activations: summary.activations,
         epochs: summary.epochs,
         move_lower_bound: crate::bounds::move_lower_bound(&scn.positions, &scn.teams, &scn.pattern),
-        irregular_decisions: 0,
+        irregular_decisions: summary.irregular_decisions,
         max_enabled: None,
-        moves_by_stage: Default::default(),
+        moves_by_stage: summary.moves_by_stage.clone(),
         gathering_vertex: summary.gathering.map(|g| [g.x, g.y]),
         wall_ms,
         final_positions: summary

@@ -213,3 +213,119 @@ fn invalid_scenario_exits_with_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("line"));
 }
+
+/// `/dev/shm` entries of runs started by the launcher with this pid.
+fn domain_entries_of(launcher: u32) -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| {
+            n.starts_with(&format!("r{launcher}x"))
+                || n.starts_with(&format!("robots-run-{launcher}x"))
+        })
+        .collect()
+}
+
+/// Processes (other than the launcher) that belong to the launcher's run.
+fn run_processes_of(launcher: u32) -> Vec<u32> {
+    let needles = [format!("{launcher}x"), format!("robots-run-{launcher}/")];
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+        .filter(|&pid| pid != launcher)
+        .filter(|pid| {
+            let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            needles.iter().any(|n| cmd.contains(n.as_str()))
+        })
+        .collect()
+}
+
+/// A run slowed down by long injected delays, so that it is still going when signalled.
+fn slow_scenario(name: &str) -> tempfile_path::TempFile {
+    let out = Command::new(bin_dir().join("launch"))
+        .args(["gen", "--robots", "16", "--apf", "5", "--seed", "9"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).replace(
+        "kind = \"async\"",
+        "kind = \"async\"\nlook_delay = { dist = \"uniform\", min_us = 20000, max_us = 40000 }",
+    );
+    tempfile_path::TempFile::with(name, text.as_bytes())
+}
+
+fn wait_until(mut cond: impl FnMut() -> bool, what: &str) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while !cond() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn interrupted_run_stops_everything_and_leaves_no_shared_memory() {
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        let scn = slow_scenario(&format!("slow-{signal}.toml"));
+        let mut child = Command::new(bin_dir().join("launch"))
+            .arg("run")
+            .arg(&scn.0)
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        wait_until(
+            || run_processes_of(pid).len() >= 18,
+            "all processes of the run",
+        );
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        // SAFETY: signalling our own child process.
+        unsafe { libc::kill(pid as i32, signal) };
+        let status = child.wait().unwrap();
+        assert_eq!(
+            status.code(),
+            Some(1),
+            "an interrupted run is not a success"
+        );
+        wait_until(
+            || run_processes_of(pid).is_empty(),
+            "the run's processes to end",
+        );
+        assert!(
+            domain_entries_of(pid).is_empty(),
+            "left behind: {:?}",
+            domain_entries_of(pid)
+        );
+    }
+}
+
+#[test]
+fn a_killed_launchers_run_dies_and_is_cleaned_by_the_next_run() {
+    let scn = slow_scenario("slow-kill.toml");
+    let mut child = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(&scn.0)
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    wait_until(
+        || run_processes_of(pid).len() >= 18,
+        "all processes of the run",
+    );
+    child.kill().unwrap(); // SIGKILL: the launcher cannot clean up
+    child.wait().unwrap();
+    wait_until(
+        || run_processes_of(pid).is_empty(),
+        "the orphaned processes to die",
+    );
+    // Its domain is now stale (unless a test running beside this one already cleaned it).
+    let small = scenario(6, 2, 31);
+    check_run(&run(&small.0, None), 6);
+    assert!(
+        domain_entries_of(pid).is_empty(),
+        "the next run removed the stale domain"
+    );
+}

@@ -3,11 +3,12 @@
 //! publishes snapshots, and decides when the run is over. No policy or algorithm lives here.
 
 use crate::{Epochs, Goal, Slot, World};
-use algorithm::Team;
+use algorithm::{Stage, Team};
 use grid::{Move, Point};
 use messages::transport::{drain, notify, publish_snapshot, send, wait};
 use messages::*;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::time::Duration;
 use tracing::{debug, info, warn};
 
@@ -21,6 +22,8 @@ pub struct WorldSetup {
     pub max_activations: u64,
     /// Report the run as stuck after this long without any message.
     pub stall_ms: u64,
+    /// End the run as a timeout after this long (wall clock, from the world-server's start).
+    pub wall_limit_ms: u64,
 }
 
 /// What the world-server reports at the end (a JSON file read by the launcher).
@@ -34,6 +37,9 @@ pub struct WorldSummary {
     pub activations: u64,
     pub epochs: u64,
     pub refused_moves: u64,
+    pub moves_by_stage: BTreeMap<String, u64>,
+    /// Moves whose robot saw a symmetric or undefined configuration (0 in valid runs).
+    pub irregular_decisions: u64,
     pub positions: Vec<Point>,
     pub teams: Vec<Team>,
     pub gathering: Option<Point>,
@@ -54,6 +60,7 @@ pub fn cpu_ms_self() -> f64 {
 struct Received {
     seq: u64,
     mv: Move,
+    stage: Stage,
 }
 
 /// Runs the world-server until the run is over; returns its summary.
@@ -112,6 +119,8 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let mut epochs = Epochs::new(n);
     let mut activations = 0u64;
     let mut refused = 0u64;
+    let mut moves_by_stage: BTreeMap<String, u64> = BTreeMap::new();
+    let mut irregular = 0u64;
     let mut last_activity = monotonic_ns();
     let stall_ns = setup.stall_ms * 1_000_000;
 
@@ -175,7 +184,15 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             }
             activations += 1;
             stayed_at[slot] = mv.is_stay().then_some(m.seen_version);
-            received[slot] = Some(Received { seq: m.seq, mv });
+            let stage = Stage::from_code(m.stage).unwrap_or(Stage::Undefined);
+            if !stage.is_regular() {
+                irregular += 1;
+            }
+            received[slot] = Some(Received {
+                seq: m.seq,
+                mv,
+                stage,
+            });
             note(WorldNote {
                 kind: NOTE_RECEIVED,
                 dir: m.dir,
@@ -202,6 +219,11 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     .and_then(|r| r.take_if(|r| r.seq == e.seq))
                 {
                     Some(r) => {
+                        if !r.mv.is_stay() {
+                            *moves_by_stage
+                                .entry(r.stage.name().to_string())
+                                .or_default() += 1;
+                        }
                         batch.push((e.slot, r.mv));
                         cycles.push((e.slot, e.seq, r.mv));
                         last_applied[slot] = e.seq;
@@ -275,6 +297,12 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 ),
             };
         }
+        if now - started_ns > setup.wall_limit_ms * 1_000_000 {
+            break (
+                "timeout".into(),
+                format!("wall-clock limit of {} ms reached", setup.wall_limit_ms),
+            );
+        }
         if activations >= setup.max_activations {
             break (
                 "timeout".into(),
@@ -308,6 +336,8 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         activations,
         epochs: epochs.count(),
         refused_moves: refused,
+        moves_by_stage,
+        irregular_decisions: irregular,
         positions: world.positions().to_vec(),
         teams: world.teams().to_vec(),
         gathering: world.gathering(),

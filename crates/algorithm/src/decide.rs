@@ -40,6 +40,48 @@ pub enum Stage {
 }
 
 impl Stage {
+    pub const ALL: [Stage; 12] = [
+        Stage::TailUp,
+        Stage::HeadLeft,
+        Stage::TailSide,
+        Stage::Line,
+        Stage::Marker,
+        Stage::Dispatch,
+        Stage::TailLeaves,
+        Stage::Travelling,
+        Stage::HeadLeaves,
+        Stage::Done,
+        Stage::Symmetric,
+        Stage::Undefined,
+    ];
+
+    /// A one-byte code for wire messages (its index in `ALL`).
+    pub fn code(self) -> u8 {
+        Stage::ALL.iter().position(|s| *s == self).unwrap_or(11) as u8
+    }
+
+    pub fn from_code(c: u8) -> Option<Stage> {
+        Stage::ALL.get(c as usize).copied()
+    }
+
+    /// The snake_case name used in reports (`moves_by_stage`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::TailUp => "tail_up",
+            Stage::HeadLeft => "head_left",
+            Stage::TailSide => "tail_side",
+            Stage::Line => "line",
+            Stage::Marker => "marker",
+            Stage::Dispatch => "dispatch",
+            Stage::TailLeaves => "tail_leaves",
+            Stage::Travelling => "travelling",
+            Stage::HeadLeaves => "head_leaves",
+            Stage::Done => "done",
+            Stage::Symmetric => "symmetric",
+            Stage::Undefined => "undefined",
+        }
+    }
+
     /// Whether this stage can occur in a valid run; the others signal a broken precondition.
     pub fn is_regular(self) -> bool {
         !matches!(self, Stage::Symmetric | Stage::Undefined)
@@ -174,4 +216,17 @@ fn in_frame(
     }
     let (stage, mv) = preline_action(cfg, me, plan, robots);
     back(frame, stage, mv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Stage;
+
+    #[test]
+    fn stage_codes_round_trip() {
+        for s in Stage::ALL {
+            assert_eq!(Stage::from_code(s.code()), Some(s));
+        }
+        assert_eq!(Stage::from_code(12), None);
+    }
 }

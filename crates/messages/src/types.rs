@@ -55,7 +55,9 @@ pub struct MoveMsg {
     pub kind: u8,
     pub dir: u8,
     pub frame: u8,
-    pub _pad: [u8; 5],
+    /// The stage the robot recognised (`algorithm::Stage::code`).
+    pub stage: u8,
+    pub _pad: [u8; 4],
     pub seq: u64,
     pub seen_version: u64,
     pub activation_sent_ns: u64,
