@@ -43,6 +43,7 @@ struct Pending {
     cycle: Cycle,
     mv: Move,
     stage: Stage,
+    seen_version: u64,
 }
 
 fn policy_name(s: &Scenario) -> String {
@@ -73,6 +74,7 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
     let mut moves_by_stage: BTreeMap<String, u64> = BTreeMap::new();
     let mut activations = 0u64;
     let mut irregular = 0u64;
+    let mut stale_landings = 0u64;
     let mut max_enabled = None;
     let budget = scn.activation_budget();
     let mut snapshot = world.occupied();
@@ -159,7 +161,12 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
             phases[r] = RobotPhase::Pending {
                 step: !mv.is_stay(),
             };
-            pending[r] = Some(Pending { cycle, mv, stage });
+            pending[r] = Some(Pending {
+                cycle,
+                mv,
+                stage,
+                seen_version: world.version(),
+            });
             if opts.record_log {
                 events.push(ScheduleEvent::Look {
                     cycle,
@@ -177,6 +184,9 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
         for robot in lands {
             let r = robot as usize;
             if let Some(p) = pending[r].take() {
+                if p.seen_version < world.version() {
+                    stale_landings += 1;
+                }
                 if !p.mv.is_stay() {
                     *moves_by_stage
                         .entry(p.stage.name().to_string())
@@ -230,6 +240,7 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
         epochs: epochs.count(),
         move_lower_bound: move_lower_bound(&scn.positions, &scn.teams, &scn.pattern),
         irregular_decisions: irregular,
+        stale_landings,
         max_enabled,
         moves_by_stage,
         gathering_vertex: world.gathering().map(|g| [g.x, g.y]),

@@ -178,6 +178,40 @@ fn proc_fds(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
+/// Per-agent figures from /proc, refreshed while the agents live.
+struct AgentSampler {
+    rss: Vec<u64>,
+    pss: Vec<u64>,
+    fds: Vec<u64>,
+    cpu_ms: Vec<f64>,
+    shared_kib: u64,
+}
+
+impl AgentSampler {
+    fn new(n: usize) -> AgentSampler {
+        AgentSampler {
+            rss: vec![0; n],
+            pss: vec![0; n],
+            fds: vec![0; n],
+            cpu_ms: vec![0.0; n],
+            shared_kib: 0,
+        }
+    }
+
+    fn sample(&mut self, pids: &[u32], run_id: &str) {
+        self.shared_kib = self.shared_kib.max(domain_bytes(run_id) / 1024);
+        for (i, &pid) in pids.iter().enumerate() {
+            let (r, p) = proc_mem_kib(pid);
+            if r > 0 {
+                self.rss[i] = r;
+                self.pss[i] = p;
+                self.fds[i] = proc_fds(pid);
+            }
+            self.cpu_ms[i] = self.cpu_ms[i].max(proc_cpu_ms(pid));
+        }
+    }
+}
+
 fn median_u64(mut v: Vec<u64>) -> u64 {
     v.sort_unstable();
     v.get(v.len() / 2).copied().unwrap_or(0)
@@ -305,27 +339,25 @@ async fn supervise(
     tokio::pin!(deadline);
     let mut interrupted = false;
     let mut timed_out = false;
-    let world_status = tokio::select! {
-        s = world.wait() => Some(s),
-        _ = tokio::signal::ctrl_c() => { interrupted = true; None }
-        _ = terminate.recv() => { interrupted = true; None }
-        _ = &mut deadline => { timed_out = true; None }
+    // Sample the agents every half second while the run goes (they leave as soon as it ends):
+    // memory and descriptors from the latest sample, CPU as the most each agent had used.
+    let mut sampler = AgentSampler::new(figures.agent_pids.len());
+    let mut tick = tokio::time::interval(Duration::from_millis(500));
+    let world_status = loop {
+        tokio::select! {
+            s = world.wait() => break Some(s),
+            _ = tokio::signal::ctrl_c() => { interrupted = true; break None }
+            _ = terminate.recv() => { interrupted = true; break None }
+            _ = &mut deadline => { timed_out = true; break None }
+            _ = tick.tick() => sampler.sample(&figures.agent_pids, id),
+        }
     };
-    // Sample the agents while they still run: memory, descriptors, CPU.
-    let mut rss = Vec::new();
-    let mut pss = Vec::new();
-    let mut fds = Vec::new();
-    for &pid in &figures.agent_pids {
-        let (r, p) = proc_mem_kib(pid);
-        rss.push(r);
-        pss.push(p);
-        fds.push(proc_fds(pid));
-        figures.cpu_ms_agents_total += proc_cpu_ms(pid);
-    }
-    figures.agent_rss_kib_median = median_u64(rss);
-    figures.agent_pss_kib_median = median_u64(pss);
-    figures.agent_fds_median = median_u64(fds);
-    figures.shared_memory_kib = domain_bytes(id) / 1024;
+    sampler.sample(&figures.agent_pids, id);
+    figures.agent_rss_kib_median = median_u64(sampler.rss.clone());
+    figures.agent_pss_kib_median = median_u64(sampler.pss.clone());
+    figures.agent_fds_median = median_u64(sampler.fds.clone());
+    figures.cpu_ms_agents_total = sampler.cpu_ms.iter().sum();
+    figures.shared_memory_kib = sampler.shared_kib;
 
     if world_status.is_some() {
         let _ = tokio::time::timeout(Duration::from_secs(10), sched.wait()).await;
@@ -408,6 +440,7 @@ async fn supervise(
         epochs: summary.epochs,
         move_lower_bound: crate::bounds::move_lower_bound(&scn.positions, &scn.teams, &scn.pattern),
         irregular_decisions: summary.irregular_decisions,
+        stale_landings: summary.stale_landings,
         max_enabled: None,
         moves_by_stage: summary.moves_by_stage.clone(),
         gathering_vertex: summary.gathering.map(|g| [g.x, g.y]),

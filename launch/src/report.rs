@@ -50,6 +50,8 @@ pub struct Report {
     pub move_lower_bound: u64,
     /// Looks whose decision was Symmetric or Undefined (0 in every valid run).
     pub irregular_decisions: u64,
+    /// Cycles (steps or null moves) that landed on a newer configuration than their Look saw.
+    pub stale_landings: u64,
     /// Most robots enabled at once, when the unique-mover check ran.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_enabled: Option<usize>,
@@ -66,7 +68,7 @@ impl Report {
         let mut s = format!(
             "outcome: {} ({})\nrobots: {}  scheduler: {}  seed: {}  runtime: {}\n\
              moves: {} (lower bound {})  activations: {}  epochs: {}\n\
-             collisions: {}  max multiplicity points: {}  irregular decisions: {}\n",
+             collisions: {}  max multiplicity points: {}  irregular decisions: {}  stale landings: {}\n",
             self.outcome,
             self.reason,
             self.robots,
@@ -80,6 +82,7 @@ impl Report {
             self.collisions,
             self.max_multiplicity_points,
             self.irregular_decisions,
+            self.stale_landings,
         );
         if let Some(m) = self.max_enabled {
             s.push_str(&format!("most robots enabled at once: {m}\n"));

@@ -140,7 +140,16 @@ fn eight_robots_async() {
 #[test]
 fn forty_robots_async() {
     let scn = scenario(40, 12, 3);
-    check_run(&run(&scn.0, None), 40);
+    let report = run(&scn.0, None);
+    check_run(&report, 40);
+    // The default delays interleave Looks and landings: cycles land on stale Looks.
+    assert!(report["stale_landings"].as_u64().unwrap() > 0, "{report}");
+    // Every stage's moves are attributed, and no robot saw an irregular configuration.
+    assert!(
+        report["moves_by_stage"].as_object().unwrap().len() >= 5,
+        "{report}"
+    );
+    assert_eq!(report["irregular_decisions"], 0);
 }
 
 #[test]

@@ -40,6 +40,8 @@ pub struct WorldSummary {
     pub moves_by_stage: BTreeMap<String, u64>,
     /// Moves whose robot saw a symmetric or undefined configuration (0 in valid runs).
     pub irregular_decisions: u64,
+    /// Cycles (steps or null moves) that landed on a newer configuration than their Look saw.
+    pub stale_landings: u64,
     pub positions: Vec<Point>,
     pub teams: Vec<Team>,
     pub gathering: Option<Point>,
@@ -61,6 +63,7 @@ struct Received {
     seq: u64,
     mv: Move,
     stage: Stage,
+    seen_version: u64,
 }
 
 /// Runs the world-server until the run is over; returns its summary.
@@ -121,6 +124,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let mut refused = 0u64;
     let mut moves_by_stage: BTreeMap<String, u64> = BTreeMap::new();
     let mut irregular = 0u64;
+    let mut stale_landings = 0u64;
     let mut last_activity = monotonic_ns();
     let stall_ns = setup.stall_ms * 1_000_000;
 
@@ -192,6 +196,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 seq: m.seq,
                 mv,
                 stage,
+                seen_version: m.seen_version,
             });
             note(WorldNote {
                 kind: NOTE_RECEIVED,
@@ -219,6 +224,9 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     .and_then(|r| r.take_if(|r| r.seq == e.seq))
                 {
                     Some(r) => {
+                        if r.seen_version < world.version() {
+                            stale_landings += 1;
+                        }
                         if !r.mv.is_stay() {
                             *moves_by_stage
                                 .entry(r.stage.name().to_string())
@@ -338,6 +346,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         refused_moves: refused,
         moves_by_stage,
         irregular_decisions: irregular,
+        stale_landings,
         positions: world.positions().to_vec(),
         teams: world.teams().to_vec(),
         gathering: world.gathering(),
