@@ -134,6 +134,7 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
             teams,
             look_delay: scheduler::delay::DEFAULT_LOOK,
             land_delay: scheduler::delay::DEFAULT_LAND,
+            faults: Vec::new(),
         });
     }
     Err(GenerateError::GaveUp { tries, side })

@@ -362,6 +362,39 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                 pending.insert((cycle.robot, cycle.seq), (mv, *version));
                 looks += 1;
             }
+            ScheduleEvent::Drop { cycle } => {
+                pending
+                    .remove(&(cycle.robot, cycle.seq))
+                    .ok_or(ReplayError::LandWithoutLook {
+                        index,
+                        robot: cycle.robot,
+                        seq: cycle.seq,
+                    })?;
+            }
+            ScheduleEvent::Teleport {
+                robots,
+                version_after,
+                fingerprint,
+            } => {
+                for &(slot, to) in robots {
+                    world.teleport(slot, to).map_err(|e| ReplayError::World {
+                        index,
+                        message: e.to_string(),
+                    })?;
+                }
+                if world.version() != *version_after || world.fingerprint() != *fingerprint {
+                    return Err(ReplayError::DifferentConfiguration {
+                        index,
+                        replayed: world.version(),
+                        logged: *version_after,
+                        replayed_fp: world.fingerprint(),
+                        logged_fp: *fingerprint,
+                    });
+                }
+                history
+                    .entry(world.version())
+                    .or_insert_with(|| (world.occupied(), world.positions().to_vec()));
+            }
             ScheduleEvent::Land {
                 cycles,
                 version_after,

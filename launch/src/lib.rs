@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod bounds;
+pub mod faults;
 pub mod generate;
 pub mod inprocess;
 pub mod multiprocess;

@@ -61,6 +61,10 @@ enum Command {
         /// Report the run as stuck after this many milliseconds without progress.
         #[arg(long, default_value_t = 3000)]
         stall_ms: u64,
+        /// Inject a fault (repeatable), e.g. `crash-restart:target=3:at_ms=500:delay_ms=200`;
+        /// keys as in a scenario's [[faults]] table.
+        #[arg(long = "fault")]
+        faults: Vec<String>,
     },
     /// Write a random valid scenario to standard output.
     Gen {
@@ -159,11 +163,20 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             log,
             wall_limit_s,
             stall_ms,
+            faults,
         } => {
-            let scn = match scenario {
+            let mut scn = match scenario {
                 Some(path) => input(Scenario::from_path(&path).map_err(anyhow::Error::from))?,
                 None => input(generate(&GenSpec::new(12, 4, 42)).map_err(anyhow::Error::from))?,
             };
+            for f in &faults {
+                let entry = input(launch::faults::parse_cli(f).map_err(anyhow::Error::msg))?;
+                let spec = input(
+                    launch::faults::validate(&entry, scn.robots())
+                        .map_err(|(field, msg)| anyhow::anyhow!("--fault {f}: {field}: {msg}")),
+                )?;
+                scn.faults.push(spec);
+            }
             let bin_dir = input(
                 std::env::current_exe()
                     .context("locating the launch executable")
@@ -202,10 +215,20 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                         "processes".into(),
                         serde_json::to_value(&result.processes).unwrap_or_default(),
                     );
+                    o.insert(
+                        "faults".into(),
+                        serde_json::to_value(&result.faults).unwrap_or_default(),
+                    );
                 }
                 println!("{v}");
             } else {
                 println!("{}", result.report.summary());
+                for f in &result.faults {
+                    println!(
+                        "fault: {} on robot {} at {:.0} ms ({}): {}",
+                        f.kind, f.robot, f.at_ms, f.trigger, f.effect
+                    );
+                }
                 let p = &result.processes;
                 println!(
                     "processes: world-server pid {} ({:.0} ms CPU), scheduler pid {} ({:.0} ms CPU), {} agents ({:.0} ms CPU in all)",

@@ -2,11 +2,14 @@
 //! starts the world-server, the scheduler and one robot-agent per robot as OS processes (tokio),
 //! waits for the outcome, stops everything, removes the run's shared memory, builds the report.
 
+use crate::faults::{FaultKind, FaultPlan, Firing};
 use crate::inprocess::RunLog;
 use crate::report::{FinalRobot, Outcome, Report};
 use crate::scenario::Scenario;
 use anyhow::{bail, Context};
+use messages::transport::{notify, send, InjectorPorts};
 use messages::{Bus, Domain, Role};
+use messages::{ControlMsg, WorldNote};
 use scheduler::process::{SchedulerSetup, SchedulerSummary};
 use scheduler::Delay;
 use serde::Serialize;
@@ -49,8 +52,216 @@ pub struct ProcessFigures {
 
 pub struct MultiResult {
     pub report: Report,
+    /// Every fault injected, in order.
+    pub faults: Vec<FaultRecord>,
     pub processes: ProcessFigures,
     pub log: RunLog,
+}
+
+/// One injected fault, as the report lists it.
+#[derive(Clone, Debug, Serialize)]
+pub struct FaultRecord {
+    pub kind: String,
+    pub robot: u32,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub other: Option<u32>,
+    /// Milliseconds after all agents connected.
+    pub at_ms: f64,
+    pub trigger: String,
+    pub effect: String,
+}
+
+enum Later {
+    Restart { slot: usize, record: usize },
+    Resume { slot: usize, record: usize },
+}
+
+/// Executes the fault plan: follows the world's notes, fires faults, restarts and resumes.
+struct Injector {
+    ports: InjectorPorts,
+    plan: FaultPlan,
+    alive: Vec<bool>,
+    connected_at: Option<Instant>,
+    moves: u64,
+    later: Vec<(Instant, Later)>,
+    records: Vec<FaultRecord>,
+}
+
+impl Injector {
+    fn new(ports: InjectorPorts, plan: FaultPlan, n: usize) -> Injector {
+        Injector {
+            ports,
+            plan,
+            alive: vec![true; n],
+            connected_at: None,
+            moves: 0,
+            later: Vec::new(),
+            records: Vec::new(),
+        }
+    }
+
+    fn control(&self, c: ControlMsg) -> anyhow::Result<()> {
+        send(&self.ports.control, c)?;
+        notify(&self.ports.world)?;
+        notify(&self.ports.scheduler)?;
+        Ok(())
+    }
+
+    fn elapsed_ms(&self) -> f64 {
+        self.connected_at
+            .map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3)
+    }
+
+    async fn step(
+        &mut self,
+        agents: &mut [Child],
+        pids: &mut [u32],
+        spawn_agent: &impl Fn(usize) -> anyhow::Result<Child>,
+    ) -> anyhow::Result<()> {
+        let mut firings = Vec::new();
+        while let Some(s) = self
+            .ports
+            .notes
+            .receive()
+            .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?
+        {
+            let note: WorldNote = *s.payload();
+            match note.kind {
+                messages::NOTE_ALL_CONNECTED => self.connected_at = Some(Instant::now()),
+                messages::NOTE_APPLIED if note.dir != 0 => self.moves += 1,
+                messages::NOTE_RECEIVED if self.connected_at.is_some() => {
+                    firings.extend(self.plan.on_activation(note.slot, &self.alive));
+                }
+                _ => {}
+            }
+        }
+        if self.connected_at.is_none() {
+            return Ok(());
+        }
+        firings.extend(
+            self.plan
+                .due(self.elapsed_ms() as u64, self.moves, &self.alive),
+        );
+        for f in firings {
+            self.fire(f, agents, pids).await?;
+        }
+        let now = Instant::now();
+        let (due, rest): (Vec<_>, Vec<_>) = std::mem::take(&mut self.later)
+            .into_iter()
+            .partition(|(t, _)| *t <= now);
+        self.later = rest;
+        for (_, l) in due {
+            match l {
+                Later::Restart { slot, record } => {
+                    // Tell the world to expect a new process for this slot, then start it.
+                    self.control(ControlMsg {
+                        kind: messages::CONTROL_RESTARTED,
+                        slot: slot as u32,
+                        ..Default::default()
+                    })?;
+                    agents[slot] = spawn_agent(slot)?;
+                    pids[slot] = agents[slot].id().unwrap_or(0);
+                    let at = self.elapsed_ms();
+                    self.records[record].effect.push_str(&format!(
+                        "; restarted as pid {} at {:.0} ms",
+                        pids[slot], at
+                    ));
+                }
+                Later::Resume { slot, record } => {
+                    // SAFETY: signalling a child process of ours.
+                    unsafe { libc::kill(pids[slot] as i32, libc::SIGCONT) };
+                    let at = self.elapsed_ms();
+                    self.records[record]
+                        .effect
+                        .push_str(&format!("; resumed at {at:.0} ms"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    async fn fire(
+        &mut self,
+        f: Firing,
+        agents: &mut [Child],
+        pids: &mut [u32],
+    ) -> anyhow::Result<()> {
+        let slot = f.slot as usize;
+        let record = self.records.len();
+        let after = Instant::now() + Duration::from_millis(f.spec.delay_ms);
+        let effect = match f.spec.kind {
+            FaultKind::CrashStop | FaultKind::CrashRestart => {
+                let pid = pids[slot];
+                let _ = agents[slot].start_kill();
+                let _ = agents[slot].wait().await;
+                if f.spec.kind == FaultKind::CrashStop {
+                    self.alive[slot] = false;
+                    self.control(ControlMsg {
+                        kind: messages::CONTROL_CRASHED,
+                        slot: f.slot,
+                        ..Default::default()
+                    })?;
+                    format!("SIGKILL to pid {pid}; the robot stays on its vertex as an obstacle")
+                } else {
+                    self.later.push((after, Later::Restart { slot, record }));
+                    format!("SIGKILL to pid {pid}; restart after {} ms", f.spec.delay_ms)
+                }
+            }
+            FaultKind::Pause => {
+                // SAFETY: signalling a child process of ours.
+                unsafe { libc::kill(pids[slot] as i32, libc::SIGSTOP) };
+                self.later.push((after, Later::Resume { slot, record }));
+                format!("SIGSTOP to pid {} for {} ms", pids[slot], f.spec.delay_ms)
+            }
+            FaultKind::Teleport => {
+                let to = f.spec.to.unwrap_or_default();
+                self.control(ControlMsg {
+                    kind: messages::CONTROL_TELEPORT,
+                    slot: f.slot,
+                    x: to.x,
+                    y: to.y,
+                    ..Default::default()
+                })?;
+                format!("robot moved to {to} without a step")
+            }
+            FaultKind::Swap => {
+                let Some(other) = f.other else { return Ok(()) };
+                self.control(ControlMsg {
+                    kind: messages::CONTROL_SWAP,
+                    slot: f.slot,
+                    other,
+                    ..Default::default()
+                })?;
+                format!("positions of robots {} and {other} swapped", f.slot)
+            }
+            FaultKind::DropMove => {
+                self.control(ControlMsg {
+                    kind: messages::CONTROL_DROP_NEXT,
+                    slot: f.slot,
+                    ..Default::default()
+                })?;
+                "its next computed move is lost (a null move)".to_string()
+            }
+            FaultKind::DuplicateMove => {
+                self.control(ControlMsg {
+                    kind: messages::CONTROL_DUPLICATE_NEXT,
+                    slot: f.slot,
+                    ..Default::default()
+                })?;
+                "its next move is delivered twice".to_string()
+            }
+        };
+        info!(kind = f.spec.kind.name(), robot = f.slot, %effect, "fault injected");
+        self.records.push(FaultRecord {
+            kind: f.spec.kind.name().to_string(),
+            robot: f.slot,
+            other: f.other,
+            at_ms: self.elapsed_ms(),
+            trigger: f.trigger,
+            effect,
+        });
+        Ok(())
+    }
 }
 
 /// Raises the soft file-descriptor limit to the hard one: the world and scheduler hold a few
@@ -308,8 +519,7 @@ async fn supervise(
         "scheduler",
     )?;
     let pattern = pattern_arg(scn);
-    let mut agents = Vec::with_capacity(n);
-    for (slot, team) in scn.teams.iter().enumerate() {
+    let spawn_agent = |slot: usize| {
         let mut cmd = Command::new(bin("robot-agent"));
         cmd.arg("--run-id")
             .arg(id)
@@ -318,10 +528,14 @@ async fn supervise(
             .arg("--robots")
             .arg(n.to_string());
         cmd.arg("--team")
-            .arg(team.to_string())
+            .arg(scn.teams[slot].to_string())
             .arg("--pattern")
             .arg(&pattern);
-        agents.push(spawn(&mut cmd, "robot-agent")?);
+        spawn(&mut cmd, "robot-agent")
+    };
+    let mut agents = Vec::with_capacity(n);
+    for slot in 0..n {
+        agents.push(spawn_agent(slot)?);
     }
     let mut figures = ProcessFigures {
         run_id: id.to_string(),
@@ -343,15 +557,31 @@ async fn supervise(
     // memory and descriptors from the latest sample, CPU as the most each agent had used.
     let mut sampler = AgentSampler::new(figures.agent_pids.len());
     let mut tick = tokio::time::interval(Duration::from_millis(500));
+    let mut injector = match scn.faults.is_empty() {
+        true => None,
+        false => Some(Injector::new(
+            bus.injector_ports()?,
+            FaultPlan::new(scn.faults.clone(), scn.seed),
+            n,
+        )),
+    };
+    let mut fault_tick = tokio::time::interval(Duration::from_millis(1));
     let world_status = loop {
+        let mut inject = false;
         tokio::select! {
             s = world.wait() => break Some(s),
             _ = tokio::signal::ctrl_c() => { interrupted = true; break None }
             _ = terminate.recv() => { interrupted = true; break None }
             _ = &mut deadline => { timed_out = true; break None }
             _ = tick.tick() => sampler.sample(&figures.agent_pids, id),
+            _ = fault_tick.tick(), if injector.is_some() => inject = true,
+        }
+        if let (true, Some(inj)) = (inject, injector.as_mut()) {
+            inj.step(&mut agents, &mut figures.agent_pids, &spawn_agent)
+                .await?;
         }
     };
+    let fault_records = injector.map(|i| i.records).unwrap_or_default();
     sampler.sample(&figures.agent_pids, id);
     figures.agent_rss_kib_median = median_u64(sampler.rss.clone());
     figures.agent_pss_kib_median = median_u64(sampler.pss.clone());
@@ -464,6 +694,7 @@ async fn supervise(
     Ok(MultiResult {
         report,
         processes: figures,
+        faults: fault_records,
         log: RunLog {
             scenario: scn.clone(),
             runtime: "multi-process".into(),

@@ -1,6 +1,7 @@
 //! Scenario files (TOML): parsing with line numbers, and validation of every precondition the
 //! algorithm needs, before anything runs. Owns the file format; it must not run anything.
 
+use crate::faults::{FaultEntry, FaultSpec};
 use algorithm::{mid_run_reason, PatternPlan, Team};
 use grid::{symmetry_of, Point};
 use scheduler::delay::{DEFAULT_LAND, DEFAULT_LOOK};
@@ -42,6 +43,9 @@ pub struct ScenarioFile {
     pub scheduler: SchedulerSection,
     pub pattern: PatternSection,
     pub robots: Vec<RobotEntry>,
+    /// Faults to inject in multi-process runs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultEntry>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -126,6 +130,7 @@ pub struct Scenario {
     pub teams: Vec<Team>,
     pub look_delay: Delay,
     pub land_delay: Delay,
+    pub faults: Vec<FaultSpec>,
 }
 
 impl Scenario {
@@ -265,6 +270,12 @@ impl Scenario {
                 return Err(bad(field.into(), p));
             }
         }
+        let mut faults = Vec::with_capacity(file.faults.len());
+        for (i, f) in file.faults.iter().enumerate() {
+            let spec = crate::faults::validate(f, positions.len())
+                .map_err(|(field, msg)| bad(format!("faults[{i}].{field}"), msg))?;
+            faults.push(spec);
+        }
         if file.max_activations == Some(0) {
             return Err(bad("max_activations".into(), "must be at least 1".into()));
         }
@@ -278,6 +289,7 @@ impl Scenario {
             teams,
             look_delay: file.scheduler.look_delay.map_or(DEFAULT_LOOK, Delay::from),
             land_delay: file.scheduler.land_delay.map_or(DEFAULT_LAND, Delay::from),
+            faults,
         })
     }
 
@@ -304,6 +316,7 @@ impl Scenario {
                     team: *t,
                 })
                 .collect(),
+            faults: self.faults.iter().map(FaultSpec::to_entry).collect(),
         }
     }
 

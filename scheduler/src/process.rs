@@ -61,6 +61,10 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     // When each outstanding activation was sent (0: none): re-sent if unanswered for long.
     let mut outstanding = vec![(0u64, 0u8); n];
     const RESEND_NS: u64 = 500_000_000;
+    // Fault injection: the next landing of these robots is dropped / delivered twice.
+    let mut drop_next = vec![false; n];
+    let mut duplicate_next = vec![false; n];
+    let mut teleported: Vec<(u32, grid::Point)> = Vec::new();
 
     // Wait until every agent has connected.
     let mut connected = false;
@@ -166,20 +170,55 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         .iter()
                         .map(|&r| LandEntry {
                             slot: r,
-                            _pad: 0,
+                            flags: if std::mem::take(&mut drop_next[r as usize]) {
+                                LAND_DROP
+                            } else {
+                                0
+                            },
                             seq: seq[r as usize],
                         })
                         .collect();
-                    publish_land(
-                        &ports.land,
-                        LandHeader {
-                            sent_ns: monotonic_ns(),
-                            injected_delay_us: delay_us,
-                        },
-                        &entries,
-                    )?;
+                    let header = LandHeader {
+                        sent_ns: monotonic_ns(),
+                        injected_delay_us: delay_us,
+                    };
+                    publish_land(&ports.land, header, &entries)?;
+                    // A duplicated delivery: the world must apply the cycle once.
+                    if robots
+                        .iter()
+                        .any(|&r| std::mem::take(&mut duplicate_next[r as usize]))
+                    {
+                        publish_land(&ports.land, header, &entries)?;
+                    }
                     notify(&ports.world)?;
                 }
+            }
+        }
+        // Faults injected by the launcher.
+        while let Some(s) = ports
+            .control
+            .receive()
+            .map_err(|e| anyhow::anyhow!("control: {e:?}"))?
+        {
+            let c = *s.payload();
+            let r = c.slot as usize;
+            if r >= n {
+                continue;
+            }
+            match c.kind {
+                CONTROL_CRASHED => {
+                    phases[r] = RobotPhase::Gone;
+                    outstanding[r].0 = 0;
+                }
+                CONTROL_RESTARTED => {
+                    if phases[r] != RobotPhase::Gone {
+                        phases[r] = RobotPhase::Idle;
+                    }
+                    outstanding[r].0 = 0;
+                }
+                CONTROL_DROP_NEXT => drop_next[r] = true,
+                CONTROL_DUPLICATE_NEXT => duplicate_next[r] = true,
+                _ => {}
             }
         }
         // Activations lost in transit (an agent restarting, a notification dropped) are re-sent
@@ -266,6 +305,26 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         {
                             round = None;
                         }
+                    }
+                }
+                NOTE_DROPPED if r < n => {
+                    phases[r] = RobotPhase::Idle;
+                    cycles_done[r] += 1;
+                    events.push(ScheduleEvent::Drop {
+                        cycle: Cycle {
+                            robot: note.slot,
+                            seq: note.seq,
+                        },
+                    });
+                }
+                NOTE_TELEPORTED if r < n => {
+                    teleported.push((note.slot, grid::Point::new(note.x, note.y)));
+                    if note.last_of_batch == 1 {
+                        events.push(ScheduleEvent::Teleport {
+                            robots: std::mem::take(&mut teleported),
+                            version_after: note.version,
+                            fingerprint: note.fingerprint,
+                        });
                     }
                 }
                 NOTE_REFUSED if r < n => {

@@ -1,7 +1,7 @@
 //! The schedule log: every decision the scheduler made, in order, so that a run can be replayed
 //! exactly. Plain data (serde), written to run logs; no behaviour lives here.
 
-use grid::Move;
+use grid::{Move, Point};
 use serde::{Deserialize, Serialize};
 use world_server::Slot;
 
@@ -26,6 +26,14 @@ pub enum ScheduleEvent {
     /// producing world version `version_after` whose positions have fingerprint `fingerprint`.
     Land {
         cycles: Vec<Cycle>,
+        version_after: u64,
+        fingerprint: u64,
+    },
+    /// A cycle's move was lost (fault injection): it ended as a null move.
+    Drop { cycle: Cycle },
+    /// A transient fault put these robots on these vertices, producing `version_after`.
+    Teleport {
+        robots: Vec<(Slot, Point)>,
         version_after: u64,
         fingerprint: u64,
     },

@@ -31,6 +31,7 @@ fn scenario(
         teams: teams.to_vec(),
         look_delay: scheduler::delay::DEFAULT_LOOK,
         land_delay: scheduler::delay::DEFAULT_LAND,
+        faults: Vec::new(),
     }
 }
 

@@ -5,7 +5,7 @@
 use crate::{Epochs, Goal, Slot, World};
 use algorithm::{Stage, Team};
 use grid::{Move, Point};
-use messages::transport::{drain, notify, publish_snapshot, send, wait};
+use messages::transport::{drain, notify, publish_snapshot, receive_move, send, wait};
 use messages::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -37,6 +37,10 @@ pub struct WorldSummary {
     pub activations: u64,
     pub epochs: u64,
     pub refused_moves: u64,
+    /// Moves or hellos from a process that does not own the slot it names.
+    pub forged_moves: u64,
+    pub dropped_moves: u64,
+    pub teleports: u64,
     pub moves_by_stage: BTreeMap<String, u64>,
     /// Moves whose robot saw a symmetric or undefined configuration (0 in valid runs).
     pub irregular_decisions: u64,
@@ -126,18 +130,80 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let mut irregular = 0u64;
     let mut stale_landings = 0u64;
     let mut last_activity = monotonic_ns();
+    // Which publisher port speaks for each slot (bound at its hello), crash-stopped robots, and
+    // fault counters.
+    let mut owner: Vec<Option<u128>> = vec![None; n];
+    let mut gone = vec![false; n];
+    let mut forged = 0u64;
+    let mut teleports = 0u64;
+    let mut dropped = 0u64;
     let stall_ns = setup.stall_ms * 1_000_000;
 
     let (outcome, reason) = loop {
         wait(&ports.inbox, Duration::from_millis(20))?;
         drain(&ports.inbox)?;
         let mut activity = false;
+        // Faults injected by the launcher: crashes, restarts, transient displacements.
         while let Some(s) = ports
-            .moves
+            .control
             .receive()
-            .map_err(|e| anyhow::anyhow!("receiving moves: {e:?}"))?
+            .map_err(|e| anyhow::anyhow!("receiving control: {e:?}"))?
         {
-            let m = *s.payload();
+            let c = *s.payload();
+            activity = true;
+            let slot = c.slot as usize;
+            if slot >= n {
+                continue;
+            }
+            match c.kind {
+                CONTROL_CRASHED => {
+                    info!(slot, "robot crash-stopped: it stays where it is for good");
+                    gone[slot] = true;
+                    received[slot] = None;
+                }
+                CONTROL_RESTARTED => {
+                    info!(
+                        slot,
+                        "robot restarted: its next hello names its new publisher"
+                    );
+                    owner[slot] = None;
+                    received[slot] = None;
+                }
+                CONTROL_TELEPORT | CONTROL_SWAP => {
+                    let mut moved = vec![(c.slot, Point::new(c.x, c.y))];
+                    if c.kind == CONTROL_SWAP && (c.other as usize) < n && c.other != c.slot {
+                        let a = world.positions()[slot];
+                        let b = world.positions()[c.other as usize];
+                        moved = vec![(c.slot, b), (c.other, a)];
+                    }
+                    for &(s, to) in &moved {
+                        world.teleport(s, to)?;
+                    }
+                    info!(
+                        ?moved,
+                        version = world.version(),
+                        "transient fault displaced robots"
+                    );
+                    publish(&world, &mut cells, false)?;
+                    let last = moved.len() - 1;
+                    for (i, (s, to)) in moved.into_iter().enumerate() {
+                        note(WorldNote {
+                            kind: NOTE_TELEPORTED,
+                            slot: s,
+                            version: world.version(),
+                            fingerprint: world.fingerprint(),
+                            last_of_batch: (i == last) as u8,
+                            x: to.x,
+                            y: to.y,
+                            ..Default::default()
+                        })?;
+                    }
+                    teleports += 1;
+                }
+                _ => {}
+            }
+        }
+        while let Some((m, publisher)) = receive_move(&ports.moves)? {
             activity = true;
             let slot = m.slot as usize;
             if slot >= n {
@@ -146,6 +212,27 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 continue;
             }
             if m.kind == MOVE_KIND_HELLO {
+                // The first hello for a slot (or the first after a restart) binds the slot to
+                // the publishing port; any other port claiming that slot is refused.
+                match owner[slot] {
+                    None => {
+                        owner[slot] = Some(publisher);
+                        if connected[slot] {
+                            // A restarted agent: give it the current snapshot now, or it
+                            // would wait for a change that may hinge on its own move.
+                            publish(&world, &mut cells, false)?;
+                        }
+                    }
+                    Some(p) if p == publisher => {}
+                    Some(_) => {
+                        forged += 1;
+                        warn!(
+                            slot,
+                            "hello for a slot already bound to another process refused"
+                        );
+                        continue;
+                    }
+                }
                 if !connected[slot] {
                     connected[slot] = true;
                     connected_count += 1;
@@ -166,6 +253,18 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         })?;
                     }
                 }
+                continue;
+            }
+            if owner[slot] != Some(publisher) {
+                forged += 1;
+                refused += 1;
+                warn!(
+                    slot,
+                    "move for a slot from a process that does not own it refused"
+                );
+                continue;
+            }
+            if gone[slot] {
                 continue;
             }
             let Some(mv) = Move::from_code(m.dir) else {
@@ -223,6 +322,21 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     .get_mut(slot)
                     .and_then(|r| r.take_if(|r| r.seq == e.seq))
                 {
+                    Some(r) if e.flags & LAND_DROP != 0 => {
+                        // A lost move: the cycle ends as a null move.
+                        dropped += 1;
+                        last_applied[slot] = e.seq;
+                        stayed_at[slot] = None;
+                        epochs.completed(slot);
+                        info!(slot, seq = e.seq, lost = %r.mv, "move dropped by fault injection");
+                        note(WorldNote {
+                            kind: NOTE_DROPPED,
+                            slot: e.slot,
+                            seq: e.seq,
+                            version: world.version(),
+                            ..Default::default()
+                        })?;
+                    }
                     Some(r) => {
                         if r.seen_version < world.version() {
                             stale_landings += 1;
@@ -291,17 +405,30 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             }
             continue;
         }
+        // Crash-stopped robots never Look again: quiescence is judged on the others.
         let quiescent = !received.iter().flatten().any(|r| !r.mv.is_stay())
-            && stayed_at.iter().all(|v| *v == Some(world.version()));
+            && stayed_at
+                .iter()
+                .zip(&gone)
+                .all(|(v, g)| *g || *v == Some(world.version()));
         if quiescent {
+            let crashed: Vec<String> = (0..n)
+                .filter(|&i| gone[i])
+                .map(|i| format!("robot {i} at {}", world.positions()[i]))
+                .collect();
+            let because = if crashed.is_empty() {
+                String::new()
+            } else {
+                format!("; crash-stopped: {}", crashed.join(", "))
+            };
             break match world.goal(&setup.pattern) {
                 Goal::Reached { .. } => (
                     "success".into(),
-                    "goal reached and every robot activated since stays put".into(),
+                    format!("goal reached and every robot activated since stays put{because}"),
                 ),
                 Goal::NotYet { reason } => (
                     "stuck".into(),
-                    format!("every robot stays but the goal is not reached: {reason}"),
+                    format!("every robot stays but the goal is not reached: {reason}{because}"),
                 ),
             };
         }
@@ -344,6 +471,9 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         activations,
         epochs: epochs.count(),
         refused_moves: refused,
+        forged_moves: forged,
+        dropped_moves: dropped,
+        teleports,
         moves_by_stage,
         irregular_decisions: irregular,
         stale_landings,

@@ -3,7 +3,7 @@
 
 use crate::types::*;
 use iceoryx2::config::Config;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -88,6 +88,7 @@ pub const WORLD_INBOX: &str = "robots/world-inbox";
 pub const LAND: &str = "robots/land";
 pub const NOTES: &str = "robots/notes";
 pub const SCHEDULER_INBOX: &str = "robots/scheduler-inbox";
+pub const CONTROL: &str = "robots/control";
 
 fn activation_name(slot: u32) -> String {
     format!("robots/agent/{slot}/activate")
@@ -112,6 +113,7 @@ type MoveFactory = publish_subscribe::PortFactory<Svc, MoveMsg, ()>;
 type LandFactory = publish_subscribe::PortFactory<Svc, [LandEntry], LandHeader>;
 type NoteFactory = publish_subscribe::PortFactory<Svc, WorldNote, ()>;
 type ActFactory = publish_subscribe::PortFactory<Svc, Activation, ()>;
+type ControlFactory = publish_subscribe::PortFactory<Svc, ControlMsg, ()>;
 type EventFactory = event::PortFactory<Svc>;
 
 /// Every service of a run, held open by the launcher for the run's lifetime.
@@ -120,11 +122,13 @@ pub struct Services {
     _moves: MoveFactory,
     _land: LandFactory,
     _notes: NoteFactory,
+    _control: ControlFactory,
     _events: Vec<EventFactory>,
     _activations: Vec<ActFactory>,
 }
 
 pub struct WorldPorts {
+    pub control: Subscriber<Svc, ControlMsg, ()>,
     pub snapshot: Publisher<Svc, [Cell], SnapshotHeader>,
     pub moves: Subscriber<Svc, MoveMsg, ()>,
     pub land: Subscriber<Svc, [LandEntry], LandHeader>,
@@ -134,6 +138,7 @@ pub struct WorldPorts {
 }
 
 pub struct SchedulerPorts {
+    pub control: Subscriber<Svc, ControlMsg, ()>,
     pub land: Publisher<Svc, [LandEntry], LandHeader>,
     pub notes: Subscriber<Svc, WorldNote, ()>,
     pub inbox: Listener<Svc>,
@@ -241,12 +246,30 @@ impl Bus {
             b.max_publishers(2)
                 .max_subscribers(2)
                 .max_nodes(self.max_nodes())
-                .subscriber_max_buffer_size(4 * self.robots + 1024)
+                .subscriber_max_buffer_size(16 * self.robots + 4096)
                 .enable_safe_overflow(false)
                 .create()
                 .map_err(err("creating the notes service"))
         } else {
             b.open().map_err(err("opening the notes service"))
+        }
+    }
+
+    fn pubsub_control(&self, create: bool) -> Result<ControlFactory, BusError> {
+        let b = self
+            .node
+            .service_builder(&service_name(CONTROL)?)
+            .publish_subscribe::<ControlMsg>();
+        if create {
+            b.max_publishers(2)
+                .max_subscribers(4)
+                .max_nodes(self.max_nodes())
+                .subscriber_max_buffer_size(256)
+                .enable_safe_overflow(false)
+                .create()
+                .map_err(err("creating the control service"))
+        } else {
+            b.open().map_err(err("opening the control service"))
         }
     }
 
@@ -307,6 +330,7 @@ impl Bus {
             _moves: self.pubsub_moves(true)?,
             _land: self.pubsub_land(true)?,
             _notes: self.pubsub_notes(true)?,
+            _control: self.pubsub_control(true)?,
             _events: events,
             _activations: activations,
         })
@@ -326,6 +350,11 @@ impl Bus {
             .create()
             .map_err(err("notes publisher"))?;
         let ports = WorldPorts {
+            control: self
+                .pubsub_control(false)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("control subscriber"))?,
             snapshot,
             moves: self
                 .pubsub_moves(false)?
@@ -378,6 +407,11 @@ impl Bus {
             );
         }
         Ok(SchedulerPorts {
+            control: self
+                .pubsub_control(false)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("control subscriber"))?,
             land: self
                 .pubsub_land(false)?
                 .publisher_builder()
@@ -441,22 +475,71 @@ impl Bus {
     }
 }
 
+/// The launcher's fault-injection ports: it publishes control messages, wakes the world and the
+/// scheduler, and follows the world's notes (to count moves and activations for triggers).
+pub struct InjectorPorts {
+    pub control: Publisher<Svc, ControlMsg, ()>,
+    pub notes: Subscriber<Svc, WorldNote, ()>,
+    pub world: Notifier<Svc>,
+    pub scheduler: Notifier<Svc>,
+}
+
+impl Bus {
+    pub fn injector_ports(&self) -> Result<InjectorPorts, BusError> {
+        Ok(InjectorPorts {
+            control: self
+                .pubsub_control(false)?
+                .publisher_builder()
+                .create()
+                .map_err(err("control publisher"))?,
+            notes: self
+                .pubsub_notes(false)?
+                .subscriber_builder()
+                .create()
+                .map_err(err("notes subscriber"))?,
+            world: self
+                .event(WORLD_INBOX, true, false)?
+                .notifier_builder()
+                .create()
+                .map_err(err("world notifier"))?,
+            scheduler: self
+                .event(SCHEDULER_INBOX, false, false)?
+                .notifier_builder()
+                .create()
+                .map_err(err("scheduler notifier"))?,
+        })
+    }
+}
+
+/// The next move on the world's subscriber with the identity of the port that published it
+/// (`UniquePublisherId::value`), which the world maps to a robot slot at its hello.
+pub fn receive_move(
+    sub: &Subscriber<Svc, MoveMsg, ()>,
+) -> Result<Option<(MoveMsg, u128)>, BusError> {
+    Ok(sub
+        .receive()
+        .map_err(err("receiving moves"))?
+        .map(|s| (*s.payload(), s.header().publisher_id().value())))
+}
+
 /// Blocks until `listener` is notified or `timeout` passes; returns whether it was notified.
+/// A signal that interrupts the wait (SIGSTOP/SIGCONT of a paused process, say) counts as a
+/// spurious wake-up, not as an error.
 pub fn wait(listener: &Listener<Svc>, timeout: Duration) -> Result<bool, BusError> {
     let mut got = false;
-    listener
-        .timed_wait(|_| got = true, timeout)
-        .map_err(err("waiting on a listener"))?;
-    Ok(got)
+    match listener.timed_wait(|_| got = true, timeout) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(got),
+        Err(e) => Err(err("waiting on a listener")(e)),
+    }
 }
 
 /// Drains pending notifications without blocking.
 pub fn drain(listener: &Listener<Svc>) -> Result<bool, BusError> {
     let mut got = false;
-    listener
-        .try_wait(|_| got = true)
-        .map_err(err("draining a listener"))?;
-    Ok(got)
+    match listener.try_wait(|_| got = true) {
+        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(got),
+        Err(e) => Err(err("draining a listener")(e)),
+    }
 }
 
 /// Sends one plain value.

@@ -83,7 +83,8 @@ pub struct LandHeader {
 #[type_name("robots::LandEntry")]
 pub struct LandEntry {
     pub slot: u32,
-    pub _pad: u32,
+    /// `LAND_DROP` or 0.
+    pub flags: u32,
     pub seq: u64,
 }
 
@@ -92,6 +93,10 @@ pub const NOTE_APPLIED: u8 = 2;
 pub const NOTE_REFUSED: u8 = 3;
 pub const NOTE_ALL_CONNECTED: u8 = 4;
 pub const NOTE_FINISHED: u8 = 5;
+/// A transient fault moved robots (`slot`, and for a swap `seen_version` holds the other slot).
+pub const NOTE_TELEPORTED: u8 = 6;
+/// A landing was dropped on purpose: the cycle ended as a null move.
+pub const NOTE_DROPPED: u8 = 7;
 
 /// World → scheduler: what happened to a cycle, or to the run.
 #[repr(C)]
@@ -109,4 +114,33 @@ pub struct WorldNote {
     pub version: u64,
     pub fingerprint: u64,
     pub at_ns: u64,
+    /// TELEPORTED: where the robot now stands.
+    pub x: i64,
+    pub y: i64,
 }
+
+pub const CONTROL_CRASHED: u8 = 1;
+pub const CONTROL_RESTARTED: u8 = 2;
+pub const CONTROL_TELEPORT: u8 = 3;
+pub const CONTROL_SWAP: u8 = 4;
+pub const CONTROL_DROP_NEXT: u8 = 5;
+pub const CONTROL_DUPLICATE_NEXT: u8 = 6;
+
+/// Launcher (fault injector) → world and scheduler: a fault that was injected.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("robots::ControlMsg")]
+pub struct ControlMsg {
+    pub kind: u8,
+    pub _pad: [u8; 3],
+    pub slot: u32,
+    /// SWAP: the other robot.
+    pub other: u32,
+    pub _pad2: u32,
+    /// TELEPORT: the destination.
+    pub x: i64,
+    pub y: i64,
+}
+
+/// `LandEntry::flags`: the move is lost (the robot did a null move).
+pub const LAND_DROP: u32 = 1;
