@@ -216,6 +216,10 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                         serde_json::to_value(&result.processes).unwrap_or_default(),
                     );
                     o.insert(
+                        "integrity".into(),
+                        serde_json::to_value(&result.integrity).unwrap_or_default(),
+                    );
+                    o.insert(
                         "faults".into(),
                         serde_json::to_value(&result.faults).unwrap_or_default(),
                     );
@@ -229,6 +233,11 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                         f.kind, f.robot, f.at_ms, f.trigger, f.effect
                     );
                 }
+                let i = &result.integrity;
+                println!(
+                    "integrity: {} moves refused ({} forged), {} dropped, {} transient faults",
+                    i.refused_moves, i.forged_moves, i.dropped_moves, i.teleports
+                );
                 let p = &result.processes;
                 println!(
                     "processes: world-server pid {} ({:.0} ms CPU), scheduler pid {} ({:.0} ms CPU), {} agents ({:.0} ms CPU in all)",

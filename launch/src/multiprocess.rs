@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 use tokio::process::{Child, Command};
-use tracing::{info, warn};
+use tracing::{debug, info, warn};
 use world_server::process::{WorldSetup, WorldSummary};
 
 #[derive(Clone, Debug)]
@@ -50,8 +50,22 @@ pub struct ProcessFigures {
     pub all_connected_ms: f64,
 }
 
+/// What the world-server refused or was made to do by faults.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Integrity {
+    /// Moves refused: repeated cycles, unknown slots, not a single step, or forged.
+    pub refused_moves: u64,
+    /// Moves or hellos from a process that does not own the slot it names.
+    pub forged_moves: u64,
+    /// Moves lost by fault injection (the robot did a null move).
+    pub dropped_moves: u64,
+    /// Transient faults applied (teleports and swaps).
+    pub teleports: u64,
+}
+
 pub struct MultiResult {
     pub report: Report,
+    pub integrity: Integrity,
     /// Every fault injected, in order.
     pub faults: Vec<FaultRecord>,
     pub processes: ProcessFigures,
@@ -69,6 +83,10 @@ pub struct FaultRecord {
     pub at_ms: f64,
     pub trigger: String,
     pub effect: String,
+    /// Transient faults: every robot's position (by slot) right after the fault, the
+    /// configuration the swarm had to recover from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub configuration_after: Option<Vec<[i64; 2]>>,
 }
 
 enum Later {
@@ -85,11 +103,18 @@ struct Injector {
     moves: u64,
     later: Vec<(Instant, Later)>,
     records: Vec<FaultRecord>,
+    /// Every robot's position, followed from the world's notes.
+    positions: Vec<grid::Point>,
+    /// The world has ended the run: agents leaving now is expected.
+    finished: bool,
 }
 
 impl Injector {
-    fn new(ports: InjectorPorts, plan: FaultPlan, n: usize) -> Injector {
+    fn new(ports: InjectorPorts, plan: FaultPlan, positions: Vec<grid::Point>) -> Injector {
+        let n = positions.len();
         Injector {
+            finished: false,
+            positions,
             ports,
             plan,
             alive: vec![true; n],
@@ -114,6 +139,7 @@ impl Injector {
 
     async fn step(
         &mut self,
+        bus: &Bus,
         agents: &mut [Child],
         pids: &mut [u32],
         spawn_agent: &impl Fn(usize) -> anyhow::Result<Child>,
@@ -128,15 +154,73 @@ impl Injector {
             let note: WorldNote = *s.payload();
             match note.kind {
                 messages::NOTE_ALL_CONNECTED => self.connected_at = Some(Instant::now()),
-                messages::NOTE_APPLIED if note.dir != 0 => self.moves += 1,
+                messages::NOTE_FINISHED => self.finished = true,
+                messages::NOTE_APPLIED if note.dir != 0 => {
+                    self.moves += 1;
+                    if let (Some(p), Some(mv)) = (
+                        self.positions.get_mut(note.slot as usize),
+                        grid::Move::from_code(note.dir),
+                    ) {
+                        *p = p.step(mv);
+                    }
+                }
+                messages::NOTE_TELEPORTED => {
+                    if let Some(p) = self.positions.get_mut(note.slot as usize) {
+                        *p = grid::Point::new(note.x, note.y);
+                    }
+                    if note.last_of_batch == 1 {
+                        let config: Vec<[i64; 2]> =
+                            self.positions.iter().map(|p| [p.x, p.y]).collect();
+                        if let Some(r) = self.records.iter_mut().rev().find(|r| {
+                            (r.kind == "teleport" || r.kind == "swap")
+                                && r.configuration_after.is_none()
+                        }) {
+                            r.configuration_after = Some(config);
+                        }
+                    }
+                }
                 messages::NOTE_RECEIVED if self.connected_at.is_some() => {
                     firings.extend(self.plan.on_activation(note.slot, &self.alive));
                 }
                 _ => {}
             }
         }
-        if self.connected_at.is_none() {
+        if self.connected_at.is_none() || self.finished {
             return Ok(());
+        }
+        let restarting: Vec<usize> = self
+            .later
+            .iter()
+            .filter_map(|(_, l)| match l {
+                Later::Restart { slot, .. } => Some(*slot),
+                Later::Resume { .. } => None,
+            })
+            .collect();
+        for slot in 0..agents.len() {
+            if !self.alive[slot] || restarting.contains(&slot) {
+                continue;
+            }
+            if let Ok(Some(status)) = agents[slot].try_wait() {
+                warn!(slot, %status, "an agent exited by itself; treating it as crash-stopped");
+                self.alive[slot] = false;
+                self.control(ControlMsg {
+                    kind: messages::CONTROL_CRASHED,
+                    slot: slot as u32,
+                    ..Default::default()
+                })?;
+                self.records.push(FaultRecord {
+                    kind: "unexpected-exit".into(),
+                    robot: slot as u32,
+                    other: None,
+                    at_ms: self.elapsed_ms(),
+                    trigger: "the agent process exited by itself".into(),
+                    effect: format!(
+                        "pid {} ended ({status}); the robot stays as an obstacle",
+                        pids[slot]
+                    ),
+                    configuration_after: None,
+                });
+            }
         }
         firings.extend(
             self.plan
@@ -153,6 +237,9 @@ impl Injector {
         for (_, l) in due {
             match l {
                 Later::Restart { slot, record } => {
+                    // The killed agent's node still holds its ports: free them first.
+                    let cleaned = bus.remove_dead_nodes()?;
+                    debug!(cleaned, "removed dead nodes before a restart");
                     // Tell the world to expect a new process for this slot, then start it.
                     self.control(ControlMsg {
                         kind: messages::CONTROL_RESTARTED,
@@ -259,6 +346,7 @@ impl Injector {
             at_ms: self.elapsed_ms(),
             trigger: f.trigger,
             effect,
+            configuration_after: None,
         });
         Ok(())
     }
@@ -557,15 +645,15 @@ async fn supervise(
     // memory and descriptors from the latest sample, CPU as the most each agent had used.
     let mut sampler = AgentSampler::new(figures.agent_pids.len());
     let mut tick = tokio::time::interval(Duration::from_millis(500));
-    let mut injector = match scn.faults.is_empty() {
-        true => None,
-        false => Some(Injector::new(
-            bus.injector_ports()?,
-            FaultPlan::new(scn.faults.clone(), scn.seed),
-            n,
-        )),
-    };
-    let mut fault_tick = tokio::time::interval(Duration::from_millis(1));
+    // The injector also watches for agents that die on their own: they are reported and
+    // treated as crash-stopped, so the run ends as stuck instead of waiting for them.
+    let mut injector = Injector::new(
+        bus.injector_ports()?,
+        FaultPlan::new(scn.faults.clone(), scn.seed),
+        scn.positions.clone(),
+    );
+    let fault_period = if scn.faults.is_empty() { 10 } else { 1 };
+    let mut fault_tick = tokio::time::interval(Duration::from_millis(fault_period));
     let world_status = loop {
         let mut inject = false;
         tokio::select! {
@@ -574,14 +662,15 @@ async fn supervise(
             _ = terminate.recv() => { interrupted = true; break None }
             _ = &mut deadline => { timed_out = true; break None }
             _ = tick.tick() => sampler.sample(&figures.agent_pids, id),
-            _ = fault_tick.tick(), if injector.is_some() => inject = true,
+            _ = fault_tick.tick() => inject = true,
         }
-        if let (true, Some(inj)) = (inject, injector.as_mut()) {
-            inj.step(&mut agents, &mut figures.agent_pids, &spawn_agent)
+        if inject {
+            injector
+                .step(&bus, &mut agents, &mut figures.agent_pids, &spawn_agent)
                 .await?;
         }
     };
-    let fault_records = injector.map(|i| i.records).unwrap_or_default();
+    let fault_records = injector.records;
     sampler.sample(&figures.agent_pids, id);
     figures.agent_rss_kib_median = median_u64(sampler.rss.clone());
     figures.agent_pss_kib_median = median_u64(sampler.pss.clone());
@@ -695,6 +784,12 @@ async fn supervise(
         report,
         processes: figures,
         faults: fault_records,
+        integrity: Integrity {
+            refused_moves: summary.refused_moves,
+            forged_moves: summary.forged_moves,
+            dropped_moves: summary.dropped_moves,
+            teleports: summary.teleports,
+        },
         log: RunLog {
             scenario: scn.clone(),
             runtime: "multi-process".into(),

@@ -63,6 +63,9 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     const RESEND_NS: u64 = 500_000_000;
     // Fault injection: the next landing of these robots is dropped / delivered twice.
     let mut drop_next = vec![false; n];
+    // The cycle whose move the world holds for each robot: the one a landing names.
+    let mut received_seq = vec![0u64; n];
+    let mut applied_seq = vec![0u64; n];
     let mut duplicate_next = vec![false; n];
     let mut teleported: Vec<(u32, grid::Point)> = Vec::new();
 
@@ -175,7 +178,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                             } else {
                                 0
                             },
-                            seq: seq[r as usize],
+                            seq: received_seq[r as usize],
                         })
                         .collect();
                     let header = LandHeader {
@@ -255,6 +258,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
             match note.kind {
                 NOTE_RECEIVED if r < n => {
                     outstanding[r].0 = 0;
+                    received_seq[r] = note.seq;
                     let mv = Move::from_code(note.dir).unwrap_or(Move::Stay);
                     events.push(ScheduleEvent::Look {
                         cycle: Cycle {
@@ -287,6 +291,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     }
                 }
                 NOTE_APPLIED if r < n => {
+                    applied_seq[r] = note.seq;
                     landing.push(Cycle {
                         robot: note.slot,
                         seq: note.seq,
@@ -308,6 +313,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     }
                 }
                 NOTE_DROPPED if r < n => {
+                    applied_seq[r] = note.seq;
                     phases[r] = RobotPhase::Idle;
                     cycles_done[r] += 1;
                     events.push(ScheduleEvent::Drop {
@@ -327,8 +333,11 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         });
                     }
                 }
-                NOTE_REFUSED if r < n => {
-                    phases[r] = RobotPhase::Idle;
+                // A duplicate landing of a cycle already applied is refused too: nothing to do.
+                NOTE_REFUSED if r < n && note.seq != applied_seq[r] => {
+                    if phases[r] != RobotPhase::Gone {
+                        phases[r] = RobotPhase::Idle;
+                    }
                     debug!(slot = r, "move refused by the world");
                 }
                 NOTE_FINISHED => {

@@ -1,1 +1,186 @@
-//! Integration tests live in `tests/`; this library is empty on purpose.
+//! Helpers shared by the integration tests in `tests/`: building and locating the workspace's
+//! executables, generating scenarios, running `launch`, and checking a run left nothing behind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// The folder with the workspace's executables, built once for this test binary.
+pub fn bin_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let exe = std::env::current_exe().expect("test executable path");
+        let dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("target profile folder")
+            .to_path_buf();
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let profile_release = dir.ends_with("release");
+        let mut cmd = Command::new(cargo);
+        cmd.args([
+            "build",
+            "--bins",
+            "-p",
+            "launch",
+            "-p",
+            "world-server",
+            "-p",
+            "scheduler",
+            "-p",
+            "robot-agent",
+        ]);
+        if profile_release {
+            cmd.arg("--release");
+        }
+        let status = cmd.status().expect("running cargo build");
+        assert!(status.success(), "building the binaries failed");
+        dir
+    })
+}
+
+pub fn scenario(robots: usize, apf: usize, seed: u64) -> TempFile {
+    let out = Command::new(bin_dir().join("launch"))
+        .args([
+            "gen",
+            "--robots",
+            &robots.to_string(),
+            "--apf",
+            &apf.to_string(),
+            "--seed",
+            &seed.to_string(),
+        ])
+        .output()
+        .expect("launch gen");
+    assert!(out.status.success());
+    TempFile::with(&format!("scn-{robots}-{seed}.toml"), &out.stdout)
+}
+
+/// A file in the temp folder, removed on drop.
+pub mod tempfile_path {
+    use std::path::PathBuf;
+    pub struct TempFile(pub PathBuf);
+    impl TempFile {
+        pub fn with(name: &str, bytes: &[u8]) -> TempFile {
+            let p = std::env::temp_dir().join(format!("robots-test-{}-{name}", std::process::id()));
+            std::fs::write(&p, bytes).expect("writing a temp file");
+            TempFile(p)
+        }
+        pub fn empty(name: &str) -> TempFile {
+            TempFile(
+                std::env::temp_dir().join(format!("robots-test-{}-{name}", std::process::id())),
+            )
+        }
+    }
+    impl Drop for TempFile {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+}
+
+pub fn run(scn: &Path, log: Option<&Path>) -> serde_json::Value {
+    let mut cmd = Command::new(bin_dir().join("launch"));
+    cmd.arg("run").arg(scn).arg("--json");
+    if let Some(l) = log {
+        cmd.arg("--log").arg(l);
+    }
+    let out = cmd.output().expect("launch run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "launch run failed: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(stdout.trim()).expect("one JSON report")
+}
+
+pub fn check_run(report: &serde_json::Value, robots: usize) {
+    assert_eq!(report["success"], true, "{report}");
+    assert_eq!(report["outcome"], "success");
+    assert_eq!(report["collisions"], 0);
+    assert_eq!(report["runtime"], "multi-process");
+    let p = &report["processes"];
+    let mut pids: Vec<u64> = p["agent_pids"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    pids.push(p["world_server_pid"].as_u64().unwrap());
+    pids.push(p["scheduler_pid"].as_u64().unwrap());
+    pids.sort_unstable();
+    pids.dedup();
+    assert_eq!(
+        pids.len(),
+        robots + 2,
+        "one distinct OS process per robot, plus world and scheduler"
+    );
+    assert!(pids.iter().all(|&p| p > 0));
+    let id = p["run_id"].as_str().unwrap();
+    let leftovers: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&format!("r{id}_")) || n.starts_with(&format!("robots-run-{id}")))
+        .collect();
+    assert!(
+        leftovers.is_empty(),
+        "shared memory left behind: {leftovers:?}"
+    );
+}
+
+/// `/dev/shm` entries of runs started by the launcher with this pid.
+pub fn domain_entries_of(launcher: u32) -> Vec<String> {
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| {
+            n.starts_with(&format!("r{launcher}x"))
+                || n.starts_with(&format!("robots-run-{launcher}x"))
+        })
+        .collect()
+}
+
+/// Processes (other than the launcher) that belong to the launcher's run.
+pub fn run_processes_of(launcher: u32) -> Vec<u32> {
+    let needles = [format!("{launcher}x"), format!("robots-run-{launcher}/")];
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+        .filter(|&pid| pid != launcher)
+        .filter(|pid| {
+            let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            needles.iter().any(|n| cmd.contains(n.as_str()))
+        })
+        .collect()
+}
+
+/// A run slowed down by long injected delays, so that it is still going when signalled.
+pub fn slow_scenario(name: &str) -> TempFile {
+    let out = Command::new(bin_dir().join("launch"))
+        .args(["gen", "--robots", "16", "--apf", "5", "--seed", "9"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).replace(
+        "kind = \"async\"",
+        "kind = \"async\"\nlook_delay = { dist = \"uniform\", min_us = 20000, max_us = 40000 }",
+    );
+    TempFile::with(name, text.as_bytes())
+}
+
+pub fn wait_until(mut cond: impl FnMut() -> bool, what: &str) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while !cond() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+pub use tempfile_path::TempFile;

@@ -358,6 +358,15 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                             seq = e.seq,
                             "landing for a move never received (or already applied) refused"
                         );
+                        // The scheduler must not wait for this cycle any longer.
+                        if slot < n {
+                            note(WorldNote {
+                                kind: NOTE_REFUSED,
+                                slot: e.slot,
+                                seq: e.seq,
+                                ..Default::default()
+                            })?;
+                        }
                     }
                 }
             }
@@ -454,12 +463,13 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             );
         }
     };
-    publish(&world, &mut cells, true)?;
+    // The note first: whoever sees agents leave (on the final snapshot) has it already.
     note(WorldNote {
         kind: NOTE_FINISHED,
         version: world.version(),
         ..Default::default()
     })?;
+    publish(&world, &mut cells, true)?;
     notify(&ports.scheduler)?;
     info!(%outcome, %reason, moves = world.moves(), "run finished");
     Ok(WorldSummary {

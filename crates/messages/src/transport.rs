@@ -175,8 +175,30 @@ impl Bus {
         Ok(Bus { node, robots })
     }
 
+    /// Room for every process of the run plus a few dead nodes not yet cleaned (a crashed
+    /// agent's node stays until `remove_dead_nodes` runs).
     fn max_nodes(&self) -> usize {
-        self.robots + 4
+        self.robots + 16
+    }
+
+    /// Removes the resources of the run's dead nodes (processes killed without clean-up, such as
+    /// a crashed agent); returns how many were removed. About 12 ms per node here.
+    pub fn remove_dead_nodes(&self) -> Result<usize, BusError> {
+        let mut dead = Vec::new();
+        Node::<Svc>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state {
+                dead.push(view);
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(err("listing nodes"))?;
+        let mut removed = 0;
+        for view in dead {
+            if view.try_remove_stale_resources().is_ok() {
+                removed += 1;
+            }
+        }
+        Ok(removed)
     }
 
     fn pubsub_snapshot(&self, create: bool) -> Result<SnapFactory, BusError> {
@@ -281,7 +303,7 @@ impl Bus {
         if create {
             b.max_publishers(2)
                 .max_subscribers(2)
-                .max_nodes(6)
+                .max_nodes(16)
                 .history_size(1)
                 .subscriber_max_buffer_size(4)
                 .enable_safe_overflow(true)
@@ -304,7 +326,7 @@ impl Bus {
             let notifiers = if many_notifiers { self.robots + 4 } else { 2 };
             b.max_notifiers(notifiers)
                 .max_listeners(2)
-                .max_nodes(if many_notifiers { self.max_nodes() } else { 6 })
+                .max_nodes(if many_notifiers { self.max_nodes() } else { 16 })
                 .event_id_max_value(8)
                 .create()
                 .map_err(err(format!("creating event service {name}")))

@@ -1,0 +1,339 @@
+//! Fault-injection experiments on real processes: crash-restart, pause, crash-stop, transient
+//! faults, lost and duplicated moves, and a forged move from a process outside the run.
+
+use launch::inprocess::{run_in_process, SimOptions};
+use launch::Scenario;
+use scheduler::ScheduleEvent;
+use std::collections::HashMap;
+use std::path::Path;
+use std::process::Command;
+use swarm_tests::*;
+
+/// A generated scenario with extra TOML (faults, delays) appended or spliced into [scheduler].
+fn scenario_with(
+    robots: usize,
+    apf: usize,
+    seed: u64,
+    scheduler_extra: &str,
+    faults: &str,
+) -> TempFile {
+    let out = Command::new(bin_dir().join("launch"))
+        .args([
+            "gen",
+            "--robots",
+            &robots.to_string(),
+            "--apf",
+            &apf.to_string(),
+            "--seed",
+            &seed.to_string(),
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).replace(
+        "kind = \"async\"",
+        &format!("kind = \"async\"\n{scheduler_extra}"),
+    );
+    TempFile::with(
+        &format!("faults-{robots}-{seed}-{}.toml", faults.len()),
+        format!("{text}\n{faults}").as_bytes(),
+    )
+}
+
+fn run_json(scn: &Path, extra: &[&str]) -> (serde_json::Value, i32) {
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(scn)
+        .arg("--json")
+        .args(extra)
+        .output()
+        .unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{e}: {}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    (v, out.status.code().unwrap_or(-1))
+}
+
+fn replay_agrees(log: &Path) {
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("replay")
+        .arg(log)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn crash_restart_of_random_agents_several_times_still_succeeds() {
+    let faults = r#"
+[[faults]]
+kind = "crash-restart"
+target = "random"
+at_ms = 20
+delay_ms = 100
+[[faults]]
+kind = "crash-restart"
+target = "random"
+at_ms = 150
+delay_ms = 50
+[[faults]]
+kind = "crash-restart"
+target = "random"
+after_moves = 60
+delay_ms = 80
+"#;
+    let scn = scenario_with(
+        12,
+        4,
+        8,
+        "look_delay = { dist = \"uniform\", min_us = 0, max_us = 2000 }",
+        faults,
+    );
+    let log = TempFile::empty("restart.log");
+    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    check_run(&v, 12);
+    let fired = v["faults"].as_array().unwrap();
+    assert_eq!(fired.len(), 3, "{v}");
+    assert!(
+        fired
+            .iter()
+            .all(|f| f["effect"].as_str().unwrap().contains("restarted as pid")),
+        "{v}"
+    );
+    replay_agrees(&log.0);
+}
+
+#[test]
+fn a_pause_longer_than_the_rest_needs_is_just_a_long_delay() {
+    let faults = "[[faults]]\nkind = \"pause\"\ntarget = 2\nat_ms = 5\ndelay_ms = 1500\n";
+    let scn = scenario_with(10, 3, 4, "", faults);
+    let (v, code) = run_json(&scn.0, &[]);
+    assert_eq!(code, 0, "{v}");
+    check_run(&v, 10);
+    assert!(
+        v["faults"][0]["effect"]
+            .as_str()
+            .unwrap()
+            .contains("resumed"),
+        "{v}"
+    );
+}
+
+#[test]
+fn crash_stop_of_the_robot_that_must_move_is_reported_stuck() {
+    // The unique mover of the start is fixed by the configuration: find it in-process.
+    let base = scenario_with(10, 3, 6, "", "");
+    let scn = Scenario::from_path(&base.0).unwrap();
+    let sim = run_in_process(
+        &scn,
+        &SimOptions {
+            check_unique_mover: false,
+            record_log: true,
+        },
+    )
+    .unwrap();
+    let events = sim.log.unwrap().events;
+    let mut moves = HashMap::new();
+    let mut mover = None;
+    for e in &events {
+        match e {
+            ScheduleEvent::Look {
+                cycle, world_move, ..
+            } => {
+                moves.insert((cycle.robot, cycle.seq), *world_move);
+            }
+            ScheduleEvent::Land { cycles, .. } => {
+                mover = cycles
+                    .iter()
+                    .find(|c| !moves[&(c.robot, c.seq)].is_stay())
+                    .map(|c| c.robot);
+                if mover.is_some() {
+                    break;
+                }
+            }
+            _ => {}
+        }
+    }
+    let mover = mover.unwrap();
+    let faults = format!("[[faults]]\nkind = \"crash-stop\"\ntarget = {mover}\nat_ms = 0\n");
+    let slow = "look_delay = { dist = \"uniform\", min_us = 20000, max_us = 40000 }";
+    let scn = scenario_with(10, 3, 6, slow, &faults);
+    let (v, code) = run_json(&scn.0, &[]);
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(v["outcome"], "stuck", "{v}");
+    let reason = v["reason"].as_str().unwrap();
+    assert!(
+        reason.contains("every robot stays") && reason.contains("crash-stopped"),
+        "{reason}"
+    );
+    assert_eq!(v["faults"][0]["kind"], "crash-stop");
+}
+
+#[test]
+fn duplicated_moves_are_applied_once_and_lost_moves_are_null_moves() {
+    let faults = r#"
+[[faults]]
+kind = "duplicate-move"
+target = "random"
+probability = 0.2
+count = 15
+[[faults]]
+kind = "drop-move"
+target = "random"
+probability = 0.2
+count = 5
+"#;
+    let scn = scenario_with(9, 3, 12, "", faults);
+    let log = TempFile::empty("dup.log");
+    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    check_run(&v, 9);
+    let fired = v["faults"].as_array().unwrap();
+    let dups = fired
+        .iter()
+        .filter(|f| f["kind"] == "duplicate-move")
+        .count() as u64;
+    let drops = fired.iter().filter(|f| f["kind"] == "drop-move").count() as u64;
+    assert_eq!((dups, drops), (15, 5), "{v}");
+    // A duplicated landing after the first is refused (two duplicate faults on one robot
+    // before its next landing make one duplicate); each lost move became a null move.
+    assert!(
+        v["integrity"]["refused_moves"].as_u64().unwrap() >= 1,
+        "{v}"
+    );
+    assert_eq!(
+        v["integrity"]["dropped_moves"].as_u64().unwrap(),
+        drops,
+        "{v}"
+    );
+    // The log replays: every applied move was applied exactly once, in the same order.
+    replay_agrees(&log.0);
+}
+
+#[test]
+fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
+    let faults = "[[faults]]\nkind = \"teleport\"\ntarget = 0\nafter_moves = 30\nto = [40, 40]\n\
+                  [[faults]]\nkind = \"swap\"\ntarget = 1\nwith = 2\nafter_moves = 60\n";
+    let scn = scenario_with(10, 3, 14, "", faults);
+    let log = TempFile::empty("teleport.log");
+    let (v, code) = run_json(
+        &scn.0,
+        &["--log", log.0.to_str().unwrap(), "--stall-ms", "2000"],
+    );
+    assert!(code == 0 || code == 1, "{v}");
+    // The algorithm is not self-stabilising: after a transient fault any outcome is possible,
+    // collisions included. What must hold: a clear outcome, and the faults with the
+    // configuration each left behind.
+    assert!(
+        ["success", "stuck", "timeout", "collision"].contains(&v["outcome"].as_str().unwrap()),
+        "{v}"
+    );
+    assert_eq!(v["integrity"]["teleports"], 2, "{v}");
+    let faults = v["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 2, "{v}");
+    let after = faults[0]["configuration_after"].as_array().unwrap();
+    assert_eq!(after.len(), 10);
+    assert_eq!(after[0], serde_json::json!([40, 40]), "{v}");
+    replay_agrees(&log.0);
+}
+
+#[test]
+fn a_forged_move_from_a_foreign_process_is_refused() {
+    let slow = "look_delay = { dist = \"uniform\", min_us = 2000, max_us = 4000 }";
+    let scn = scenario_with(8, 3, 2, slow, "");
+    let child = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(&scn.0)
+        .arg("--json")
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let launcher = child.id();
+    // Find the run's id from its marker, then join its domain as an intruder.
+    let mut id = None;
+    wait_until(
+        || {
+            id = std::fs::read_dir("/dev/shm")
+                .unwrap()
+                .flatten()
+                .find_map(|e| {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    let rid = name
+                        .strip_prefix("robots-run-")?
+                        .strip_suffix(".launcher")?
+                        .to_string();
+                    let pid = std::fs::read_to_string(e.path()).ok()?;
+                    (pid.trim() == launcher.to_string()).then_some(rid)
+                });
+            id.is_some() && run_processes_of(launcher).len() >= 10
+        },
+        "the run to start",
+    );
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let domain = messages::Domain::for_run(&id.unwrap());
+    let bus = messages::Bus::new(&domain, messages::Role::Agent(9999), 8).unwrap();
+    let ports = bus.agent_ports(7).unwrap();
+    for seq in 0..20u64 {
+        let forged = messages::MoveMsg {
+            slot: 0,
+            kind: messages::MOVE_KIND_MOVE,
+            dir: 1,
+            seq: 1_000_000 + seq,
+            ..Default::default()
+        };
+        messages::transport::send(&ports.moves, forged).unwrap();
+        let hello = messages::MoveMsg {
+            slot: 1,
+            kind: messages::MOVE_KIND_HELLO,
+            ..Default::default()
+        };
+        messages::transport::send(&ports.moves, hello).unwrap();
+        messages::transport::notify(&ports.world).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    drop(ports);
+    drop(bus);
+    let out = child.wait_with_output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["outcome"], "success", "{v}");
+    assert!(
+        v["integrity"]["forged_moves"].as_u64().unwrap() >= 20,
+        "{v}"
+    );
+}
+
+#[test]
+fn bad_fault_descriptions_are_refused_with_the_field() {
+    let scn = scenario_with(
+        8,
+        3,
+        2,
+        "",
+        "[[faults]]\nkind = \"crash-stop\"\ntarget = 99\nat_ms = 1\n",
+    );
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(&scn.0)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("faults[0].target") && err.contains("99"),
+        "{err}"
+    );
+    let out = Command::new(bin_dir().join("launch"))
+        .args(["run", "--fault", "pause:target=1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("exactly one trigger"));
+}
