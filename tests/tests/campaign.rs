@@ -11,7 +11,7 @@ fn cases() -> u32 {
     std::env::var("CAMPAIGN_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(300)
+        .unwrap_or(2000)
 }
 
 fn shape() -> impl Strategy<Value = StartShape> {
