@@ -570,7 +570,9 @@ async fn supervise(
         max_activations: scn.activation_budget(),
         stall_ms: opts.stall.as_millis() as u64,
         wall_limit_ms: opts.wall_limit.as_millis() as u64,
+        journal: work.join("journal.bin"),
     };
+    let _ = std::fs::remove_file(&world_setup.journal);
     let sched_setup = SchedulerSetup {
         run_id: id.to_string(),
         robots: n,
@@ -722,8 +724,9 @@ async fn supervise(
             world_status
         );
     };
+    let journal = world_server::journal::read_journal(&world_setup.journal)
+        .with_context(|| format!("reading the journal {}", world_setup.journal.display()))?;
     let sched_summary = sched_summary.unwrap_or(SchedulerSummary {
-        events: Vec::new(),
         activations_sent: 0,
         injected_look_delay_us: 0,
         injected_land_delay_us: 0,
@@ -793,7 +796,7 @@ async fn supervise(
         log: RunLog {
             scenario: scn.clone(),
             runtime: "multi-process".into(),
-            events: sched_summary.events,
+            events: journal.events,
         },
     })
 }

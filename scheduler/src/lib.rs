@@ -5,8 +5,7 @@
 pub mod delay;
 pub mod demon;
 pub mod process;
-pub mod schedule;
 
 pub use delay::Delay;
 pub use demon::{Demon, Policy, RobotPhase, Step};
-pub use schedule::{Cycle, ScheduleEvent};
+pub use world_server::journal::{Cycle, ScheduleEvent};

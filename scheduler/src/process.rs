@@ -1,10 +1,10 @@
 //! The scheduler process: the adversary and the clock of a multi-process run. It asks the same
 //! `Demon` as the in-process runtime who acts next, injects the configured delays, activates
-//! agents, orders landings, and records every decision in the schedule log.
+//! agents and orders landings. What it decided is journaled by the world-server as it happens,
+//! so a crash of the scheduler loses nothing of the run log.
 
 use crate::delay::Delay;
 use crate::demon::{Demon, Policy, RobotPhase, Step};
-use crate::schedule::{Cycle, ScheduleEvent};
 use grid::Move;
 use messages::transport::{drain, notify, publish_land, send, wait};
 use messages::*;
@@ -28,7 +28,6 @@ pub struct SchedulerSetup {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SchedulerSummary {
-    pub events: Vec<ScheduleEvent>,
     pub activations_sent: u64,
     pub injected_look_delay_us: u64,
     pub injected_land_delay_us: u64,
@@ -51,10 +50,8 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     let mut phases = vec![RobotPhase::Idle; n];
     let mut cycles_done = vec![0u64; n];
     let mut seq = vec![0u64; n];
-    let mut events = Vec::new();
     let mut timers: BinaryHeap<Reverse<(u64, u64, Timer)>> = BinaryHeap::new();
     let mut timer_id = 0u64;
-    let mut landing: Vec<Cycle> = Vec::new();
     // FSYNC/SSYNC: the robots of the round in progress and how many have answered.
     let mut round: Option<(Vec<u32>, usize)> = None;
     let (mut look_us, mut land_us, mut sent) = (0u64, 0u64, 0u64);
@@ -67,7 +64,6 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     let mut received_seq = vec![0u64; n];
     let mut applied_seq = vec![0u64; n];
     let mut duplicate_next = vec![false; n];
-    let mut teleported: Vec<(u32, grid::Point)> = Vec::new();
 
     // Wait until every agent has connected.
     let mut connected = false;
@@ -260,15 +256,6 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     outstanding[r].0 = 0;
                     received_seq[r] = note.seq;
                     let mv = Move::from_code(note.dir).unwrap_or(Move::Stay);
-                    events.push(ScheduleEvent::Look {
-                        cycle: Cycle {
-                            robot: note.slot,
-                            seq: note.seq,
-                        },
-                        frame: note.frame,
-                        version: note.seen_version,
-                        world_move: mv,
-                    });
                     if let Some((robots, answered)) = &mut round {
                         *answered += 1;
                         if *answered == robots.len() {
@@ -292,18 +279,9 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                 }
                 NOTE_APPLIED if r < n => {
                     applied_seq[r] = note.seq;
-                    landing.push(Cycle {
-                        robot: note.slot,
-                        seq: note.seq,
-                    });
                     phases[r] = RobotPhase::Idle;
                     cycles_done[r] += 1;
                     if note.last_of_batch == 1 {
-                        events.push(ScheduleEvent::Land {
-                            cycles: std::mem::take(&mut landing),
-                            version_after: note.version,
-                            fingerprint: note.fingerprint,
-                        });
                         if round
                             .as_ref()
                             .is_some_and(|(robots, _)| robots.contains(&note.slot))
@@ -316,22 +294,6 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     applied_seq[r] = note.seq;
                     phases[r] = RobotPhase::Idle;
                     cycles_done[r] += 1;
-                    events.push(ScheduleEvent::Drop {
-                        cycle: Cycle {
-                            robot: note.slot,
-                            seq: note.seq,
-                        },
-                    });
-                }
-                NOTE_TELEPORTED if r < n => {
-                    teleported.push((note.slot, grid::Point::new(note.x, note.y)));
-                    if note.last_of_batch == 1 {
-                        events.push(ScheduleEvent::Teleport {
-                            robots: std::mem::take(&mut teleported),
-                            version_after: note.version,
-                            fingerprint: note.fingerprint,
-                        });
-                    }
                 }
                 // A duplicate landing of a cycle already applied is refused too: nothing to do.
                 NOTE_REFUSED if r < n && note.seq != applied_seq[r] => {
@@ -343,7 +305,6 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                 NOTE_FINISHED => {
                     info!(activations = sent, "run finished");
                     return Ok(SchedulerSummary {
-                        events,
                         activations_sent: sent,
                         injected_look_delay_us: look_us,
                         injected_land_delay_us: land_us,

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use thiserror::Error;
 
+pub mod journal;
 pub mod process;
 
 /// A robot's index in the run, fixed at start. Robots themselves never see it.

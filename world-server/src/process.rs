@@ -2,6 +2,7 @@
 //! It receives moves, applies landings ordered by the scheduler with the shared `World` rules,
 //! publishes snapshots, and decides when the run is over. No policy or algorithm lives here.
 
+use crate::journal::{Cycle, JournalWriter, ScheduleEvent};
 use crate::{Epochs, Goal, Slot, World};
 use algorithm::{Stage, Team};
 use grid::{Move, Point};
@@ -24,6 +25,8 @@ pub struct WorldSetup {
     pub stall_ms: u64,
     /// End the run as a timeout after this long (wall clock, from the world-server's start).
     pub wall_limit_ms: u64,
+    /// The journal file (append-only; the run log a replay follows).
+    pub journal: std::path::PathBuf,
 }
 
 /// What the world-server reports at the end (a JSON file read by the launcher).
@@ -78,6 +81,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let bus = Bus::new(&domain, Role::World, n)?;
     let ports = bus.world_ports()?;
     let mut world = World::new(setup.positions.clone(), setup.teams.clone());
+    let mut journal = JournalWriter::open(&setup.journal)?;
     let mut cells = Vec::with_capacity(2 * n);
     let publish = |world: &World, cells: &mut Vec<Cell>, finished: bool| -> anyhow::Result<()> {
         cells.clear();
@@ -179,6 +183,12 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     for &(s, to) in &moved {
                         world.teleport(s, to)?;
                     }
+                    journal.append(&ScheduleEvent::Teleport {
+                        robots: moved.clone(),
+                        version_after: world.version(),
+                        fingerprint: world.fingerprint(),
+                    })?;
+                    journal.flush()?;
                     info!(
                         ?moved,
                         version = world.version(),
@@ -297,6 +307,15 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 stage,
                 seen_version: m.seen_version,
             });
+            journal.append(&ScheduleEvent::Look {
+                cycle: Cycle {
+                    robot: m.slot,
+                    seq: m.seq,
+                },
+                frame: m.frame,
+                version: m.seen_version,
+                world_move: mv,
+            })?;
             note(WorldNote {
                 kind: NOTE_RECEIVED,
                 dir: m.dir,
@@ -325,6 +344,12 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     Some(r) if e.flags & LAND_DROP != 0 => {
                         // A lost move: the cycle ends as a null move.
                         dropped += 1;
+                        journal.append(&ScheduleEvent::Drop {
+                            cycle: Cycle {
+                                robot: e.slot,
+                                seq: e.seq,
+                            },
+                        })?;
                         last_applied[slot] = e.seq;
                         stayed_at[slot] = None;
                         epochs.completed(slot);
@@ -374,6 +399,16 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 continue;
             }
             let changed = world.apply(&batch)?;
+            // Journal first, publish after: no published change is missing from the journal.
+            journal.append(&ScheduleEvent::Land {
+                cycles: cycles
+                    .iter()
+                    .map(|&(robot, seq, _)| Cycle { robot, seq })
+                    .collect(),
+                version_after: world.version(),
+                fingerprint: world.fingerprint(),
+            })?;
+            journal.flush()?;
             debug!(
                 version = world.version(),
                 moves = world.moves(),
@@ -398,6 +433,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             }
             notified = true;
         }
+        journal.flush()?;
         if notified || activity {
             notify(&ports.scheduler)?;
         }
