@@ -56,6 +56,8 @@ pub enum FaultKind {
     Swap,
     DropMove,
     DuplicateMove,
+    /// SIGKILL the scheduler process, then start a new one that resumes the run.
+    CrashScheduler,
 }
 
 impl FaultKind {
@@ -68,10 +70,11 @@ impl FaultKind {
             FaultKind::Swap => "swap",
             FaultKind::DropMove => "drop-move",
             FaultKind::DuplicateMove => "duplicate-move",
+            FaultKind::CrashScheduler => "crash-scheduler",
         }
     }
 
-    const ALL: [FaultKind; 7] = [
+    const ALL: [FaultKind; 8] = [
         FaultKind::CrashStop,
         FaultKind::CrashRestart,
         FaultKind::Pause,
@@ -79,6 +82,7 @@ impl FaultKind {
         FaultKind::Swap,
         FaultKind::DropMove,
         FaultKind::DuplicateMove,
+        FaultKind::CrashScheduler,
     ];
 }
 
@@ -137,14 +141,15 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
     let bad = |f: &str, m: String| Err((f.to_string(), m));
     let Some(kind) = FaultKind::ALL.into_iter().find(|k| k.name() == entry.kind) else {
         let known: Vec<&str> = FaultKind::ALL.iter().map(|k| k.name()).collect();
-        let role = matches!(
-            entry.kind.as_str(),
-            "crash-world-server" | "crash-scheduler"
-        );
+        let role = entry.kind == "crash-world-server";
         return bad(
             "kind",
             if role {
-                format!("{:?}: crashing the world-server or the scheduler is not supported yet; supported: {}", entry.kind, known.join(", "))
+                format!(
+                    "{:?}: crashing the world-server is not supported yet; supported: {}",
+                    entry.kind,
+                    known.join(", ")
+                )
             } else {
                 format!(
                     "{:?} is not a fault kind; expected one of {}",
@@ -155,6 +160,8 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
         );
     };
     let target = match &entry.target {
+        // A role fault has no robot target.
+        None if kind == FaultKind::CrashScheduler => Target::Slot(0),
         None => return bad("target", "missing: a robot slot or \"random\"".into()),
         Some(TargetEntry::Slot(s)) if (*s as usize) < robots => Target::Slot(*s),
         Some(TargetEntry::Slot(s)) => {
@@ -194,7 +201,7 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
         Trigger::Probability(p)
     };
     let delay_ms = entry.delay_ms.unwrap_or(match kind {
-        FaultKind::CrashRestart | FaultKind::Pause => 200,
+        FaultKind::CrashRestart | FaultKind::Pause | FaultKind::CrashScheduler => 200,
         _ => 0,
     });
     if delay_ms > 600_000 {
@@ -416,7 +423,8 @@ mod tests {
         assert_eq!(e.0, "target");
         let e = validate(&entry("explode:target=1:at_ms=1"), 5).unwrap_err();
         assert!(e.1.contains("not a fault kind"), "{e:?}");
-        let e = validate(&entry("crash-scheduler:target=1:at_ms=1"), 5).unwrap_err();
+        assert!(validate(&entry("crash-scheduler:at_ms=1"), 5).is_ok());
+        let e = validate(&entry("crash-world-server:at_ms=1"), 5).unwrap_err();
         assert!(e.1.contains("not supported yet"), "{e:?}");
         let e = validate(&entry("pause:target=1"), 5).unwrap_err();
         assert!(e.1.contains("exactly one trigger"));

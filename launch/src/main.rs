@@ -231,9 +231,12 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             } else {
                 println!("{}", result.report.summary());
                 for f in &result.faults {
+                    let on = f
+                        .robot
+                        .map_or("the scheduler".to_string(), |r| format!("robot {r}"));
                     println!(
-                        "fault: {} on robot {} at {:.0} ms ({}): {}",
-                        f.kind, f.robot, f.at_ms, f.trigger, f.effect
+                        "fault: {} on {on} at {:.0} ms ({}): {}",
+                        f.kind, f.at_ms, f.trigger, f.effect
                     );
                 }
                 let i = &result.integrity;

@@ -76,7 +76,9 @@ pub struct MultiResult {
 #[derive(Clone, Debug, Serialize)]
 pub struct FaultRecord {
     pub kind: String,
-    pub robot: u32,
+    /// The robot hit, or none for a fault of a role (the scheduler).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<u32>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub other: Option<u32>,
     /// Milliseconds after all agents connected.
@@ -91,6 +93,7 @@ pub struct FaultRecord {
 
 enum Later {
     Restart { slot: usize, record: usize },
+    RestartScheduler { record: usize },
     Resume { slot: usize, record: usize },
 }
 
@@ -107,6 +110,7 @@ struct Injector {
     positions: Vec<grid::Point>,
     /// The world has ended the run: agents leaving now is expected.
     finished: bool,
+    scheduler_restarts: u64,
 }
 
 impl Injector {
@@ -114,6 +118,7 @@ impl Injector {
         let n = positions.len();
         Injector {
             finished: false,
+            scheduler_restarts: 0,
             positions,
             ports,
             plan,
@@ -143,6 +148,8 @@ impl Injector {
         agents: &mut [Child],
         pids: &mut [u32],
         spawn_agent: &impl Fn(usize) -> anyhow::Result<Child>,
+        sched: &mut Child,
+        spawn_scheduler: &impl Fn(u64) -> anyhow::Result<Child>,
     ) -> anyhow::Result<()> {
         let mut firings = Vec::new();
         while let Some(s) = self
@@ -193,7 +200,7 @@ impl Injector {
             .iter()
             .filter_map(|(_, l)| match l {
                 Later::Restart { slot, .. } => Some(*slot),
-                Later::Resume { .. } => None,
+                Later::Resume { .. } | Later::RestartScheduler { .. } => None,
             })
             .collect();
         for slot in 0..agents.len() {
@@ -210,7 +217,7 @@ impl Injector {
                 })?;
                 self.records.push(FaultRecord {
                     kind: "unexpected-exit".into(),
-                    robot: slot as u32,
+                    robot: Some(slot as u32),
                     other: None,
                     at_ms: self.elapsed_ms(),
                     trigger: "the agent process exited by itself".into(),
@@ -227,6 +234,29 @@ impl Injector {
                 .due(self.elapsed_ms() as u64, self.moves, &self.alive),
         );
         for f in firings {
+            if f.spec.kind == FaultKind::CrashScheduler {
+                let pid = sched.id().unwrap_or(0);
+                let _ = sched.start_kill();
+                let _ = sched.wait().await;
+                let record = self.records.len();
+                self.later.push((
+                    Instant::now() + Duration::from_millis(f.spec.delay_ms),
+                    Later::RestartScheduler { record },
+                ));
+                self.records.push(FaultRecord {
+                    kind: f.spec.kind.name().to_string(),
+                    robot: None,
+                    other: None,
+                    at_ms: self.elapsed_ms(),
+                    trigger: f.trigger,
+                    effect: format!(
+                        "SIGKILL to the scheduler (pid {pid}); restart after {} ms",
+                        f.spec.delay_ms
+                    ),
+                    configuration_after: None,
+                });
+                continue;
+            }
             self.fire(f, agents, pids).await?;
         }
         let now = Instant::now();
@@ -253,6 +283,20 @@ impl Injector {
                         "; restarted as pid {} at {:.0} ms",
                         pids[slot], at
                     ));
+                }
+                Later::RestartScheduler { record } => {
+                    let cleaned = bus.remove_dead_nodes()?;
+                    debug!(
+                        cleaned,
+                        "removed dead nodes before restarting the scheduler"
+                    );
+                    self.scheduler_restarts += 1;
+                    *sched = spawn_scheduler(self.scheduler_restarts)?;
+                    let at = self.elapsed_ms();
+                    let pid = sched.id().unwrap_or(0);
+                    self.records[record]
+                        .effect
+                        .push_str(&format!("; restarted as pid {pid} at {at:.0} ms"));
                 }
                 Later::Resume { slot, record } => {
                     // SAFETY: signalling a child process of ours.
@@ -329,6 +373,8 @@ impl Injector {
                 })?;
                 "its next computed move is lost (a null move)".to_string()
             }
+            // Executed by `step`, which holds the scheduler process.
+            FaultKind::CrashScheduler => return Ok(()),
             FaultKind::DuplicateMove => {
                 self.control(ControlMsg {
                     kind: messages::CONTROL_DUPLICATE_NEXT,
@@ -341,7 +387,7 @@ impl Injector {
         info!(kind = f.spec.kind.name(), robot = f.slot, %effect, "fault injected");
         self.records.push(FaultRecord {
             kind: f.spec.kind.name().to_string(),
-            robot: f.slot,
+            robot: Some(f.slot),
             other: f.other,
             at_ms: self.elapsed_ms(),
             trigger: f.trigger,
@@ -581,6 +627,8 @@ async fn supervise(
         ssync_probability: scn.ssync_probability,
         look_delay: opts.look_delay,
         land_delay: opts.land_delay,
+        resume: false,
+        seq_base: 0,
     };
     let world_json = work.join("world-setup.json");
     let sched_json = work.join("scheduler-setup.json");
@@ -600,14 +648,31 @@ async fn supervise(
             .arg(&world_out),
         "world-server",
     )?;
-    let mut sched = spawn(
-        Command::new(bin("scheduler"))
-            .arg("--setup")
-            .arg(&sched_json)
-            .arg("--summary")
-            .arg(&sched_out),
-        "scheduler",
-    )?;
+    // A restarted scheduler resumes: agents are connected, and its cycle ids start above
+    // every earlier one.
+    let spawn_scheduler = |restart: u64| -> anyhow::Result<Child> {
+        let setup_path = if restart == 0 {
+            sched_json.clone()
+        } else {
+            let resumed = SchedulerSetup {
+                resume: true,
+                seq_base: restart << 40,
+                ..sched_setup.clone()
+            };
+            let p = work.join(format!("scheduler-setup-{restart}.json"));
+            std::fs::write(&p, serde_json::to_vec(&resumed)?)?;
+            p
+        };
+        spawn(
+            Command::new(bin("scheduler"))
+                .arg("--setup")
+                .arg(setup_path)
+                .arg("--summary")
+                .arg(&sched_out),
+            "scheduler",
+        )
+    };
+    let mut sched = spawn_scheduler(0)?;
     let pattern = pattern_arg(scn);
     let spawn_agent = |slot: usize| {
         let mut cmd = Command::new(bin("robot-agent"));
@@ -668,7 +733,14 @@ async fn supervise(
         }
         if inject {
             injector
-                .step(&bus, &mut agents, &mut figures.agent_pids, &spawn_agent)
+                .step(
+                    &bus,
+                    &mut agents,
+                    &mut figures.agent_pids,
+                    &spawn_agent,
+                    &mut sched,
+                    &spawn_scheduler,
+                )
                 .await?;
         }
     };

@@ -24,6 +24,12 @@ pub struct SchedulerSetup {
     pub ssync_probability: f64,
     pub look_delay: Delay,
     pub land_delay: Delay,
+    /// A restarted scheduler: the agents are connected already, and cycle ids start at
+    /// `seq_base` so that none repeats one the world has applied.
+    #[serde(default)]
+    pub resume: bool,
+    #[serde(default)]
+    pub seq_base: u64,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -49,7 +55,10 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     let mut demon = Demon::new(setup.policy, setup.seed, setup.ssync_probability);
     let mut phases = vec![RobotPhase::Idle; n];
     let mut cycles_done = vec![0u64; n];
-    let mut seq = vec![0u64; n];
+    let mut seq = vec![setup.seq_base; n];
+    // When each robot's landing order was sent (0: none outstanding).
+    let mut landing_sent = vec![0u64; n];
+    const LANDING_TIMEOUT_NS: u64 = 1_000_000_000;
     let mut timers: BinaryHeap<Reverse<(u64, u64, Timer)>> = BinaryHeap::new();
     let mut timer_id = 0u64;
     // FSYNC/SSYNC: the robots of the round in progress and how many have answered.
@@ -66,7 +75,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     let mut duplicate_next = vec![false; n];
 
     // Wait until every agent has connected.
-    let mut connected = false;
+    let mut connected = setup.resume;
     let deadline = monotonic_ns() + 150_000_000_000;
     while !connected {
         wait(&ports.inbox, Duration::from_millis(50))?;
@@ -182,12 +191,18 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         injected_delay_us: delay_us,
                     };
                     publish_land(&ports.land, header, &entries)?;
+                    for &r in &robots {
+                        landing_sent[r as usize] = monotonic_ns();
+                    }
                     // A duplicated delivery: the world must apply the cycle once.
                     if robots
                         .iter()
                         .any(|&r| std::mem::take(&mut duplicate_next[r as usize]))
                     {
                         publish_land(&ports.land, header, &entries)?;
+                        for &r in &robots {
+                            landing_sent[r as usize] = monotonic_ns();
+                        }
                     }
                     notify(&ports.world)?;
                 }
@@ -218,6 +233,17 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                 CONTROL_DROP_NEXT => drop_next[r] = true,
                 CONTROL_DUPLICATE_NEXT => duplicate_next[r] = true,
                 _ => {}
+            }
+        }
+        // A landing order lost with a restarting world-server, or a move the world lost: after a
+        // second without an answer the robot is free again (the world applies a cycle once).
+        for r in 0..n {
+            if landing_sent[r] != 0 && now.saturating_sub(landing_sent[r]) > LANDING_TIMEOUT_NS {
+                landing_sent[r] = 0;
+                if phases[r] == RobotPhase::Busy {
+                    debug!(slot = r, "landing unanswered; the robot is free again");
+                    phases[r] = RobotPhase::Idle;
+                }
             }
         }
         // Activations lost in transit (an agent restarting, a notification dropped) are re-sent
@@ -278,6 +304,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     }
                 }
                 NOTE_APPLIED if r < n => {
+                    landing_sent[r] = 0;
                     applied_seq[r] = note.seq;
                     phases[r] = RobotPhase::Idle;
                     cycles_done[r] += 1;
@@ -291,6 +318,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     }
                 }
                 NOTE_DROPPED if r < n => {
+                    landing_sent[r] = 0;
                     applied_seq[r] = note.seq;
                     phases[r] = RobotPhase::Idle;
                     cycles_done[r] += 1;

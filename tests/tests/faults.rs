@@ -337,3 +337,26 @@ fn bad_fault_descriptions_are_refused_with_the_field() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("exactly one trigger"));
 }
+
+#[test]
+fn the_scheduler_killed_mid_run_and_restarted_carries_on() {
+    let faults = "[[faults]]\nkind = \"crash-scheduler\"\nafter_moves = 40\ndelay_ms = 150\n";
+    let scn = scenario_with(
+        12,
+        4,
+        3,
+        "look_delay = { dist = \"uniform\", min_us = 0, max_us = 1000 }",
+        faults,
+    );
+    let log = TempFile::empty("sched.log");
+    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    check_run(&v, 12);
+    let effect = v["faults"][0]["effect"].as_str().unwrap();
+    assert!(
+        effect.contains("SIGKILL to the scheduler") && effect.contains("restarted as pid"),
+        "{v}"
+    );
+    // The journal is written by the world-server, so the crash lost nothing of the run log.
+    replay_agrees(&log.0);
+}

@@ -266,7 +266,7 @@ impl Bus {
             .publish_subscribe::<WorldNote>();
         if create {
             b.max_publishers(2)
-                .max_subscribers(2)
+                .max_subscribers(4)
                 .max_nodes(self.max_nodes())
                 .subscriber_max_buffer_size(16 * self.robots + 4096)
                 .enable_safe_overflow(false)
