@@ -308,13 +308,12 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     applied_seq[r] = note.seq;
                     phases[r] = RobotPhase::Idle;
                     cycles_done[r] += 1;
-                    if note.last_of_batch == 1 {
-                        if round
+                    if note.last_of_batch == 1
+                        && round
                             .as_ref()
                             .is_some_and(|(robots, _)| robots.contains(&note.slot))
-                        {
-                            round = None;
-                        }
+                    {
+                        round = None;
                     }
                 }
                 NOTE_DROPPED if r < n => {
