@@ -58,6 +58,8 @@ pub enum FaultKind {
     DuplicateMove,
     /// SIGKILL the scheduler process, then start a new one that resumes the run.
     CrashScheduler,
+    /// SIGKILL the world-server, then start a new one that recovers from the journal.
+    CrashWorldServer,
 }
 
 impl FaultKind {
@@ -71,10 +73,11 @@ impl FaultKind {
             FaultKind::DropMove => "drop-move",
             FaultKind::DuplicateMove => "duplicate-move",
             FaultKind::CrashScheduler => "crash-scheduler",
+            FaultKind::CrashWorldServer => "crash-world-server",
         }
     }
 
-    const ALL: [FaultKind; 8] = [
+    const ALL: [FaultKind; 9] = [
         FaultKind::CrashStop,
         FaultKind::CrashRestart,
         FaultKind::Pause,
@@ -83,6 +86,7 @@ impl FaultKind {
         FaultKind::DropMove,
         FaultKind::DuplicateMove,
         FaultKind::CrashScheduler,
+        FaultKind::CrashWorldServer,
     ];
 }
 
@@ -141,27 +145,24 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
     let bad = |f: &str, m: String| Err((f.to_string(), m));
     let Some(kind) = FaultKind::ALL.into_iter().find(|k| k.name() == entry.kind) else {
         let known: Vec<&str> = FaultKind::ALL.iter().map(|k| k.name()).collect();
-        let role = entry.kind == "crash-world-server";
         return bad(
             "kind",
-            if role {
-                format!(
-                    "{:?}: crashing the world-server is not supported yet; supported: {}",
-                    entry.kind,
-                    known.join(", ")
-                )
-            } else {
-                format!(
-                    "{:?} is not a fault kind; expected one of {}",
-                    entry.kind,
-                    known.join(", ")
-                )
-            },
+            format!(
+                "{:?} is not a fault kind; expected one of {}",
+                entry.kind,
+                known.join(", ")
+            ),
         );
     };
     let target = match &entry.target {
         // A role fault has no robot target.
-        None if kind == FaultKind::CrashScheduler => Target::Slot(0),
+        None if matches!(
+            kind,
+            FaultKind::CrashScheduler | FaultKind::CrashWorldServer
+        ) =>
+        {
+            Target::Slot(0)
+        }
         None => return bad("target", "missing: a robot slot or \"random\"".into()),
         Some(TargetEntry::Slot(s)) if (*s as usize) < robots => Target::Slot(*s),
         Some(TargetEntry::Slot(s)) => {
@@ -201,7 +202,10 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
         Trigger::Probability(p)
     };
     let delay_ms = entry.delay_ms.unwrap_or(match kind {
-        FaultKind::CrashRestart | FaultKind::Pause | FaultKind::CrashScheduler => 200,
+        FaultKind::CrashRestart
+        | FaultKind::Pause
+        | FaultKind::CrashScheduler
+        | FaultKind::CrashWorldServer => 200,
         _ => 0,
     });
     if delay_ms > 600_000 {
@@ -424,8 +428,7 @@ mod tests {
         let e = validate(&entry("explode:target=1:at_ms=1"), 5).unwrap_err();
         assert!(e.1.contains("not a fault kind"), "{e:?}");
         assert!(validate(&entry("crash-scheduler:at_ms=1"), 5).is_ok());
-        let e = validate(&entry("crash-world-server:at_ms=1"), 5).unwrap_err();
-        assert!(e.1.contains("not supported yet"), "{e:?}");
+        assert!(validate(&entry("crash-world-server:at_ms=1"), 5).is_ok());
         let e = validate(&entry("pause:target=1"), 5).unwrap_err();
         assert!(e.1.contains("exactly one trigger"));
         let e = validate(&entry("teleport:target=1:at_ms=5"), 5).unwrap_err();

@@ -8,6 +8,7 @@ pub mod generate;
 pub mod inprocess;
 pub mod multiprocess;
 pub mod report;
+pub mod runlog;
 pub mod scenario;
 
 pub use inprocess::{run_in_process, SimOptions, SimResult};

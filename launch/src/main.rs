@@ -4,8 +4,9 @@
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use launch::generate::{generate, GenSpec, StartShape};
-use launch::inprocess::{replay, RunLog};
+use launch::inprocess::replay;
 use launch::multiprocess::{run_multiprocess, RunOptions};
+use launch::runlog::{read_run_log, write_run_log};
 use launch::{run_in_process, Scenario, SimOptions};
 use scheduler::Policy;
 use std::io::Write;
@@ -155,7 +156,7 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             };
             let result = input(run_in_process(&scn, &opts).map_err(anyhow::Error::from))?;
             if let (Some(path), Some(run_log)) = (&log, &result.log) {
-                input(write_run_log(path, run_log))?;
+                input(write_run_log(path, run_log).map_err(anyhow::Error::from))?;
             }
             print_report(&result.report, json);
             Ok(exit_for(result.report.success))
@@ -209,7 +210,7 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 }
             };
             if let Some(path) = &log {
-                input(write_run_log(path, &result.log))?;
+                input(write_run_log(path, &result.log).map_err(anyhow::Error::from))?;
             }
             if json {
                 let mut v = serde_json::to_value(&result.report).unwrap_or_default();
@@ -287,7 +288,7 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Replay { run_log, json } => {
-            let log = input(read_run_log(&run_log))?;
+            let log = input(read_run_log(&run_log).map_err(anyhow::Error::from))?;
             match replay(&log) {
                 Ok(summary) => {
                     if json {
@@ -329,31 +330,4 @@ fn print_report(report: &launch::Report, json: bool) {
     } else {
         println!("{}", report.summary());
     }
-}
-
-const RUN_LOG_MAGIC: &[u8; 8] = b"ROBOLOG1";
-
-/// Run logs are bincode 2 (serde) after an 8-byte magic, written to a temporary file and renamed,
-/// so a crash never leaves half a log under the final name.
-fn write_run_log(path: &Path, log: &RunLog) -> anyhow::Result<()> {
-    let body = bincode::serde::encode_to_vec(log, bincode::config::standard())
-        .context("encoding the run log")?;
-    let tmp = path.with_extension("partial");
-    let mut bytes = RUN_LOG_MAGIC.to_vec();
-    bytes.extend_from_slice(&body);
-    std::fs::write(&tmp, &bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
-}
-
-fn read_run_log(path: &Path) -> anyhow::Result<RunLog> {
-    let bytes =
-        std::fs::read(path).with_context(|| format!("reading run log {}", path.display()))?;
-    let body = bytes
-        .strip_prefix(RUN_LOG_MAGIC.as_slice())
-        .with_context(|| format!("{} is not a run log (bad magic)", path.display()))?;
-    let (log, _) = bincode::serde::decode_from_slice(body, bincode::config::standard())
-        .with_context(|| format!("{} is a damaged run log", path.display()))?;
-    Ok(log)
 }

@@ -94,6 +94,7 @@ pub struct FaultRecord {
 enum Later {
     Restart { slot: usize, record: usize },
     RestartScheduler { record: usize },
+    RestartWorld { record: usize },
     Resume { slot: usize, record: usize },
 }
 
@@ -111,6 +112,8 @@ struct Injector {
     /// The world has ended the run: agents leaving now is expected.
     finished: bool,
     scheduler_restarts: u64,
+    /// The world-server is down between a crash and its restart.
+    world_down: bool,
 }
 
 impl Injector {
@@ -119,6 +122,7 @@ impl Injector {
         Injector {
             finished: false,
             scheduler_restarts: 0,
+            world_down: false,
             positions,
             ports,
             plan,
@@ -150,6 +154,8 @@ impl Injector {
         spawn_agent: &impl Fn(usize) -> anyhow::Result<Child>,
         sched: &mut Child,
         spawn_scheduler: &impl Fn(u64) -> anyhow::Result<Child>,
+        world: &mut Child,
+        spawn_world: &impl Fn(bool) -> anyhow::Result<Child>,
     ) -> anyhow::Result<()> {
         let mut firings = Vec::new();
         while let Some(s) = self
@@ -200,7 +206,9 @@ impl Injector {
             .iter()
             .filter_map(|(_, l)| match l {
                 Later::Restart { slot, .. } => Some(*slot),
-                Later::Resume { .. } | Later::RestartScheduler { .. } => None,
+                Later::Resume { .. }
+                | Later::RestartScheduler { .. }
+                | Later::RestartWorld { .. } => None,
             })
             .collect();
         for slot in 0..agents.len() {
@@ -234,6 +242,27 @@ impl Injector {
                 .due(self.elapsed_ms() as u64, self.moves, &self.alive),
         );
         for f in firings {
+            if f.spec.kind == FaultKind::CrashWorldServer {
+                let pid = world.id().unwrap_or(0);
+                let _ = world.start_kill();
+                let _ = world.wait().await;
+                self.world_down = true;
+                let record = self.records.len();
+                self.later.push((
+                    Instant::now() + Duration::from_millis(f.spec.delay_ms),
+                    Later::RestartWorld { record },
+                ));
+                self.records.push(FaultRecord {
+                    kind: f.spec.kind.name().to_string(),
+                    robot: None,
+                    other: None,
+                    at_ms: self.elapsed_ms(),
+                    trigger: f.trigger,
+                    effect: format!("SIGKILL to the world-server (pid {pid}); restart from its journal after {} ms", f.spec.delay_ms),
+                    configuration_after: None,
+                });
+                continue;
+            }
             if f.spec.kind == FaultKind::CrashScheduler {
                 let pid = sched.id().unwrap_or(0);
                 let _ = sched.start_kill();
@@ -283,6 +312,20 @@ impl Injector {
                         "; restarted as pid {} at {:.0} ms",
                         pids[slot], at
                     ));
+                }
+                Later::RestartWorld { record } => {
+                    let cleaned = bus.remove_dead_nodes()?;
+                    debug!(
+                        cleaned,
+                        "removed dead nodes before restarting the world-server"
+                    );
+                    *world = spawn_world(true)?;
+                    self.world_down = false;
+                    let at = self.elapsed_ms();
+                    let pid = world.id().unwrap_or(0);
+                    self.records[record]
+                        .effect
+                        .push_str(&format!("; restarted as pid {pid} at {at:.0} ms"));
                 }
                 Later::RestartScheduler { record } => {
                     let cleaned = bus.remove_dead_nodes()?;
@@ -374,7 +417,7 @@ impl Injector {
                 "its next computed move is lost (a null move)".to_string()
             }
             // Executed by `step`, which holds the scheduler process.
-            FaultKind::CrashScheduler => return Ok(()),
+            FaultKind::CrashScheduler | FaultKind::CrashWorldServer => return Ok(()),
             FaultKind::DuplicateMove => {
                 self.control(ControlMsg {
                     kind: messages::CONTROL_DUPLICATE_NEXT,
@@ -617,6 +660,7 @@ async fn supervise(
         stall_ms: opts.stall.as_millis() as u64,
         wall_limit_ms: opts.wall_limit.as_millis() as u64,
         journal: work.join("journal.bin"),
+        recover: false,
     };
     let _ = std::fs::remove_file(&world_setup.journal);
     let sched_setup = SchedulerSetup {
@@ -640,14 +684,29 @@ async fn supervise(
     std::fs::write(&sched_json, serde_json::to_vec(&sched_setup)?)?;
 
     let bin = |name: &str| opts.bin_dir.join(name);
-    let mut world = spawn(
-        Command::new(bin("world-server"))
-            .arg("--setup")
-            .arg(&world_json)
-            .arg("--summary")
-            .arg(&world_out),
-        "world-server",
-    )?;
+    // A restarted world-server recovers from its journal.
+    let spawn_world = |recover: bool| -> anyhow::Result<Child> {
+        let setup_path = if recover {
+            let p = work.join("world-setup-recover.json");
+            let again = WorldSetup {
+                recover: true,
+                ..world_setup.clone()
+            };
+            std::fs::write(&p, serde_json::to_vec(&again)?)?;
+            p
+        } else {
+            world_json.clone()
+        };
+        spawn(
+            Command::new(bin("world-server"))
+                .arg("--setup")
+                .arg(setup_path)
+                .arg("--summary")
+                .arg(&world_out),
+            "world-server",
+        )
+    };
+    let mut world = spawn_world(false)?;
     // A restarted scheduler resumes: agents are connected, and its cycle ids start above
     // every earlier one.
     let spawn_scheduler = |restart: u64| -> anyhow::Result<Child> {
@@ -724,7 +783,7 @@ async fn supervise(
     let world_status = loop {
         let mut inject = false;
         tokio::select! {
-            s = world.wait() => break Some(s),
+            s = world.wait(), if !injector.world_down => break Some(s),
             _ = tokio::signal::ctrl_c() => { interrupted = true; break None }
             _ = terminate.recv() => { interrupted = true; break None }
             _ = &mut deadline => { timed_out = true; break None }
@@ -740,6 +799,8 @@ async fn supervise(
                     &spawn_agent,
                     &mut sched,
                     &spawn_scheduler,
+                    &mut world,
+                    &spawn_world,
                 )
                 .await?;
         }

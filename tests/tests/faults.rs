@@ -360,3 +360,48 @@ fn the_scheduler_killed_mid_run_and_restarted_carries_on() {
     // The journal is written by the world-server, so the crash lost nothing of the run log.
     replay_agrees(&log.0);
 }
+
+#[test]
+fn the_world_server_killed_mid_run_recovers_from_its_journal() {
+    let faults = "[[faults]]\nkind = \"crash-world-server\"\nafter_moves = 40\ndelay_ms = 200\n";
+    let scn = scenario_with(
+        12,
+        4,
+        3,
+        "look_delay = { dist = \"uniform\", min_us = 0, max_us = 1000 }",
+        faults,
+    );
+    let log = TempFile::empty("world.log");
+    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
+    assert_eq!(code, 0, "{v}");
+    check_run(&v, 12);
+    let effect = v["faults"][0]["effect"].as_str().unwrap();
+    assert!(
+        effect.contains("SIGKILL to the world-server") && effect.contains("restarted as pid"),
+        "{v}"
+    );
+    // The journal shows every applied move exactly once: no cycle lands twice, and the steps it
+    // records are exactly the moves the run made.
+    let run_log = launch::runlog::read_run_log(&log.0).unwrap();
+    let mut looks = HashMap::new();
+    let mut landed = std::collections::HashSet::new();
+    let mut steps = 0u64;
+    for e in &run_log.events {
+        match e {
+            ScheduleEvent::Look {
+                cycle, world_move, ..
+            } => {
+                looks.insert((cycle.robot, cycle.seq), *world_move);
+            }
+            ScheduleEvent::Land { cycles, .. } => {
+                for c in cycles {
+                    assert!(landed.insert((c.robot, c.seq)), "cycle {c:?} landed twice");
+                    steps += u64::from(!looks[&(c.robot, c.seq)].is_stay());
+                }
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(steps, v["moves"].as_u64().unwrap(), "{v}");
+    replay_agrees(&log.0);
+}

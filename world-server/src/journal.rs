@@ -177,3 +177,177 @@ mod tests {
         let _ = std::fs::remove_file(&path);
     }
 }
+
+/// The state a restarted world-server recovers from its journal.
+#[derive(Debug)]
+pub struct Recovered {
+    pub world: crate::World,
+    /// Per slot: the last cycle applied (or dropped).
+    pub last_applied: Vec<u64>,
+    /// Per slot: a received move not yet landed (cycle seq, move, version its Look saw).
+    pub pending: Vec<Option<(u64, Move, u64)>>,
+    /// Looks recorded (activations).
+    pub looks: u64,
+    pub landings: u64,
+}
+
+/// Re-applies a journal to the start configuration. Every landing must reproduce the version
+/// and fingerprint the journal recorded; a journal that does not is refused.
+pub fn rebuild(
+    positions: Vec<Point>,
+    teams: Vec<algorithm::Team>,
+    events: &[ScheduleEvent],
+) -> Result<Recovered, String> {
+    let n = positions.len();
+    let mut world = crate::World::new(positions, teams);
+    let mut looks_by_cycle: std::collections::HashMap<(Slot, u64), (Move, u64)> =
+        std::collections::HashMap::new();
+    let mut last_applied = vec![0u64; n];
+    let (mut looks, mut landings) = (0u64, 0u64);
+    for (i, e) in events.iter().enumerate() {
+        match e {
+            ScheduleEvent::Look {
+                cycle,
+                version,
+                world_move,
+                ..
+            } => {
+                if cycle.robot as usize >= n {
+                    return Err(format!(
+                        "record {i}: robot {} is not in the run",
+                        cycle.robot
+                    ));
+                }
+                looks_by_cycle.insert((cycle.robot, cycle.seq), (*world_move, *version));
+                looks += 1;
+            }
+            ScheduleEvent::Land {
+                cycles,
+                version_after,
+                fingerprint,
+            } => {
+                let mut batch = Vec::with_capacity(cycles.len());
+                for c in cycles {
+                    let (mv, _) = looks_by_cycle.remove(&(c.robot, c.seq)).ok_or_else(|| {
+                        format!(
+                            "record {i}: landing of cycle {}#{} without its Look",
+                            c.robot, c.seq
+                        )
+                    })?;
+                    batch.push((c.robot, mv));
+                    last_applied[c.robot as usize] = c.seq;
+                }
+                world
+                    .apply(&batch)
+                    .map_err(|e| format!("record {i}: {e}"))?;
+                if world.version() != *version_after || world.fingerprint() != *fingerprint {
+                    return Err(format!("record {i}: re-applying gives version {} but the journal says {version_after}", world.version()));
+                }
+                landings += 1;
+            }
+            ScheduleEvent::Drop { cycle } => {
+                looks_by_cycle.remove(&(cycle.robot, cycle.seq));
+                if let Some(l) = last_applied.get_mut(cycle.robot as usize) {
+                    *l = cycle.seq;
+                }
+            }
+            ScheduleEvent::Teleport {
+                robots,
+                version_after,
+                ..
+            } => {
+                for &(s, to) in robots {
+                    world
+                        .teleport(s, to)
+                        .map_err(|e| format!("record {i}: {e}"))?;
+                }
+                if world.version() != *version_after {
+                    return Err(format!("record {i}: teleport gives version {} but the journal says {version_after}", world.version()));
+                }
+            }
+        }
+    }
+    // The newest unlanded Look of each robot is the move the world holds for it.
+    let mut pending: Vec<Option<(u64, Move, u64)>> = vec![None; n];
+    for ((robot, seq), (mv, version)) in looks_by_cycle {
+        let r = robot as usize;
+        if seq > last_applied[r] && pending[r].is_none_or(|(s, _, _)| seq > s) {
+            pending[r] = Some((seq, mv, version));
+        }
+    }
+    Ok(Recovered {
+        world,
+        last_applied,
+        pending,
+        looks,
+        landings,
+    })
+}
+
+#[cfg(test)]
+mod recovery_tests {
+    use super::*;
+    use algorithm::Team;
+
+    #[test]
+    fn a_torn_journal_recovers_every_whole_record_and_applies_each_move_once() {
+        let start = vec![Point::new(0, 0), Point::new(5, 0), Point::new(9, 9)];
+        let teams = vec![Team::Gather, Team::Gather, Team::Apf];
+        let mut w = crate::World::new(start.clone(), teams.clone());
+        let path = std::env::temp_dir().join(format!("journal-rec-{}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let mut j = JournalWriter::open(&path).unwrap();
+        for seq in 1..=4u64 {
+            let look = ScheduleEvent::Look {
+                cycle: Cycle { robot: 1, seq },
+                frame: 0,
+                version: w.version(),
+                world_move: Move::LEFT,
+            };
+            j.append(&look).unwrap();
+            w.apply(&[(1, Move::LEFT)]).unwrap();
+            j.append(&ScheduleEvent::Land {
+                cycles: vec![Cycle { robot: 1, seq }],
+                version_after: w.version(),
+                fingerprint: w.fingerprint(),
+            })
+            .unwrap();
+        }
+        // A fifth Look whose landing never happened, then a record torn by the crash.
+        j.append(&ScheduleEvent::Look {
+            cycle: Cycle { robot: 1, seq: 5 },
+            frame: 0,
+            version: w.version(),
+            world_move: Move::LEFT,
+        })
+        .unwrap();
+        j.append(&ScheduleEvent::Land {
+            cycles: vec![Cycle { robot: 1, seq: 5 }],
+            version_after: 99,
+            fingerprint: 0,
+        })
+        .unwrap();
+        j.flush().unwrap();
+        drop(j);
+        let len = std::fs::metadata(&path).unwrap().len();
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(&path)
+            .unwrap()
+            .set_len(len - 2)
+            .unwrap();
+        let journal = read_journal(&path).unwrap();
+        assert!(journal.torn_tail);
+        let rec = rebuild(start, teams, &journal.events).unwrap();
+        assert_eq!(
+            rec.world.positions()[1],
+            Point::new(1, 0),
+            "four moves, each once"
+        );
+        assert_eq!(rec.world.moves(), 4);
+        assert_eq!(rec.last_applied[1], 4);
+        assert_eq!(rec.pending[1], Some((5, Move::LEFT, 4)));
+        assert_eq!(rec.landings, 4);
+        let _ = std::fs::remove_file(&path);
+    }
+}

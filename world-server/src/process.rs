@@ -2,7 +2,7 @@
 //! It receives moves, applies landings ordered by the scheduler with the shared `World` rules,
 //! publishes snapshots, and decides when the run is over. No policy or algorithm lives here.
 
-use crate::journal::{Cycle, JournalWriter, ScheduleEvent};
+use crate::journal::{read_journal, rebuild, Cycle, JournalWriter, ScheduleEvent};
 use crate::{Epochs, Goal, Slot, World};
 use algorithm::{Stage, Team};
 use grid::{Move, Point};
@@ -27,6 +27,9 @@ pub struct WorldSetup {
     pub wall_limit_ms: u64,
     /// The journal file (append-only; the run log a replay follows).
     pub journal: std::path::PathBuf,
+    /// Restarted after a crash: rebuild the state from the journal first.
+    #[serde(default)]
+    pub recover: bool,
 }
 
 /// What the world-server reports at the end (a JSON file read by the launcher).
@@ -69,7 +72,8 @@ pub fn cpu_ms_self() -> f64 {
 struct Received {
     seq: u64,
     mv: Move,
-    stage: Stage,
+    /// Unknown for moves recovered from the journal.
+    stage: Option<Stage>,
     seen_version: u64,
 }
 
@@ -80,7 +84,26 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let domain = Domain::for_run(&setup.run_id);
     let bus = Bus::new(&domain, Role::World, n)?;
     let ports = bus.world_ports()?;
-    let mut world = World::new(setup.positions.clone(), setup.teams.clone());
+    // A restarted world-server first re-applies its journal (a torn last record is dropped).
+    let recovered = if setup.recover {
+        let j = read_journal(&setup.journal)?;
+        let rec = rebuild(setup.positions.clone(), setup.teams.clone(), &j.events)
+            .map_err(|e| anyhow::anyhow!("journal {}: {e}", setup.journal.display()))?;
+        info!(
+            records = j.events.len(),
+            torn_tail = j.torn_tail,
+            version = rec.world.version(),
+            moves = rec.world.moves(),
+            "recovered from the journal"
+        );
+        Some(rec)
+    } else {
+        None
+    };
+    let mut world = match &recovered {
+        Some(r) => r.world.clone(),
+        None => World::new(setup.positions.clone(), setup.teams.clone()),
+    };
     let mut journal = JournalWriter::open(&setup.journal)?;
     let mut cells = Vec::with_capacity(2 * n);
     let publish = |world: &World, cells: &mut Vec<Cell>, finished: bool| -> anyhow::Result<()> {
@@ -133,6 +156,22 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let mut moves_by_stage: BTreeMap<String, u64> = BTreeMap::new();
     let mut irregular = 0u64;
     let mut stale_landings = 0u64;
+    if let Some(rec) = recovered {
+        // The agents are connected already; their ports are bound again by their next message.
+        connected = vec![true; n];
+        connected_count = n;
+        all_connected_ns = started_ns;
+        last_applied = rec.last_applied;
+        activations = rec.looks;
+        for (slot, p) in rec.pending.into_iter().enumerate() {
+            received[slot] = p.map(|(seq, mv, seen_version)| Received {
+                seq,
+                mv,
+                stage: None,
+                seen_version,
+            });
+        }
+    }
     let mut last_activity = monotonic_ns();
     // Which publisher port speaks for each slot (bound at its hello), crash-stopped robots, and
     // fault counters.
@@ -265,6 +304,9 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 }
                 continue;
             }
+            if setup.recover && owner[slot].is_none() {
+                owner[slot] = Some(publisher);
+            }
             if owner[slot] != Some(publisher) {
                 forged += 1;
                 refused += 1;
@@ -304,7 +346,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             received[slot] = Some(Received {
                 seq: m.seq,
                 mv,
-                stage,
+                stage: Some(stage),
                 seen_version: m.seen_version,
             });
             journal.append(&ScheduleEvent::Look {
@@ -366,10 +408,8 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         if r.seen_version < world.version() {
                             stale_landings += 1;
                         }
-                        if !r.mv.is_stay() {
-                            *moves_by_stage
-                                .entry(r.stage.name().to_string())
-                                .or_default() += 1;
+                        if let (false, Some(stage)) = (r.mv.is_stay(), r.stage) {
+                            *moves_by_stage.entry(stage.name().to_string()).or_default() += 1;
                         }
                         batch.push((e.slot, r.mv));
                         cycles.push((e.slot, e.seq, r.mv));
