@@ -91,6 +91,17 @@ pub struct FaultRecord {
     pub configuration_after: Option<Vec<[i64; 2]>>,
 }
 
+/// The run's processes and how to start each again, lent to the injector for one step.
+struct RunProcesses<'a> {
+    agents: &'a mut [Child],
+    pids: &'a mut [u32],
+    sched: &'a mut Child,
+    world: &'a mut Child,
+    spawn_agent: &'a dyn Fn(usize) -> anyhow::Result<Child>,
+    spawn_scheduler: &'a dyn Fn(u64) -> anyhow::Result<Child>,
+    spawn_world: &'a dyn Fn(bool) -> anyhow::Result<Child>,
+}
+
 enum Later {
     Restart { slot: usize, record: usize },
     RestartScheduler { record: usize },
@@ -146,17 +157,16 @@ impl Injector {
             .map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3)
     }
 
-    async fn step(
-        &mut self,
-        bus: &Bus,
-        agents: &mut [Child],
-        pids: &mut [u32],
-        spawn_agent: &impl Fn(usize) -> anyhow::Result<Child>,
-        sched: &mut Child,
-        spawn_scheduler: &impl Fn(u64) -> anyhow::Result<Child>,
-        world: &mut Child,
-        spawn_world: &impl Fn(bool) -> anyhow::Result<Child>,
-    ) -> anyhow::Result<()> {
+    async fn step(&mut self, bus: &Bus, procs: RunProcesses<'_>) -> anyhow::Result<()> {
+        let RunProcesses {
+            agents,
+            pids,
+            sched,
+            world,
+            spawn_agent,
+            spawn_scheduler,
+            spawn_world,
+        } = procs;
         let mut firings = Vec::new();
         while let Some(s) = self
             .ports
@@ -794,13 +804,15 @@ async fn supervise(
             injector
                 .step(
                     &bus,
-                    &mut agents,
-                    &mut figures.agent_pids,
-                    &spawn_agent,
-                    &mut sched,
-                    &spawn_scheduler,
-                    &mut world,
-                    &spawn_world,
+                    RunProcesses {
+                        agents: &mut agents,
+                        pids: &mut figures.agent_pids,
+                        sched: &mut sched,
+                        world: &mut world,
+                        spawn_agent: &spawn_agent,
+                        spawn_scheduler: &spawn_scheduler,
+                        spawn_world: &spawn_world,
+                    },
                 )
                 .await?;
         }
