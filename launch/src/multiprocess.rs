@@ -122,6 +122,7 @@ struct Injector {
     positions: Vec<grid::Point>,
     /// The world has ended the run: agents leaving now is expected.
     finished: bool,
+    scratch: Vec<messages::Cell>,
     scheduler_restarts: u64,
     /// The world-server is down between a crash and its restart.
     world_down: bool,
@@ -132,6 +133,7 @@ impl Injector {
         let n = positions.len();
         Injector {
             finished: false,
+            scratch: Vec::new(),
             scheduler_restarts: 0,
             world_down: false,
             positions,
@@ -168,12 +170,23 @@ impl Injector {
             spawn_world,
         } = procs;
         let mut firings = Vec::new();
-        while let Some(s) = self
-            .ports
-            .notes
-            .receive()
-            .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?
+        if let Some(h) =
+            messages::transport::latest_snapshot(&self.ports.snapshot, &mut self.scratch)?
         {
+            if h.finished == 1 {
+                self.finished = true;
+            }
+        }
+        if self.ports.notes.is_none() && self.connected_at.is_none() {
+            // No fault needs the notes: count time from the first step.
+            self.connected_at = Some(Instant::now());
+        }
+        while let Some(s) = match &self.ports.notes {
+            Some(notes) => notes
+                .receive()
+                .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?,
+            None => None,
+        } {
             let note: WorldNote = *s.payload();
             match note.kind {
                 messages::NOTE_ALL_CONNECTED => self.connected_at = Some(Instant::now()),
@@ -784,7 +797,7 @@ async fn supervise(
     // The injector also watches for agents that die on their own: they are reported and
     // treated as crash-stopped, so the run ends as stuck instead of waiting for them.
     let mut injector = Injector::new(
-        bus.injector_ports()?,
+        bus.injector_ports(!scn.faults.is_empty())?,
         FaultPlan::new(scn.faults.clone(), scn.seed),
         scn.positions.clone(),
     );

@@ -220,13 +220,20 @@ count = 5
 
 #[test]
 fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
-    let faults = "[[faults]]\nkind = \"teleport\"\ntarget = 0\nafter_moves = 30\nto = [40, 40]\n\
-                  [[faults]]\nkind = \"swap\"\ntarget = 1\nwith = 2\nafter_moves = 60\n";
+    let faults = "[[faults]]\nkind = \"teleport\"\ntarget = 0\nat_ms = 20\nto = [40, 40]\n\
+                  [[faults]]\nkind = \"swap\"\ntarget = 1\nwith = 2\nat_ms = 60\n";
     let scn = scenario_with(10, 3, 14, "", faults);
     let log = TempFile::empty("teleport.log");
     let (v, code) = run_json(
         &scn.0,
-        &["--log", log.0.to_str().unwrap(), "--stall-ms", "2000"],
+        &[
+            "--log",
+            log.0.to_str().unwrap(),
+            "--stall-ms",
+            "2000",
+            "--wall-limit-s",
+            "20",
+        ],
     );
     assert!(code == 0 || code == 1, "{v}");
     // The algorithm is not self-stabilising: after a transient fault any outcome is possible,

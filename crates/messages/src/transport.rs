@@ -251,7 +251,10 @@ impl Bus {
                 .max_subscribers(2)
                 .max_nodes(self.max_nodes())
                 .subscriber_max_buffer_size(1024)
-                .enable_safe_overflow(false)
+                // Never block the scheduler on the world: with the world blocked on notes to
+                // the scheduler that would be a circular wait. A landing lost to overflow is
+                // released by the scheduler's landing timeout.
+                .enable_safe_overflow(true)
                 .create()
                 .map_err(err("creating the land service"))
         } else {
@@ -287,7 +290,8 @@ impl Bus {
                 .max_subscribers(4)
                 .max_nodes(self.max_nodes())
                 .subscriber_max_buffer_size(256)
-                .enable_safe_overflow(false)
+                // The launcher must never block on a busy world-server or scheduler.
+                .enable_safe_overflow(true)
                 .create()
                 .map_err(err("creating the control service"))
         } else {
@@ -501,24 +505,38 @@ impl Bus {
 /// scheduler, and follows the world's notes (to count moves and activations for triggers).
 pub struct InjectorPorts {
     pub control: Publisher<Svc, ControlMsg, ()>,
-    pub notes: Subscriber<Svc, WorldNote, ()>,
+    /// Only when faults need triggers: a notes subscriber that is not drained would hold the
+    /// world-server back.
+    pub notes: Option<Subscriber<Svc, WorldNote, ()>>,
+    /// The latest snapshot tells when the run is over.
+    pub snapshot: Subscriber<Svc, [Cell], SnapshotHeader>,
     pub world: Notifier<Svc>,
     pub scheduler: Notifier<Svc>,
 }
 
 impl Bus {
-    pub fn injector_ports(&self) -> Result<InjectorPorts, BusError> {
+    pub fn injector_ports(&self, follow_notes: bool) -> Result<InjectorPorts, BusError> {
+        let notes = match follow_notes {
+            true => Some(
+                self.pubsub_notes(false)?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(err("notes subscriber"))?,
+            ),
+            false => None,
+        };
         Ok(InjectorPorts {
             control: self
                 .pubsub_control(false)?
                 .publisher_builder()
                 .create()
                 .map_err(err("control publisher"))?,
-            notes: self
-                .pubsub_notes(false)?
+            notes,
+            snapshot: self
+                .pubsub_snapshot(false)?
                 .subscriber_builder()
                 .create()
-                .map_err(err("notes subscriber"))?,
+                .map_err(err("snapshot subscriber"))?,
             world: self
                 .event(WORLD_INBOX, true, false)?
                 .notifier_builder()
