@@ -260,6 +260,33 @@ impl Injector {
                 });
             }
         }
+        // A scheduler that dies on its own (not by a fault of ours) is restarted at once: the
+        // run carries on, and the report says so.
+        let scheduler_restart_pending = self
+            .later
+            .iter()
+            .any(|(_, l)| matches!(l, Later::RestartScheduler { .. }));
+        if !scheduler_restart_pending {
+            let pid = sched.id().unwrap_or(0);
+            if let Ok(Some(status)) = sched.try_wait() {
+                warn!(%status, "the scheduler exited by itself; restarting it");
+                bus.remove_dead_nodes()?;
+                self.scheduler_restarts += 1;
+                *sched = spawn_scheduler(self.scheduler_restarts)?;
+                self.records.push(FaultRecord {
+                    kind: "unexpected-exit".into(),
+                    robot: None,
+                    other: None,
+                    at_ms: self.elapsed_ms(),
+                    trigger: "the scheduler process exited by itself".into(),
+                    effect: format!(
+                        "pid {pid} ended ({status}); restarted as pid {}",
+                        sched.id().unwrap_or(0)
+                    ),
+                    configuration_after: None,
+                });
+            }
+        }
         firings.extend(
             self.plan
                 .due(self.elapsed_ms() as u64, self.moves, &self.alive),
@@ -785,8 +812,12 @@ async fn supervise(
 
     // The world-server ends the run itself at the wall limit; this is the last resort.
     let deadline = tokio::time::sleep(opts.wall_limit + Duration::from_secs(30));
+    // Both streams exist for the whole run, so a signal that arrives while the loop is busy
+    // elsewhere is still seen.
     let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .context("installing the SIGTERM handler")?;
+    let mut interrupt = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())
+        .context("installing the SIGINT handler")?;
     tokio::pin!(deadline);
     let mut interrupted = false;
     let mut timed_out = false;
@@ -807,7 +838,7 @@ async fn supervise(
         let mut inject = false;
         tokio::select! {
             s = world.wait(), if !injector.world_down => break Some(s),
-            _ = tokio::signal::ctrl_c() => { interrupted = true; break None }
+            _ = interrupt.recv() => { interrupted = true; break None }
             _ = terminate.recv() => { interrupted = true; break None }
             _ = &mut deadline => { timed_out = true; break None }
             _ = tick.tick() => sampler.sample(&figures.agent_pids, id),

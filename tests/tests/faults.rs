@@ -47,6 +47,9 @@ fn run_json(scn: &Path, extra: &[&str]) -> (serde_json::Value, i32) {
         .args(extra)
         .output()
         .unwrap();
+    if !out.status.success() {
+        eprintln!("launch stderr:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
     let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
         panic!(
             "{e}: {}\n{}",

@@ -282,6 +282,14 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         continue;
                     }
                 }
+                if connected[slot] && connected_count == n {
+                    // Agents repeat their hello until activated: while they do, the scheduler
+                    // may have missed the news (it subscribed late), so repeat it.
+                    note(WorldNote {
+                        kind: NOTE_ALL_CONNECTED,
+                        ..Default::default()
+                    })?;
+                }
                 if !connected[slot] {
                     connected[slot] = true;
                     connected_count += 1;
@@ -335,6 +343,18 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             if duplicate {
                 refused += 1;
                 debug!(slot, seq = m.seq, "repeated move refused");
+                // A re-sent activation: the scheduler may have lost our note, so say it again.
+                if let Some(r) = received[slot].as_ref().filter(|r| r.seq == m.seq) {
+                    note(WorldNote {
+                        kind: NOTE_RECEIVED,
+                        dir: r.mv.code(),
+                        frame: m.frame,
+                        slot: m.slot,
+                        seq: m.seq,
+                        seen_version: r.seen_version,
+                        ..Default::default()
+                    })?;
+                }
                 continue;
             }
             activations += 1;

@@ -272,7 +272,10 @@ impl Bus {
                 .max_subscribers(4)
                 .max_nodes(self.max_nodes())
                 .subscriber_max_buffer_size(16 * self.robots + 4096)
-                .enable_safe_overflow(false)
+                // The world-server must never block on a slow or dead reader (a crashed
+                // scheduler's queue fills up). A lost note costs a re-sent activation or a
+                // landing timeout, never the run.
+                .enable_safe_overflow(true)
                 .create()
                 .map_err(err("creating the notes service"))
         } else {
