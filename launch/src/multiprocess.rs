@@ -669,6 +669,16 @@ pub async fn run_multiprocess(
     opts: &RunOptions,
     work: &Path,
 ) -> anyhow::Result<MultiResult> {
+    for name in ["world-server", "scheduler", "robot-agent"] {
+        let p = opts.bin_dir.join(name);
+        if !p.is_file() {
+            bail!(
+                "{} is missing: the process binaries live beside `launch`; build them all with \
+                 `cargo build --release --workspace`",
+                p.display()
+            );
+        }
+    }
     let started = Instant::now();
     let start_ns = messages::monotonic_ns();
     raise_fd_limit();
