@@ -3,9 +3,11 @@
 
 pub mod bench;
 pub mod bounds;
+pub mod chrome_trace;
 pub mod faults;
 pub mod generate;
 pub mod inprocess;
+pub mod latency;
 pub mod multiprocess;
 pub mod report;
 pub mod runlog;

@@ -66,6 +66,15 @@ enum Command {
         /// keys as in a scenario's [[faults]] table.
         #[arg(long = "fault")]
         faults: Vec<String>,
+        /// `iceoryx2` (shared memory, the design) or `uds` (Unix domain sockets, the peer).
+        #[arg(long, default_value = "iceoryx2")]
+        transport: messages::Transport,
+        /// Write a Chrome trace event file (Perfetto, chrome://tracing) of every cycle.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+        /// Print per-stage cycle latency percentiles (the JSON report carries them too).
+        #[arg(long)]
+        latency: bool,
     },
     /// Write a random valid scenario to standard output.
     Gen {
@@ -168,6 +177,9 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             wall_limit_s,
             stall_ms,
             faults,
+            transport,
+            trace,
+            latency,
         } => {
             let mut scn = match scenario {
                 Some(path) => input(Scenario::from_path(&path).map_err(anyhow::Error::from))?,
@@ -192,6 +204,8 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 land_delay: scn.land_delay,
                 wall_limit: Duration::from_secs(wall_limit_s),
                 stall: Duration::from_millis(stall_ms),
+                transport,
+                trace_cycles: trace.is_some() || latency,
             };
             let work = std::env::temp_dir().join(format!("robots-run-{}", std::process::id()));
             let rt = input(
@@ -212,6 +226,22 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             if let Some(path) = &log {
                 input(write_run_log(path, &result.log).map_err(anyhow::Error::from))?;
             }
+            if let Some(path) = &trace {
+                let p = &result.processes;
+                let mut names = launch::chrome_trace::ProcessNames::default();
+                names.insert(p.world_server_pid, "world-server");
+                names.insert(p.scheduler_pid, "scheduler");
+                for (slot, pid) in p.agent_pids.iter().enumerate() {
+                    names.insert(*pid, format!("robot-agent {slot}"));
+                }
+                let doc = launch::chrome_trace::chrome_trace(&result.cycles, &names);
+                input(
+                    write_atomically(path, doc.to_string().as_bytes())
+                        .with_context(|| format!("writing the trace {}", path.display())),
+                )?;
+            }
+            let latency_report =
+                (trace.is_some() || latency).then(|| launch::latency::latency_report(&result.cycles));
             if json {
                 let mut v = serde_json::to_value(&result.report).unwrap_or_default();
                 if let Some(o) = v.as_object_mut() {
@@ -227,6 +257,13 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                         "faults".into(),
                         serde_json::to_value(&result.faults).unwrap_or_default(),
                     );
+                    o.insert("transport".into(), transport.name().into());
+                    if let Some(l) = &latency_report {
+                        o.insert(
+                            "latency".into(),
+                            serde_json::to_value(l).unwrap_or_default(),
+                        );
+                    }
                 }
                 println!("{v}");
             } else {
@@ -256,6 +293,9 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                     p.all_connected_ms, p.agent_rss_kib_median, p.agent_pss_kib_median, p.agent_fds_median,
                     p.shared_memory_kib
                 );
+                if let (true, Some(l)) = (latency, &latency_report) {
+                    print!("{}", launch::latency::latency_table(l));
+                }
             }
             Ok(exit_for(result.report.success))
         }
@@ -311,6 +351,13 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             }
         }
     }
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it: nothing half-written.
+fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
 }
 
 fn exit_for(success: bool) -> ExitCode {

@@ -7,9 +7,10 @@ use crate::inprocess::RunLog;
 use crate::report::{FinalRobot, Outcome, Report};
 use crate::scenario::Scenario;
 use anyhow::{bail, Context};
-use messages::transport::{notify, send, InjectorPorts};
+use messages::link::IceoryxInjector;
+use messages::uds::UdsInjector;
 use messages::{Bus, Domain, Role};
-use messages::{ControlMsg, WorldNote};
+use messages::{ControlMsg, InjectorLink, Transport};
 use scheduler::process::{SchedulerSetup, SchedulerSummary};
 use scheduler::Delay;
 use serde::Serialize;
@@ -30,6 +31,9 @@ pub struct RunOptions {
     pub wall_limit: Duration,
     /// Report a run as stuck after this long without any message.
     pub stall: Duration,
+    pub transport: Transport,
+    /// Record a `CycleRecord` for every cycle (for `--trace` and `--latency`).
+    pub trace_cycles: bool,
 }
 
 /// Per-role process figures.
@@ -70,6 +74,8 @@ pub struct MultiResult {
     pub faults: Vec<FaultRecord>,
     pub processes: ProcessFigures,
     pub log: RunLog,
+    /// Every cycle that reached the world-server, when `trace_cycles` was asked for.
+    pub cycles: Vec<world_server::cycle_trace::CycleRecord>,
 }
 
 /// One injected fault, as the report lists it.
@@ -110,8 +116,8 @@ enum Later {
 }
 
 /// Executes the fault plan: follows the world's notes, fires faults, restarts and resumes.
-struct Injector {
-    ports: InjectorPorts,
+struct Injector<'a> {
+    ports: Box<dyn InjectorLink + 'a>,
     plan: FaultPlan,
     alive: Vec<bool>,
     connected_at: Option<Instant>,
@@ -128,8 +134,12 @@ struct Injector {
     world_down: bool,
 }
 
-impl Injector {
-    fn new(ports: InjectorPorts, plan: FaultPlan, positions: Vec<grid::Point>) -> Injector {
+impl<'a> Injector<'a> {
+    fn new(
+        ports: Box<dyn InjectorLink + 'a>,
+        plan: FaultPlan,
+        positions: Vec<grid::Point>,
+    ) -> Injector<'a> {
         let n = positions.len();
         Injector {
             finished: false,
@@ -147,10 +157,8 @@ impl Injector {
         }
     }
 
-    fn control(&self, c: ControlMsg) -> anyhow::Result<()> {
-        send(&self.ports.control, c)?;
-        notify(&self.ports.world)?;
-        notify(&self.ports.scheduler)?;
+    fn control(&mut self, c: ControlMsg) -> anyhow::Result<()> {
+        self.ports.control(c)?;
         Ok(())
     }
 
@@ -159,7 +167,7 @@ impl Injector {
             .map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3)
     }
 
-    async fn step(&mut self, bus: &Bus, procs: RunProcesses<'_>) -> anyhow::Result<()> {
+    async fn step(&mut self, procs: RunProcesses<'_>) -> anyhow::Result<()> {
         let RunProcesses {
             agents,
             pids,
@@ -170,24 +178,16 @@ impl Injector {
             spawn_world,
         } = procs;
         let mut firings = Vec::new();
-        if let Some(h) =
-            messages::transport::latest_snapshot(&self.ports.snapshot, &mut self.scratch)?
-        {
+        if let Some(h) = self.ports.latest_snapshot(&mut self.scratch)? {
             if h.finished == 1 {
                 self.finished = true;
             }
         }
-        if self.ports.notes.is_none() && self.connected_at.is_none() {
+        if !self.ports.follows_notes() && self.connected_at.is_none() {
             // No fault needs the notes: count time from the first step.
             self.connected_at = Some(Instant::now());
         }
-        while let Some(s) = match &self.ports.notes {
-            Some(notes) => notes
-                .receive()
-                .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?,
-            None => None,
-        } {
-            let note: WorldNote = *s.payload();
+        while let Some(note) = self.ports.next_note()? {
             match note.kind {
                 messages::NOTE_ALL_CONNECTED => self.connected_at = Some(Instant::now()),
                 messages::NOTE_FINISHED => self.finished = true,
@@ -270,7 +270,7 @@ impl Injector {
             let pid = sched.id().unwrap_or(0);
             if let Ok(Some(status)) = sched.try_wait() {
                 warn!(%status, "the scheduler exited by itself; restarting it");
-                bus.remove_dead_nodes()?;
+                self.ports.remove_dead()?;
                 self.scheduler_restarts += 1;
                 *sched = spawn_scheduler(self.scheduler_restarts)?;
                 self.records.push(FaultRecord {
@@ -347,7 +347,7 @@ impl Injector {
             match l {
                 Later::Restart { slot, record } => {
                     // The killed agent's node still holds its ports: free them first.
-                    let cleaned = bus.remove_dead_nodes()?;
+                    let cleaned = self.ports.remove_dead()?;
                     debug!(cleaned, "removed dead nodes before a restart");
                     // Tell the world to expect a new process for this slot, then start it.
                     self.control(ControlMsg {
@@ -364,7 +364,7 @@ impl Injector {
                     ));
                 }
                 Later::RestartWorld { record } => {
-                    let cleaned = bus.remove_dead_nodes()?;
+                    let cleaned = self.ports.remove_dead()?;
                     debug!(
                         cleaned,
                         "removed dead nodes before restarting the world-server"
@@ -378,7 +378,7 @@ impl Injector {
                         .push_str(&format!("; restarted as pid {pid} at {at:.0} ms"));
                 }
                 Later::RestartScheduler { record } => {
-                    let cleaned = bus.remove_dead_nodes()?;
+                    let cleaned = self.ports.remove_dead()?;
                     debug!(
                         cleaned,
                         "removed dead nodes before restarting the scheduler"
@@ -679,6 +679,13 @@ pub async fn run_multiprocess(
             );
         }
     }
+    if opts.transport == Transport::Uds && !scn.faults.is_empty() {
+        bail!(
+            "fault injection needs the iceoryx2 transport: the Unix-socket peer exists for \
+             comparison and does not reconnect restarted processes (drop --transport uds or \
+             the faults)"
+        );
+    }
     let started = Instant::now();
     let start_ns = messages::monotonic_ns();
     raise_fd_limit();
@@ -708,8 +715,18 @@ async fn supervise(
     let n = scn.robots();
     std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
     let domain = Domain::for_run(id);
-    let bus = Bus::new(&domain, Role::Launcher, n)?;
-    let services = bus.create_services()?;
+    // Under iceoryx2 the launcher creates every service with limits sized for N and holds them
+    // for the run; the Unix-socket servers create their own sockets in the run's folder.
+    let bus = match opts.transport {
+        Transport::Iceoryx2 => Some(Bus::new(&domain, Role::Launcher, n)?),
+        Transport::Uds => None,
+    };
+    let services = match &bus {
+        Some(b) => Some(b.create_services()?),
+        None => None,
+    };
+    let trace_path = work.join("cycles.bin");
+    let _ = std::fs::remove_file(&trace_path);
 
     let world_setup = WorldSetup {
         run_id: id.to_string(),
@@ -721,6 +738,8 @@ async fn supervise(
         wall_limit_ms: opts.wall_limit.as_millis() as u64,
         journal: work.join("journal.bin"),
         recover: false,
+        transport: opts.transport,
+        trace: opts.trace_cycles.then(|| trace_path.clone()),
     };
     let _ = std::fs::remove_file(&world_setup.journal);
     let sched_setup = SchedulerSetup {
@@ -733,6 +752,7 @@ async fn supervise(
         land_delay: opts.land_delay,
         resume: false,
         seq_base: 0,
+        transport: opts.transport,
     };
     let world_json = work.join("world-setup.json");
     let sched_json = work.join("scheduler-setup.json");
@@ -804,7 +824,9 @@ async fn supervise(
         cmd.arg("--team")
             .arg(scn.teams[slot].to_string())
             .arg("--pattern")
-            .arg(&pattern);
+            .arg(&pattern)
+            .arg("--transport")
+            .arg(opts.transport.name());
         spawn(&mut cmd, "robot-agent")
     };
     let mut agents = Vec::with_capacity(n);
@@ -837,8 +859,16 @@ async fn supervise(
     let mut tick = tokio::time::interval(Duration::from_millis(500));
     // The injector also watches for agents that die on their own: they are reported and
     // treated as crash-stopped, so the run ends as stuck instead of waiting for them.
+    let follow_notes = !scn.faults.is_empty();
+    let links: Box<dyn InjectorLink + '_> = match &bus {
+        Some(bus) => Box::new(IceoryxInjector {
+            ports: bus.injector_ports(follow_notes)?,
+            bus,
+        }),
+        None => Box::new(UdsInjector::new(domain.root(), follow_notes)),
+    };
     let mut injector = Injector::new(
-        bus.injector_ports(!scn.faults.is_empty())?,
+        links,
         FaultPlan::new(scn.faults.clone(), scn.seed),
         scn.positions.clone(),
     );
@@ -856,9 +886,7 @@ async fn supervise(
         }
         if inject {
             injector
-                .step(
-                    &bus,
-                    RunProcesses {
+                .step(RunProcesses {
                         agents: &mut agents,
                         pids: &mut figures.agent_pids,
                         sched: &mut sched,
@@ -871,7 +899,7 @@ async fn supervise(
                 .await?;
         }
     };
-    let fault_records = injector.records;
+    let fault_records = std::mem::take(&mut injector.records);
     sampler.sample(&figures.agent_pids, id);
     figures.agent_rss_kib_median = median_u64(sampler.rss.clone());
     figures.agent_pss_kib_median = median_u64(sampler.pss.clone());
@@ -898,6 +926,7 @@ async fn supervise(
             let _ = p.wait().await;
         }
     }
+    drop(injector);
     drop(services);
     drop(bus);
     if interrupted {
@@ -982,7 +1011,14 @@ async fn supervise(
             "the world-server refused moves"
         );
     }
+    let cycles = if opts.trace_cycles {
+        world_server::cycle_trace::read_trace(&trace_path)
+            .with_context(|| format!("reading the cycle trace {}", trace_path.display()))?
+    } else {
+        Vec::new()
+    };
     Ok(MultiResult {
+        cycles,
         report,
         processes: figures,
         faults: fault_records,

@@ -20,6 +20,9 @@ struct Args {
     /// The pattern as "x,y;x,y;...".
     #[arg(long)]
     pattern: String,
+    /// `iceoryx2` (the design) or `uds` (the Unix-socket peer).
+    #[arg(long, default_value = "iceoryx2")]
+    transport: messages::Transport,
 }
 
 fn parse_pattern(s: &str) -> anyhow::Result<Vec<Point>> {
@@ -52,6 +55,7 @@ fn main() -> anyhow::Result<()> {
         robots: args.robots,
         team,
         pattern: parse_pattern(&args.pattern)?,
+        transport: args.transport,
     };
     serve(&setup)
 }

@@ -5,7 +5,7 @@
 use crate::activate;
 use algorithm::{PatternPlan, Team, TwoTeams};
 use grid::{Iso, Point};
-use messages::transport::{latest_snapshot, notify, send, wait};
+use messages::uds::UdsAgent;
 use messages::*;
 use std::time::Duration;
 use tracing::{debug, info};
@@ -17,14 +17,23 @@ pub struct AgentSetup {
     pub robots: usize,
     pub team: Team,
     pub pattern: Vec<Point>,
+    pub transport: Transport,
 }
 
 pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
     let plan = PatternPlan::new(&setup.pattern)?;
     let robogram = TwoTeams::new(plan);
     let domain = Domain::for_run(&setup.run_id);
-    let bus = Bus::new(&domain, Role::Agent(setup.slot), setup.robots)?;
-    let ports = bus.agent_ports(setup.slot)?;
+    // The node must outlive its ports: declared first, dropped last.
+    let bus;
+    let mut link: Box<dyn AgentLink> = match setup.transport {
+        Transport::Iceoryx2 => {
+            bus = Bus::new(&domain, Role::Agent(setup.slot), setup.robots)?;
+            Box::new(bus.agent_ports(setup.slot)?)
+        }
+        Transport::Uds => Box::new(UdsAgent::connect(domain.root(), setup.slot)?),
+    };
+    let link = &mut *link;
     let pid = std::process::id();
     let hello = MoveMsg {
         slot: setup.slot,
@@ -32,8 +41,7 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
         kind: MOVE_KIND_HELLO,
         ..Default::default()
     };
-    send(&ports.moves, hello)?;
-    notify(&ports.world)?;
+    link.send_move(hello)?;
     debug!(slot = setup.slot, "connected");
     // A hello sent before the world-server subscribed is lost: repeat it until activated.
     let mut activated_once = false;
@@ -43,9 +51,9 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
     loop {
         // A lost or coalesced notification costs at most one timeout: the activation itself
         // waits in its subscriber.
-        wait(&ports.wake, Duration::from_millis(100))?;
+        link.wait(Duration::from_millis(100))?;
         let received_ns = monotonic_ns();
-        if let Some(h) = latest_snapshot(&ports.snapshot, &mut cells)? {
+        if let Some(h) = link.latest_snapshot(&mut cells)? {
             header = h;
             have_snapshot = true;
         }
@@ -53,19 +61,11 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
             info!(slot = setup.slot, "run over; exiting");
             return Ok(());
         }
-        let mut activation = None;
-        while let Some(s) = ports
-            .activation
-            .receive()
-            .map_err(|e| anyhow::anyhow!("activation: {e:?}"))?
-        {
-            activation = Some(*s.payload());
-        }
+        let activation = link.latest_activation()?;
         if activation.is_some() {
             activated_once = true;
         } else if !activated_once {
-            send(&ports.moves, hello)?;
-            notify(&ports.world)?;
+            link.send_move(hello)?;
         }
         let (Some(act), true) = (activation, have_snapshot) else {
             if activation.is_some() {
@@ -77,7 +77,7 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
             continue;
         };
         // Look: the newest snapshot (re-read so that the Look is as fresh as possible).
-        if let Some(h) = latest_snapshot(&ports.snapshot, &mut cells)? {
+        if let Some(h) = link.latest_snapshot(&mut cells)? {
             header = h;
         }
         let occ = header.occupied as usize;
@@ -107,9 +107,7 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
         };
         let compute_end_ns = monotonic_ns();
         debug!(slot = setup.slot, seq = act.seq, version = header.version, mv = %a.world_move, stage = ?a.decision.stage, "computed");
-        send(
-            &ports.moves,
-            MoveMsg {
+        link.send_move(MoveMsg {
                 slot: setup.slot,
                 pid,
                 kind: MOVE_KIND_MOVE,
@@ -119,14 +117,14 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
                 _pad: [0; 4],
                 seq: act.seq,
                 seen_version: header.version,
+                activation_decided_ns: act.decided_ns,
+                look_delay_us: act.look_delay_us as u64,
                 activation_sent_ns: act.sent_ns,
                 activation_received_ns: received_ns,
                 snapshot_published_ns: header.published_ns,
                 compute_start_ns,
                 compute_end_ns,
                 sent_ns: monotonic_ns(),
-            },
-        )?;
-        notify(&ports.world)?;
+            })?;
     }
 }

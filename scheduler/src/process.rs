@@ -6,7 +6,7 @@
 use crate::delay::Delay;
 use crate::demon::{Demon, Policy, RobotPhase, Step};
 use grid::Move;
-use messages::transport::{drain, notify, publish_land, send, wait};
+use messages::uds::UdsScheduler;
 use messages::*;
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
@@ -30,6 +30,8 @@ pub struct SchedulerSetup {
     pub resume: bool,
     #[serde(default)]
     pub seq_base: u64,
+    #[serde(default)]
+    pub transport: Transport,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -42,16 +44,41 @@ pub struct SchedulerSummary {
 
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
 enum Timer {
-    Activate { robot: u32, frame: u8 },
-    Land { robots: Vec<u32>, delay_us: u64 },
-    Round { robots: Vec<(u32, u8)> },
+    Activate {
+        robot: u32,
+        frame: u8,
+        decided_ns: u64,
+        delay_us: u64,
+    },
+    Land {
+        robots: Vec<u32>,
+        delay_us: u64,
+    },
+    Round {
+        robots: Vec<(u32, u8)>,
+        decided_ns: u64,
+        delay_us: u64,
+    },
 }
 
 pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     let n = setup.robots;
     let domain = Domain::for_run(&setup.run_id);
-    let bus = Bus::new(&domain, Role::Scheduler, n)?;
-    let ports = bus.scheduler_ports()?;
+    // The node must outlive its ports: declared first, dropped last.
+    let bus;
+    let mut link: Box<dyn SchedulerLink> = match setup.transport {
+        Transport::Iceoryx2 => {
+            bus = Bus::new(&domain, Role::Scheduler, n)?;
+            Box::new(bus.scheduler_ports()?)
+        }
+        Transport::Uds => Box::new(UdsScheduler::connect(domain.root())?),
+    };
+    let link = &mut *link;
+    let pid = std::process::id();
+    // When the world's "received" note of each robot's cycle was taken in.
+    let mut note_seen = vec![0u64; n];
+    // The choice time and drawn delay of each robot's outstanding activation (for re-sends).
+    let mut chosen = vec![(0u64, 0u64); n];
     let mut demon = Demon::new(setup.policy, setup.seed, setup.ssync_probability);
     let mut phases = vec![RobotPhase::Idle; n];
     let mut cycles_done = vec![0u64; n];
@@ -78,14 +105,9 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     let mut connected = setup.resume;
     let deadline = monotonic_ns() + 150_000_000_000;
     while !connected {
-        wait(&ports.inbox, Duration::from_millis(50))?;
-        drain(&ports.inbox)?;
-        while let Some(s) = ports
-            .notes
-            .receive()
-            .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?
-        {
-            match s.payload().kind {
+        link.wait(Duration::from_millis(50))?;
+        while let Some(note) = link.next_note()? {
+            match note.kind {
                 NOTE_ALL_CONNECTED => connected = true,
                 NOTE_FINISHED => {
                     anyhow::bail!("the world-server ended the run before all agents connected")
@@ -122,6 +144,8 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                             Timer::Activate {
                                 robot,
                                 frame: frame.index(),
+                                decided_ns: now,
+                                delay_us: d,
                             },
                         )));
                     }
@@ -147,7 +171,15 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         }
                         timer_id += 1;
                         let robots = robots.into_iter().map(|(r, f)| (r, f.index())).collect();
-                        timers.push(Reverse((now + d * 1000, timer_id, Timer::Round { robots })));
+                        timers.push(Reverse((
+                            now + d * 1000,
+                            timer_id,
+                            Timer::Round {
+                                robots,
+                                decided_ns: now,
+                                delay_us: d,
+                            },
+                        )));
                         break;
                     }
                 }
@@ -160,14 +192,25 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                 break;
             };
             match timer {
-                Timer::Activate { robot, frame } => {
-                    activate(&ports, robot, frame, &mut seq, false)?;
+                Timer::Activate {
+                    robot,
+                    frame,
+                    decided_ns,
+                    delay_us,
+                } => {
+                    chosen[robot as usize] = (decided_ns, delay_us);
+                    activate(link, robot, frame, &mut seq, false, chosen[robot as usize])?;
                     outstanding[robot as usize] = (monotonic_ns(), frame);
                     sent += 1;
                 }
-                Timer::Round { robots } => {
+                Timer::Round {
+                    robots,
+                    decided_ns,
+                    delay_us,
+                } => {
                     for &(robot, frame) in &robots {
-                        activate(&ports, robot, frame, &mut seq, false)?;
+                        chosen[robot as usize] = (decided_ns, delay_us);
+                        activate(link, robot, frame, &mut seq, false, chosen[robot as usize])?;
                         outstanding[robot as usize] = (monotonic_ns(), frame);
                         sent += 1;
                     }
@@ -184,13 +227,16 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                                 0
                             },
                             seq: received_seq[r as usize],
+                            note_seen_ns: note_seen[r as usize],
                         })
                         .collect();
                     let header = LandHeader {
                         sent_ns: monotonic_ns(),
                         injected_delay_us: delay_us,
+                        scheduler_pid: pid,
+                        _pad: 0,
                     };
-                    publish_land(&ports.land, header, &entries)?;
+                    link.land(header, &entries)?;
                     for &r in &robots {
                         landing_sent[r as usize] = monotonic_ns();
                     }
@@ -199,22 +245,17 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         .iter()
                         .any(|&r| std::mem::take(&mut duplicate_next[r as usize]))
                     {
-                        publish_land(&ports.land, header, &entries)?;
+                        link.land(header, &entries)?;
                         for &r in &robots {
                             landing_sent[r as usize] = monotonic_ns();
                         }
                     }
-                    notify(&ports.world)?;
+                    link.wake_world()?;
                 }
             }
         }
         // Faults injected by the launcher.
-        while let Some(s) = ports
-            .control
-            .receive()
-            .map_err(|e| anyhow::anyhow!("control: {e:?}"))?
-        {
-            let c = *s.payload();
+        while let Some(c) = link.next_control()? {
             let r = c.slot as usize;
             if r >= n {
                 continue;
@@ -257,7 +298,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     seq = seq[r],
                     "re-sending an unanswered activation"
                 );
-                activate(&ports, r as u32, frame, &mut seq, true)?;
+                activate(link, r as u32, frame, &mut seq, true, chosen[r])?;
                 outstanding[r].0 = now;
             }
         }
@@ -267,18 +308,15 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
             Duration::from_nanos(ns.min(50_000_000))
         });
         if timeout > Duration::from_micros(20) {
-            wait(&ports.inbox, timeout)?;
+            link.wait(timeout)?;
+        } else {
+            link.poll()?;
         }
-        drain(&ports.inbox)?;
-        while let Some(s) = ports
-            .notes
-            .receive()
-            .map_err(|e| anyhow::anyhow!("notes: {e:?}"))?
-        {
-            let note = *s.payload();
+        while let Some(note) = link.next_note()? {
             let r = note.slot as usize;
             match note.kind {
                 NOTE_RECEIVED if r < n => {
+                    note_seen[r] = monotonic_ns();
                     outstanding[r].0 = 0;
                     received_seq[r] = note.seq;
                     let mv = Move::from_code(note.dir).unwrap_or(Move::Stay);
@@ -345,25 +383,29 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
 }
 
 fn activate(
-    ports: &transport::SchedulerPorts,
+    link: &mut dyn SchedulerLink,
     robot: u32,
     frame: u8,
     seq: &mut [u64],
     again: bool,
+    (decided_ns, delay_us): (u64, u64),
 ) -> anyhow::Result<()> {
     let r = robot as usize;
     if !again {
         seq[r] += 1;
     }
-    send(
-        &ports.activate[r],
+    let sent_ns = monotonic_ns();
+    tracing::trace!(target: "robots::cycle", slot = robot, seq = seq[r], "activation sent");
+    link.activate(
+        robot,
         Activation {
             seq: seq[r],
-            sent_ns: monotonic_ns(),
+            sent_ns,
+            decided_ns,
+            look_delay_us: delay_us.min(u32::MAX as u64) as u32,
             frame,
-            _pad: [0; 7],
+            _pad: [0; 3],
         },
     )?;
-    notify(&ports.wake[r])?;
     Ok(())
 }

@@ -2,11 +2,12 @@
 //! It receives moves, applies landings ordered by the scheduler with the shared `World` rules,
 //! publishes snapshots, and decides when the run is over. No policy or algorithm lives here.
 
+use crate::cycle_trace::{CycleRecord, TraceWriter, OUTCOME_DROPPED, OUTCOME_NULL, OUTCOME_STEP};
 use crate::journal::{read_journal, rebuild, Cycle, JournalWriter, ScheduleEvent};
 use crate::{Epochs, Goal, Slot, World};
 use algorithm::{Stage, Team};
 use grid::{Move, Point};
-use messages::transport::{drain, notify, publish_snapshot, receive_move, send, wait};
+use messages::uds::UdsWorld;
 use messages::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -30,6 +31,11 @@ pub struct WorldSetup {
     /// Restarted after a crash: rebuild the state from the journal first.
     #[serde(default)]
     pub recover: bool,
+    #[serde(default)]
+    pub transport: Transport,
+    /// Write one `CycleRecord` per cycle that reaches the world to this file.
+    #[serde(default)]
+    pub trace: Option<std::path::PathBuf>,
 }
 
 /// What the world-server reports at the end (a JSON file read by the launcher).
@@ -75,6 +81,50 @@ struct Received {
     /// Unknown for moves recovered from the journal.
     stage: Option<Stage>,
     seen_version: u64,
+    /// The move message and when it arrived (for the cycle trace).
+    msg: MoveMsg,
+    received_ns: u64,
+}
+
+fn publish(
+    link: &mut dyn WorldLink,
+    world: &World,
+    cells: &mut Vec<Cell>,
+    finished: bool,
+) -> anyhow::Result<u64> {
+    cells.clear();
+    let occ = world.occupied();
+    cells.extend(occ.iter().map(|o| Cell {
+        x: o.at.x,
+        y: o.at.y,
+        count: o.count,
+        _pad: 0,
+    }));
+    cells.extend(world.positions().iter().map(|p| Cell {
+        x: p.x,
+        y: p.y,
+        count: 0,
+        _pad: 0,
+    }));
+    let published_ns = monotonic_ns();
+    let header = SnapshotHeader {
+        version: world.version(),
+        published_ns,
+        finished: finished as u32,
+        occupied: occ.len() as u32,
+        robots: world.len() as u32,
+        _pad: 0,
+    };
+    link.publish_snapshot(header, cells)?;
+    Ok(published_ns)
+}
+
+fn note(link: &mut dyn WorldLink, n: WorldNote) -> anyhow::Result<()> {
+    link.note(WorldNote {
+        at_ns: monotonic_ns(),
+        ..n
+    })?;
+    Ok(())
 }
 
 /// Runs the world-server until the run is over; returns its summary.
@@ -82,8 +132,23 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let started_ns = monotonic_ns();
     let n = setup.positions.len();
     let domain = Domain::for_run(&setup.run_id);
-    let bus = Bus::new(&domain, Role::World, n)?;
-    let ports = bus.world_ports()?;
+    // The node must outlive its ports: it is declared first so that it is dropped last.
+    let bus;
+    let mut link: Box<dyn WorldLink> = match setup.transport {
+        Transport::Iceoryx2 => {
+            bus = Bus::new(&domain, Role::World, n)?;
+            Box::new(bus.world_ports()?)
+        }
+        Transport::Uds => Box::new(UdsWorld::bind(domain.root())?),
+    };
+    let link = &mut *link;
+    let mut trace = match &setup.trace {
+        Some(p) => Some(TraceWriter::create(p).map_err(|e| {
+            anyhow::anyhow!("opening the cycle trace {}: {e}", p.display())
+        })?),
+        None => None,
+    };
+    let pid = std::process::id();
     // A restarted world-server first re-applies its journal (a torn last record is dropped).
     let recovered = if setup.recover {
         let j = read_journal(&setup.journal)?;
@@ -106,43 +171,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     };
     let mut journal = JournalWriter::open(&setup.journal)?;
     let mut cells = Vec::with_capacity(2 * n);
-    let publish = |world: &World, cells: &mut Vec<Cell>, finished: bool| -> anyhow::Result<()> {
-        cells.clear();
-        let occ = world.occupied();
-        cells.extend(occ.iter().map(|o| Cell {
-            x: o.at.x,
-            y: o.at.y,
-            count: o.count,
-            _pad: 0,
-        }));
-        cells.extend(world.positions().iter().map(|p| Cell {
-            x: p.x,
-            y: p.y,
-            count: 0,
-            _pad: 0,
-        }));
-        let header = SnapshotHeader {
-            version: world.version(),
-            published_ns: monotonic_ns(),
-            finished: finished as u32,
-            occupied: occ.len() as u32,
-            robots: world.len() as u32,
-            _pad: 0,
-        };
-        publish_snapshot(&ports.snapshot, header, cells)?;
-        Ok(())
-    };
-    publish(&world, &mut cells, false)?;
-    let note = |n: WorldNote| -> anyhow::Result<()> {
-        send(
-            &ports.notes,
-            WorldNote {
-                at_ns: monotonic_ns(),
-                ..n
-            },
-        )?;
-        Ok(())
-    };
+    publish(link, &world, &mut cells, false)?;
 
     let mut connected = vec![false; n];
     let mut connected_count = 0;
@@ -169,10 +198,45 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 mv,
                 stage: None,
                 seen_version,
+                msg: MoveMsg::default(),
+                received_ns: 0,
             });
         }
     }
     let mut last_activity = monotonic_ns();
+    let mut land_entries: Vec<LandEntry> = Vec::new();
+    // The cycles of the landing being applied, for the trace.
+    let mut traced: Vec<CycleRecord> = Vec::new();
+    let cycle_record = |r: &Received, e: &LandEntry, land: &LandHeader, land_received_ns: u64| {
+        let m = &r.msg;
+        CycleRecord {
+            slot: m.slot,
+            seq: m.seq,
+            agent_pid: m.pid,
+            scheduler_pid: land.scheduler_pid,
+            world_pid: pid,
+            stage: m.stage,
+            dir: m.dir,
+            outcome: OUTCOME_STEP,
+            seen_version: m.seen_version,
+            version_after: 0,
+            look_delay_us: m.look_delay_us,
+            land_delay_us: land.injected_delay_us,
+            decided_ns: m.activation_decided_ns,
+            activation_sent_ns: m.activation_sent_ns,
+            activation_received_ns: m.activation_received_ns,
+            snapshot_published_ns: m.snapshot_published_ns,
+            compute_start_ns: m.compute_start_ns,
+            compute_end_ns: m.compute_end_ns,
+            move_sent_ns: m.sent_ns,
+            world_received_ns: r.received_ns,
+            note_seen_ns: e.note_seen_ns,
+            land_sent_ns: land.sent_ns,
+            land_received_ns,
+            applied_ns: 0,
+            published_ns: 0,
+        }
+    };
     // Which publisher port speaks for each slot (bound at its hello), crash-stopped robots, and
     // fault counters.
     let mut owner: Vec<Option<u128>> = vec![None; n];
@@ -183,16 +247,10 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let stall_ns = setup.stall_ms * 1_000_000;
 
     let (outcome, reason) = loop {
-        wait(&ports.inbox, Duration::from_millis(20))?;
-        drain(&ports.inbox)?;
+        link.wait(Duration::from_millis(20))?;
         let mut activity = false;
         // Faults injected by the launcher: crashes, restarts, transient displacements.
-        while let Some(s) = ports
-            .control
-            .receive()
-            .map_err(|e| anyhow::anyhow!("receiving control: {e:?}"))?
-        {
-            let c = *s.payload();
+        while let Some(c) = link.next_control()? {
             activity = true;
             let slot = c.slot as usize;
             if slot >= n {
@@ -233,10 +291,10 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         version = world.version(),
                         "transient fault displaced robots"
                     );
-                    publish(&world, &mut cells, false)?;
+                    publish(link, &world, &mut cells, false)?;
                     let last = moved.len() - 1;
                     for (i, (s, to)) in moved.into_iter().enumerate() {
-                        note(WorldNote {
+                        note(link, WorldNote {
                             kind: NOTE_TELEPORTED,
                             slot: s,
                             version: world.version(),
@@ -252,7 +310,8 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 _ => {}
             }
         }
-        while let Some((m, publisher)) = receive_move(&ports.moves)? {
+        while let Some((m, publisher)) = link.next_move()? {
+            let received_ns = monotonic_ns();
             activity = true;
             let slot = m.slot as usize;
             if slot >= n {
@@ -269,7 +328,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         if connected[slot] {
                             // A restarted agent: give it the current snapshot now, or it
                             // would wait for a change that may hinge on its own move.
-                            publish(&world, &mut cells, false)?;
+                            publish(link, &world, &mut cells, false)?;
                         }
                     }
                     Some(p) if p == publisher => {}
@@ -285,7 +344,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 if connected[slot] && connected_count == n {
                     // Agents repeat their hello until activated: while they do, the scheduler
                     // may have missed the news (it subscribed late), so repeat it.
-                    note(WorldNote {
+                    note(link, WorldNote {
                         kind: NOTE_ALL_CONNECTED,
                         ..Default::default()
                     })?;
@@ -297,14 +356,14 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     if connected_count == n {
                         // Every agent's snapshot subscriber exists now: publish again so that
                         // each holds the current snapshot before its first activation.
-                        publish(&world, &mut cells, false)?;
+                        publish(link, &world, &mut cells, false)?;
                         all_connected_ns = monotonic_ns();
                         info!(
                             robots = n,
                             ms = (all_connected_ns - started_ns) as f64 / 1e6,
                             "all agents connected"
                         );
-                        note(WorldNote {
+                        note(link, WorldNote {
                             kind: NOTE_ALL_CONNECTED,
                             ..Default::default()
                         })?;
@@ -330,7 +389,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             let Some(mv) = Move::from_code(m.dir) else {
                 refused += 1;
                 warn!(slot, dir = m.dir, "move that is not a single step refused");
-                note(WorldNote {
+                note(link, WorldNote {
                     kind: NOTE_REFUSED,
                     slot: m.slot,
                     seq: m.seq,
@@ -345,7 +404,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 debug!(slot, seq = m.seq, "repeated move refused");
                 // A re-sent activation: the scheduler may have lost our note, so say it again.
                 if let Some(r) = received[slot].as_ref().filter(|r| r.seq == m.seq) {
-                    note(WorldNote {
+                    note(link, WorldNote {
                         kind: NOTE_RECEIVED,
                         dir: r.mv.code(),
                         frame: m.frame,
@@ -368,6 +427,8 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 mv,
                 stage: Some(stage),
                 seen_version: m.seen_version,
+                msg: m,
+                received_ns,
             });
             journal.append(&ScheduleEvent::Look {
                 cycle: Cycle {
@@ -378,7 +439,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 version: m.seen_version,
                 world_move: mv,
             })?;
-            note(WorldNote {
+            note(link, WorldNote {
                 kind: NOTE_RECEIVED,
                 dir: m.dir,
                 frame: m.frame,
@@ -389,15 +450,13 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             })?;
         }
         let mut notified = false;
-        while let Some(s) = ports
-            .land
-            .receive()
-            .map_err(|e| anyhow::anyhow!("receiving landings: {e:?}"))?
-        {
+        while let Some(land) = link.next_land(&mut land_entries)? {
+            let land_received_ns = monotonic_ns();
             activity = true;
-            let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(s.payload().len());
-            let mut cycles = Vec::with_capacity(s.payload().len());
-            for e in s.payload() {
+            let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(land_entries.len());
+            let mut cycles = Vec::with_capacity(land_entries.len());
+            traced.clear();
+            for e in &land_entries {
                 let slot = e.slot as usize;
                 match received
                     .get_mut(slot)
@@ -416,7 +475,17 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         stayed_at[slot] = None;
                         epochs.completed(slot);
                         info!(slot, seq = e.seq, lost = %r.mv, "move dropped by fault injection");
-                        note(WorldNote {
+                        if let Some(t) = trace.as_mut() {
+                            let now = monotonic_ns();
+                            t.append(&CycleRecord {
+                                outcome: OUTCOME_DROPPED,
+                                version_after: world.version(),
+                                applied_ns: now,
+                                published_ns: now,
+                                ..cycle_record(&r, e, &land, land_received_ns)
+                            })?;
+                        }
+                        note(link, WorldNote {
                             kind: NOTE_DROPPED,
                             slot: e.slot,
                             seq: e.seq,
@@ -430,6 +499,16 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         }
                         if let (false, Some(stage)) = (r.mv.is_stay(), r.stage) {
                             *moves_by_stage.entry(stage.name().to_string()).or_default() += 1;
+                        }
+                        if trace.is_some() {
+                            traced.push(CycleRecord {
+                                outcome: if r.mv.is_stay() {
+                                    OUTCOME_NULL
+                                } else {
+                                    OUTCOME_STEP
+                                },
+                                ..cycle_record(&r, e, &land, land_received_ns)
+                            });
                         }
                         batch.push((e.slot, r.mv));
                         cycles.push((e.slot, e.seq, r.mv));
@@ -445,7 +524,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         );
                         // The scheduler must not wait for this cycle any longer.
                         if slot < n {
-                            note(WorldNote {
+                            note(link, WorldNote {
                                 kind: NOTE_REFUSED,
                                 slot: e.slot,
                                 seq: e.seq,
@@ -475,12 +554,28 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 "landed {} cycle(s)",
                 batch.len()
             );
-            if changed {
-                publish(&world, &mut cells, false)?;
+            let applied_ns = monotonic_ns();
+            let published_ns = if changed {
+                publish(link, &world, &mut cells, false)?
+            } else {
+                applied_ns
+            };
+            if let Some(t) = trace.as_mut() {
+                for mut r in traced.drain(..) {
+                    r.version_after = world.version();
+                    r.applied_ns = applied_ns;
+                    r.published_ns = if r.outcome == OUTCOME_STEP {
+                        published_ns
+                    } else {
+                        applied_ns
+                    };
+                    tracing::trace!(target: "robots::cycle", slot = r.slot, seq = r.seq, total_ns = r.total_ns(), "cycle applied");
+                    t.append(&r)?;
+                }
             }
             let last = cycles.len() - 1;
             for (i, (slot, seq, mv)) in cycles.into_iter().enumerate() {
-                note(WorldNote {
+                note(link, WorldNote {
                     kind: NOTE_APPLIED,
                     dir: mv.code(),
                     slot,
@@ -495,7 +590,7 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         }
         journal.flush()?;
         if notified || activity {
-            notify(&ports.scheduler)?;
+            link.wake_scheduler()?;
         }
         let now = monotonic_ns();
         if activity {
@@ -560,13 +655,16 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         }
     };
     // The note first: whoever sees agents leave (on the final snapshot) has it already.
-    note(WorldNote {
+    note(link, WorldNote {
         kind: NOTE_FINISHED,
         version: world.version(),
         ..Default::default()
     })?;
-    publish(&world, &mut cells, true)?;
-    notify(&ports.scheduler)?;
+    publish(link, &world, &mut cells, true)?;
+    link.wake_scheduler()?;
+    if let Some(t) = trace.as_mut() {
+        t.flush()?;
+    }
     info!(%outcome, %reason, moves = world.moves(), "run finished");
     Ok(WorldSummary {
         outcome,

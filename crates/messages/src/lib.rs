@@ -3,9 +3,12 @@
 //! Nothing else in the project names an iceoryx2 type; this crate knows nothing of the rules.
 
 pub mod clock;
+pub mod link;
 pub mod transport;
 pub mod types;
+pub mod uds;
 
 pub use clock::monotonic_ns;
+pub use link::{AgentLink, InjectorLink, SchedulerLink, Transport, WorldLink};
 pub use transport::{Bus, BusError, Domain, Role};
 pub use types::*;

@@ -37,8 +37,13 @@ pub struct Cell {
 pub struct Activation {
     pub seq: u64,
     pub sent_ns: u64,
+    /// When the scheduler chose this Look; `sent_ns - decided_ns` is the injected look delay
+    /// (plus timer slack), kept apart from transport time in traces.
+    pub decided_ns: u64,
+    /// The look delay the scheduler drew for this cycle.
+    pub look_delay_us: u32,
     pub frame: u8,
-    pub _pad: [u8; 7],
+    pub _pad: [u8; 3],
 }
 
 pub const MOVE_KIND_MOVE: u8 = 0;
@@ -60,6 +65,9 @@ pub struct MoveMsg {
     pub _pad: [u8; 4],
     pub seq: u64,
     pub seen_version: u64,
+    /// Copied from the activation: when the scheduler chose the Look, and the delay it drew.
+    pub activation_decided_ns: u64,
+    pub look_delay_us: u64,
     pub activation_sent_ns: u64,
     pub activation_received_ns: u64,
     pub snapshot_published_ns: u64,
@@ -76,6 +84,9 @@ pub struct LandHeader {
     pub sent_ns: u64,
     /// Microseconds of delay the scheduler injected before this landing.
     pub injected_delay_us: u64,
+    /// The scheduler process that ordered it (its track in a trace).
+    pub scheduler_pid: u32,
+    pub _pad: u32,
 }
 
 #[repr(C)]
@@ -86,6 +97,9 @@ pub struct LandEntry {
     /// `LAND_DROP` or 0.
     pub flags: u32,
     pub seq: u64,
+    /// When the scheduler took in the world's "received" note for this cycle: from here to
+    /// `LandHeader::sent_ns` the scheduler held the move (its choice, not transport time).
+    pub note_seen_ns: u64,
 }
 
 pub const NOTE_RECEIVED: u8 = 1;

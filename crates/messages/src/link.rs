@@ -1,0 +1,256 @@
+//! The transport-neutral ports of each role: what the world-server, the scheduler, an agent and
+//! the launcher's injector send and receive, as traits, with the iceoryx2 implementation.
+//! The process loops see only these traits; `uds` is the Unix-socket peer implementation.
+
+use crate::transport::{
+    drain, latest_snapshot, notify, publish_land, publish_snapshot, receive_move, send, wait,
+    AgentPorts, Bus, BusError, InjectorPorts, SchedulerPorts, WorldPorts,
+};
+use crate::types::*;
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// Which transport carries a run's messages.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transport {
+    /// iceoryx2 shared-memory publish-subscribe with event wake-ups (the design).
+    #[default]
+    Iceoryx2,
+    /// Unix domain stream sockets driven by tokio (the peer a user would otherwise write).
+    Uds,
+}
+
+impl Transport {
+    pub fn name(self) -> &'static str {
+        match self {
+            Transport::Iceoryx2 => "iceoryx2",
+            Transport::Uds => "uds",
+        }
+    }
+}
+
+impl std::str::FromStr for Transport {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Transport, String> {
+        match s {
+            "iceoryx2" => Ok(Transport::Iceoryx2),
+            "uds" => Ok(Transport::Uds),
+            other => Err(format!(
+                "unknown transport `{other}`: expected `iceoryx2` or `uds`"
+            )),
+        }
+    }
+}
+
+/// The world-server's side: moves, landings and control in; snapshots and notes out.
+pub trait WorldLink {
+    /// Blocks until something may have arrived, or `timeout` passes.
+    fn wait(&mut self, timeout: Duration) -> Result<(), BusError>;
+    fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError>;
+    /// The next move or hello, with the identity of the port (or connection) that sent it.
+    fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError>;
+    /// The next landing order; its entries replace the contents of `entries`.
+    fn next_land(&mut self, entries: &mut Vec<LandEntry>)
+        -> Result<Option<LandHeader>, BusError>;
+    fn publish_snapshot(&mut self, header: SnapshotHeader, cells: &[Cell])
+        -> Result<(), BusError>;
+    fn note(&mut self, note: WorldNote) -> Result<(), BusError>;
+    /// Wakes the scheduler (and the launcher) after a batch of notes.
+    fn wake_scheduler(&mut self) -> Result<(), BusError>;
+}
+
+/// The scheduler's side: notes and control in; activations and landing orders out.
+pub trait SchedulerLink {
+    fn wait(&mut self, timeout: Duration) -> Result<(), BusError>;
+    /// Takes in whatever arrived, without blocking.
+    fn poll(&mut self) -> Result<(), BusError>;
+    fn next_note(&mut self) -> Result<Option<WorldNote>, BusError>;
+    fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError>;
+    /// Sends an activation to robot `slot` and wakes it.
+    fn activate(&mut self, slot: u32, activation: Activation) -> Result<(), BusError>;
+    fn land(&mut self, header: LandHeader, entries: &[LandEntry]) -> Result<(), BusError>;
+    fn wake_world(&mut self) -> Result<(), BusError>;
+}
+
+/// An agent's side: snapshots and activations in; moves out.
+pub trait AgentLink {
+    fn wait(&mut self, timeout: Duration) -> Result<(), BusError>;
+    /// The newest snapshot since the last call, copied into `cells`.
+    fn latest_snapshot(&mut self, cells: &mut Vec<Cell>)
+        -> Result<Option<SnapshotHeader>, BusError>;
+    /// The newest activation since the last call.
+    fn latest_activation(&mut self) -> Result<Option<Activation>, BusError>;
+    /// Sends a move (or hello) to the world-server and wakes it.
+    fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError>;
+}
+
+/// The launcher's fault injector: control out; the world's notes and snapshots in.
+pub trait InjectorLink {
+    fn control(&mut self, c: ControlMsg) -> Result<(), BusError>;
+    fn next_note(&mut self) -> Result<Option<WorldNote>, BusError>;
+    /// Whether notes are followed at all (only when faults need triggers).
+    fn follows_notes(&self) -> bool;
+    fn latest_snapshot(&mut self, cells: &mut Vec<Cell>)
+        -> Result<Option<SnapshotHeader>, BusError>;
+    /// Removes what crashed processes left behind in the run's domain; how many were removed.
+    fn remove_dead(&mut self) -> Result<usize, BusError>;
+}
+
+fn recv_err<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> BusError + '_ {
+    move |e| BusError {
+        what: what.to_string(),
+        detail: format!("{e:?}"),
+    }
+}
+
+impl WorldLink for WorldPorts {
+    fn wait(&mut self, timeout: Duration) -> Result<(), BusError> {
+        wait(&self.inbox, timeout)?;
+        drain(&self.inbox)?;
+        Ok(())
+    }
+    fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError> {
+        Ok(self
+            .control
+            .receive()
+            .map_err(recv_err("receiving control"))?
+            .map(|s| *s.payload()))
+    }
+    fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError> {
+        receive_move(&self.moves)
+    }
+    fn next_land(
+        &mut self,
+        entries: &mut Vec<LandEntry>,
+    ) -> Result<Option<LandHeader>, BusError> {
+        Ok(self
+            .land
+            .receive()
+            .map_err(recv_err("receiving landings"))?
+            .map(|s| {
+                entries.clear();
+                entries.extend_from_slice(s.payload());
+                *s.user_header()
+            }))
+    }
+    fn publish_snapshot(
+        &mut self,
+        header: SnapshotHeader,
+        cells: &[Cell],
+    ) -> Result<(), BusError> {
+        publish_snapshot(&self.snapshot, header, cells)
+    }
+    fn note(&mut self, note: WorldNote) -> Result<(), BusError> {
+        send(&self.notes, note)
+    }
+    fn wake_scheduler(&mut self) -> Result<(), BusError> {
+        notify(&self.scheduler)
+    }
+}
+
+impl SchedulerLink for SchedulerPorts {
+    fn wait(&mut self, timeout: Duration) -> Result<(), BusError> {
+        wait(&self.inbox, timeout)?;
+        drain(&self.inbox)?;
+        Ok(())
+    }
+    fn poll(&mut self) -> Result<(), BusError> {
+        drain(&self.inbox)?;
+        Ok(())
+    }
+    fn next_note(&mut self) -> Result<Option<WorldNote>, BusError> {
+        Ok(self
+            .notes
+            .receive()
+            .map_err(recv_err("receiving notes"))?
+            .map(|s| *s.payload()))
+    }
+    fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError> {
+        Ok(self
+            .control
+            .receive()
+            .map_err(recv_err("receiving control"))?
+            .map(|s| *s.payload()))
+    }
+    fn activate(&mut self, slot: u32, activation: Activation) -> Result<(), BusError> {
+        let r = slot as usize;
+        let (Some(p), Some(w)) = (self.activate.get(r), self.wake.get(r)) else {
+            return Err(BusError {
+                what: "activating".into(),
+                detail: format!("no robot slot {slot}"),
+            });
+        };
+        send(p, activation)?;
+        notify(w)
+    }
+    fn land(&mut self, header: LandHeader, entries: &[LandEntry]) -> Result<(), BusError> {
+        publish_land(&self.land, header, entries)
+    }
+    fn wake_world(&mut self) -> Result<(), BusError> {
+        notify(&self.world)
+    }
+}
+
+impl AgentLink for AgentPorts {
+    fn wait(&mut self, timeout: Duration) -> Result<(), BusError> {
+        wait(&self.wake, timeout)?;
+        Ok(())
+    }
+    fn latest_snapshot(
+        &mut self,
+        cells: &mut Vec<Cell>,
+    ) -> Result<Option<SnapshotHeader>, BusError> {
+        latest_snapshot(&self.snapshot, cells)
+    }
+    fn latest_activation(&mut self) -> Result<Option<Activation>, BusError> {
+        let mut last = None;
+        while let Some(s) = self
+            .activation
+            .receive()
+            .map_err(recv_err("receiving activations"))?
+        {
+            last = Some(*s.payload());
+        }
+        Ok(last)
+    }
+    fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError> {
+        send(&self.moves, m)?;
+        notify(&self.world)
+    }
+}
+
+/// The injector's iceoryx2 ports together with the node that can clean the run's domain.
+pub struct IceoryxInjector<'a> {
+    pub ports: InjectorPorts,
+    pub bus: &'a Bus,
+}
+
+impl InjectorLink for IceoryxInjector<'_> {
+    fn control(&mut self, c: ControlMsg) -> Result<(), BusError> {
+        send(&self.ports.control, c)?;
+        notify(&self.ports.world)?;
+        notify(&self.ports.scheduler)
+    }
+    fn next_note(&mut self) -> Result<Option<WorldNote>, BusError> {
+        match &self.ports.notes {
+            None => Ok(None),
+            Some(n) => Ok(n
+                .receive()
+                .map_err(recv_err("receiving notes"))?
+                .map(|s| *s.payload())),
+        }
+    }
+    fn follows_notes(&self) -> bool {
+        self.ports.notes.is_some()
+    }
+    fn latest_snapshot(
+        &mut self,
+        cells: &mut Vec<Cell>,
+    ) -> Result<Option<SnapshotHeader>, BusError> {
+        latest_snapshot(&self.ports.snapshot, cells)
+    }
+    fn remove_dead(&mut self) -> Result<usize, BusError> {
+        self.bus.remove_dead_nodes()
+    }
+}
