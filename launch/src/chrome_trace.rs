@@ -134,7 +134,11 @@ mod tests {
         let v = chrome_trace(&[r, CycleRecord::default()], &ProcessNames::default());
         let events = v["traceEvents"].as_array().unwrap();
         let spans: Vec<&Value> = events.iter().filter(|e| e["ph"] == "X").collect();
-        assert_eq!(spans.len(), 12, "one cycle span and 11 stages; the incomplete one is left out");
+        assert_eq!(
+            spans.len(),
+            12,
+            "one cycle span and 11 stages; the incomplete one is left out"
+        );
         let cycle = spans.iter().find(|e| e["name"] == "cycle").unwrap();
         let sum: f64 = spans
             .iter()
@@ -143,6 +147,8 @@ mod tests {
             .sum();
         assert!((sum - cycle["dur"].as_f64().unwrap()).abs() < 1e-9);
         assert_eq!(cycle["dur"].as_f64().unwrap(), 7.0);
-        assert!(events.iter().any(|e| e["ph"] == "M" && e["args"]["name"] == "world-server"));
+        assert!(events
+            .iter()
+            .any(|e| e["ph"] == "M" && e["args"]["name"] == "world-server"));
     }
 }

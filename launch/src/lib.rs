@@ -11,6 +11,7 @@ pub mod latency;
 pub mod multiprocess;
 pub mod report;
 pub mod runlog;
+pub mod runtime_bench;
 pub mod scenario;
 
 pub use inprocess::{run_in_process, SimOptions, SimResult};

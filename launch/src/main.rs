@@ -92,11 +92,37 @@ enum Command {
         #[arg(long, value_enum, default_value = "async")]
         scheduler: PolicyArg,
     },
-    /// Print benchmark figures: compute per Look, in-process speed, moves against the bound.
+    /// The benchmark sweep: for N in 8, 64, 256, zero injected delay, the multi-process runtime
+    /// over iceoryx2 and over Unix sockets, the iceoryx2 ping-pong floor and the in-process
+    /// runtime, in one sitting; prints one table with the ratios.
     Bench {
-        /// Random instances for the in-process campaign.
-        #[arg(long, default_value_t = 10_000)]
-        instances: usize,
+        /// Add N = 1000 to the sweep.
+        #[arg(long)]
+        with_1000: bool,
+        /// Robot counts to sweep instead of 8, 64, 256.
+        #[arg(long, value_delimiter = ',')]
+        sizes: Option<Vec<usize>>,
+        /// Scheduling seconds to accumulate per point.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+        /// Round trips per floor mode.
+        #[arg(long, default_value_t = 5000)]
+        floor_rounds: usize,
+        /// Print the result as JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Instead: the algorithm's figures (compute per Look, in-process campaign, moves
+        /// against the lower bound) over this many random instances.
+        #[arg(long)]
+        algorithm: Option<usize>,
+    },
+    /// The pong side of the bench's floor ping-pong (started by `launch bench`).
+    #[command(hide = true)]
+    FloorPong {
+        #[arg(long)]
+        run_id: String,
+        #[arg(long)]
+        mode: messages::floor::FloorMode,
     },
     /// Re-execute a run log in-process and confirm it reaches the same configurations.
     Replay {
@@ -240,8 +266,8 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                         .with_context(|| format!("writing the trace {}", path.display())),
                 )?;
             }
-            let latency_report =
-                (trace.is_some() || latency).then(|| launch::latency::latency_report(&result.cycles));
+            let latency_report = (trace.is_some() || latency)
+                .then(|| launch::latency::latency_report(&result.cycles));
             if json {
                 let mut v = serde_json::to_value(&result.report).unwrap_or_default();
                 if let Some(o) = v.as_object_mut() {
@@ -323,8 +349,57 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             let _ = out.write_all(text.as_bytes());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Bench { instances } => {
+        Command::Bench {
+            algorithm: Some(instances),
+            ..
+        } => {
             println!("{}", launch::bench::algorithm_table(instances));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench {
+            with_1000,
+            sizes,
+            seconds,
+            floor_rounds,
+            json,
+            algorithm: None,
+        } => {
+            let exe = input(std::env::current_exe().context("locating the launch executable"))?;
+            let mut sizes = sizes.unwrap_or_else(|| vec![8, 64, 256]);
+            if with_1000 {
+                sizes.push(1000);
+            }
+            let opts = launch::runtime_bench::BenchOptions {
+                sizes,
+                seconds,
+                floor_rounds,
+                bin_dir: exe.parent().map(Path::to_path_buf).unwrap_or_default(),
+                launch_exe: exe,
+                work: std::env::temp_dir().join(format!("robots-bench-{}", std::process::id())),
+            };
+            let rt = input(
+                tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()
+                    .context("starting the tokio runtime"),
+            )?;
+            let result = rt.block_on(launch::runtime_bench::runtime_sweep(&opts));
+            let _ = std::fs::remove_dir_all(&opts.work);
+            match result {
+                Ok(r) if json => println!("{}", serde_json::to_string(&r).unwrap_or_default()),
+                Ok(r) => print!("{}", launch::runtime_bench::sweep_table(&r)),
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    return Ok(ExitCode::from(1));
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::FloorPong { run_id, mode } => {
+            if let Err(e) = messages::floor::pong(&run_id, mode) {
+                eprintln!("error: floor pong: {e}");
+                return Ok(ExitCode::from(1));
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Replay { run_log, json } => {

@@ -52,6 +52,8 @@ pub struct ProcessFigures {
     pub agent_fds_median: u64,
     pub shared_memory_kib: u64,
     pub all_connected_ms: f64,
+    /// From all agents connected to the end of the run: the time the swarm was scheduled.
+    pub scheduling_ms: f64,
 }
 
 /// What the world-server refused or was made to do by faults.
@@ -887,15 +889,14 @@ async fn supervise(
         if inject {
             injector
                 .step(RunProcesses {
-                        agents: &mut agents,
-                        pids: &mut figures.agent_pids,
-                        sched: &mut sched,
-                        world: &mut world,
-                        spawn_agent: &spawn_agent,
-                        spawn_scheduler: &spawn_scheduler,
-                        spawn_world: &spawn_world,
-                    },
-                )
+                    agents: &mut agents,
+                    pids: &mut figures.agent_pids,
+                    sched: &mut sched,
+                    world: &mut world,
+                    spawn_agent: &spawn_agent,
+                    spawn_scheduler: &spawn_scheduler,
+                    spawn_world: &spawn_world,
+                })
                 .await?;
         }
     };
@@ -963,6 +964,8 @@ async fn supervise(
     figures.cpu_ms_world_server = summary.cpu_ms;
     figures.cpu_ms_scheduler = sched_summary.cpu_ms;
     figures.all_connected_ms = summary.all_connected_ns.saturating_sub(start_ns) as f64 / 1e6;
+    figures.scheduling_ms =
+        summary.finished_ns.saturating_sub(summary.all_connected_ns) as f64 / 1e6;
 
     let mut outcome = match summary.outcome.as_str() {
         "success" => Outcome::Success,

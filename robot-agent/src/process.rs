@@ -108,23 +108,23 @@ pub fn serve(setup: &AgentSetup) -> anyhow::Result<()> {
         let compute_end_ns = monotonic_ns();
         debug!(slot = setup.slot, seq = act.seq, version = header.version, mv = %a.world_move, stage = ?a.decision.stage, "computed");
         link.send_move(MoveMsg {
-                slot: setup.slot,
-                pid,
-                kind: MOVE_KIND_MOVE,
-                dir: a.world_move.code(),
-                frame: act.frame,
-                stage: a.decision.stage.code(),
-                _pad: [0; 4],
-                seq: act.seq,
-                seen_version: header.version,
-                activation_decided_ns: act.decided_ns,
-                look_delay_us: act.look_delay_us as u64,
-                activation_sent_ns: act.sent_ns,
-                activation_received_ns: received_ns,
-                snapshot_published_ns: header.published_ns,
-                compute_start_ns,
-                compute_end_ns,
-                sent_ns: monotonic_ns(),
-            })?;
+            slot: setup.slot,
+            pid,
+            kind: MOVE_KIND_MOVE,
+            dir: a.world_move.code(),
+            frame: act.frame,
+            stage: a.decision.stage.code(),
+            _pad: [0; 4],
+            seq: act.seq,
+            seen_version: header.version,
+            activation_decided_ns: act.decided_ns,
+            look_delay_us: act.look_delay_us as u64,
+            activation_sent_ns: act.sent_ns,
+            activation_received_ns: received_ns,
+            snapshot_published_ns: header.published_ns,
+            compute_start_ns,
+            compute_end_ns,
+            sent_ns: monotonic_ns(),
+        })?;
     }
 }

@@ -80,11 +80,18 @@ pub mod tempfile_path {
 }
 
 pub fn run(scn: &Path, log: Option<&Path>) -> serde_json::Value {
-    let mut cmd = Command::new(bin_dir().join("launch"));
-    cmd.arg("run").arg(scn).arg("--json");
+    let mut args: Vec<std::ffi::OsString> = Vec::new();
     if let Some(l) = log {
-        cmd.arg("--log").arg(l);
+        args.push("--log".into());
+        args.push(l.into());
     }
+    run_with(scn, &args)
+}
+
+/// `launch run SCN --json ARGS...`; asserts it succeeded and returns the JSON report.
+pub fn run_with(scn: &Path, args: &[std::ffi::OsString]) -> serde_json::Value {
+    let mut cmd = Command::new(bin_dir().join("launch"));
+    cmd.arg("run").arg(scn).arg("--json").args(args);
     let out = cmd.output().expect("launch run");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(

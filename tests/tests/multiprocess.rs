@@ -1,22 +1,23 @@
 //! Integration tests of the multi-process runtime: real `launch run` processes over iceoryx2
-//! (no mocks): success without collisions, one OS process per robot, nothing left in /dev/shm,
-//! replay of a recorded run, and two runs at the same time.
+//! and over the Unix-socket peer (no mocks): success without collisions, one OS process per
+//! robot, nothing left in /dev/shm, replay of a recorded run, and two runs at the same time.
 
 use std::path::Path;
 use std::process::Command;
 use swarm_tests::*;
 
-#[test]
-fn eight_robots_async() {
+fn eight_robots_over(transport: &str) {
     let scn = scenario(8, 3, 11);
-    check_run(&run(&scn.0, None), 8);
+    let report = run_with(&scn.0, &["--transport".into(), transport.into()]);
+    check_run(&report, 8);
+    assert_eq!(report["transport"], transport);
 }
 
-#[test]
-fn forty_robots_async() {
+fn forty_robots_over(transport: &str) {
     let scn = scenario(40, 12, 3);
-    let report = run(&scn.0, None);
+    let report = run_with(&scn.0, &["--transport".into(), transport.into()]);
     check_run(&report, 40);
+    assert_eq!(report["transport"], transport);
     // The default delays interleave Looks and landings: cycles land on stale Looks.
     assert!(report["stale_landings"].as_u64().unwrap() > 0, "{report}");
     // Every stage's moves are attributed, and no robot saw an irregular configuration.
@@ -25,6 +26,27 @@ fn forty_robots_async() {
         "{report}"
     );
     assert_eq!(report["irregular_decisions"], 0);
+}
+
+#[test]
+fn eight_robots_async() {
+    eight_robots_over("iceoryx2");
+}
+
+#[test]
+fn forty_robots_async() {
+    forty_robots_over("iceoryx2");
+}
+
+// The Unix-socket peer transport passes the same tests.
+#[test]
+fn eight_robots_async_over_unix_sockets() {
+    eight_robots_over("uds");
+}
+
+#[test]
+fn forty_robots_async_over_unix_sockets() {
+    forty_robots_over("uds");
 }
 
 #[test]

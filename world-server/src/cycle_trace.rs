@@ -69,17 +69,61 @@ pub struct StageDef {
 
 /// The stages of a cycle in order; consecutive, so their durations add up to the total.
 pub const STAGES: [StageDef; 11] = [
-    StageDef { name: "look_delay", injected: true, track: Track::Scheduler },
-    StageDef { name: "activation_transport", injected: false, track: Track::Agent },
-    StageDef { name: "look", injected: false, track: Track::Agent },
-    StageDef { name: "compute", injected: false, track: Track::Agent },
-    StageDef { name: "move_send", injected: false, track: Track::Agent },
-    StageDef { name: "move_transport", injected: false, track: Track::World },
-    StageDef { name: "note_transport", injected: false, track: Track::Scheduler },
-    StageDef { name: "land_hold", injected: true, track: Track::Scheduler },
-    StageDef { name: "land_transport", injected: false, track: Track::World },
-    StageDef { name: "apply", injected: false, track: Track::World },
-    StageDef { name: "publish", injected: false, track: Track::World },
+    StageDef {
+        name: "look_delay",
+        injected: true,
+        track: Track::Scheduler,
+    },
+    StageDef {
+        name: "activation_transport",
+        injected: false,
+        track: Track::Agent,
+    },
+    StageDef {
+        name: "look",
+        injected: false,
+        track: Track::Agent,
+    },
+    StageDef {
+        name: "compute",
+        injected: false,
+        track: Track::Agent,
+    },
+    StageDef {
+        name: "move_send",
+        injected: false,
+        track: Track::Agent,
+    },
+    StageDef {
+        name: "move_transport",
+        injected: false,
+        track: Track::World,
+    },
+    StageDef {
+        name: "note_transport",
+        injected: false,
+        track: Track::Scheduler,
+    },
+    StageDef {
+        name: "land_hold",
+        injected: true,
+        track: Track::Scheduler,
+    },
+    StageDef {
+        name: "land_transport",
+        injected: false,
+        track: Track::World,
+    },
+    StageDef {
+        name: "apply",
+        injected: false,
+        track: Track::World,
+    },
+    StageDef {
+        name: "publish",
+        injected: false,
+        track: Track::World,
+    },
 ];
 
 impl CycleRecord {
@@ -169,8 +213,8 @@ pub fn read_trace(path: &Path) -> std::io::Result<Vec<CycleRecord>> {
     let mut out = Vec::new();
     let mut at = 0;
     while bytes.len() - at >= 4 {
-        let len = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
-            as usize;
+        let len =
+            u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]) as usize;
         let Some(body) = bytes.get(at + 4..at + 4 + len) else {
             break;
         };

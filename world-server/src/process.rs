@@ -143,9 +143,10 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     };
     let link = &mut *link;
     let mut trace = match &setup.trace {
-        Some(p) => Some(TraceWriter::create(p).map_err(|e| {
-            anyhow::anyhow!("opening the cycle trace {}: {e}", p.display())
-        })?),
+        Some(p) => Some(
+            TraceWriter::create(p)
+                .map_err(|e| anyhow::anyhow!("opening the cycle trace {}: {e}", p.display()))?,
+        ),
         None => None,
     };
     let pid = std::process::id();
@@ -294,16 +295,19 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                     publish(link, &world, &mut cells, false)?;
                     let last = moved.len() - 1;
                     for (i, (s, to)) in moved.into_iter().enumerate() {
-                        note(link, WorldNote {
-                            kind: NOTE_TELEPORTED,
-                            slot: s,
-                            version: world.version(),
-                            fingerprint: world.fingerprint(),
-                            last_of_batch: (i == last) as u8,
-                            x: to.x,
-                            y: to.y,
-                            ..Default::default()
-                        })?;
+                        note(
+                            link,
+                            WorldNote {
+                                kind: NOTE_TELEPORTED,
+                                slot: s,
+                                version: world.version(),
+                                fingerprint: world.fingerprint(),
+                                last_of_batch: (i == last) as u8,
+                                x: to.x,
+                                y: to.y,
+                                ..Default::default()
+                            },
+                        )?;
                     }
                     teleports += 1;
                 }
@@ -344,10 +348,13 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 if connected[slot] && connected_count == n {
                     // Agents repeat their hello until activated: while they do, the scheduler
                     // may have missed the news (it subscribed late), so repeat it.
-                    note(link, WorldNote {
-                        kind: NOTE_ALL_CONNECTED,
-                        ..Default::default()
-                    })?;
+                    note(
+                        link,
+                        WorldNote {
+                            kind: NOTE_ALL_CONNECTED,
+                            ..Default::default()
+                        },
+                    )?;
                 }
                 if !connected[slot] {
                     connected[slot] = true;
@@ -363,10 +370,13 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                             ms = (all_connected_ns - started_ns) as f64 / 1e6,
                             "all agents connected"
                         );
-                        note(link, WorldNote {
-                            kind: NOTE_ALL_CONNECTED,
-                            ..Default::default()
-                        })?;
+                        note(
+                            link,
+                            WorldNote {
+                                kind: NOTE_ALL_CONNECTED,
+                                ..Default::default()
+                            },
+                        )?;
                     }
                 }
                 continue;
@@ -389,12 +399,15 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             let Some(mv) = Move::from_code(m.dir) else {
                 refused += 1;
                 warn!(slot, dir = m.dir, "move that is not a single step refused");
-                note(link, WorldNote {
-                    kind: NOTE_REFUSED,
-                    slot: m.slot,
-                    seq: m.seq,
-                    ..Default::default()
-                })?;
+                note(
+                    link,
+                    WorldNote {
+                        kind: NOTE_REFUSED,
+                        slot: m.slot,
+                        seq: m.seq,
+                        ..Default::default()
+                    },
+                )?;
                 continue;
             };
             let duplicate = m.seq <= last_applied[slot]
@@ -404,15 +417,18 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 debug!(slot, seq = m.seq, "repeated move refused");
                 // A re-sent activation: the scheduler may have lost our note, so say it again.
                 if let Some(r) = received[slot].as_ref().filter(|r| r.seq == m.seq) {
-                    note(link, WorldNote {
-                        kind: NOTE_RECEIVED,
-                        dir: r.mv.code(),
-                        frame: m.frame,
-                        slot: m.slot,
-                        seq: m.seq,
-                        seen_version: r.seen_version,
-                        ..Default::default()
-                    })?;
+                    note(
+                        link,
+                        WorldNote {
+                            kind: NOTE_RECEIVED,
+                            dir: r.mv.code(),
+                            frame: m.frame,
+                            slot: m.slot,
+                            seq: m.seq,
+                            seen_version: r.seen_version,
+                            ..Default::default()
+                        },
+                    )?;
                 }
                 continue;
             }
@@ -439,15 +455,18 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                 version: m.seen_version,
                 world_move: mv,
             })?;
-            note(link, WorldNote {
-                kind: NOTE_RECEIVED,
-                dir: m.dir,
-                frame: m.frame,
-                slot: m.slot,
-                seq: m.seq,
-                seen_version: m.seen_version,
-                ..Default::default()
-            })?;
+            note(
+                link,
+                WorldNote {
+                    kind: NOTE_RECEIVED,
+                    dir: m.dir,
+                    frame: m.frame,
+                    slot: m.slot,
+                    seq: m.seq,
+                    seen_version: m.seen_version,
+                    ..Default::default()
+                },
+            )?;
         }
         let mut notified = false;
         while let Some(land) = link.next_land(&mut land_entries)? {
@@ -485,13 +504,16 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                                 ..cycle_record(&r, e, &land, land_received_ns)
                             })?;
                         }
-                        note(link, WorldNote {
-                            kind: NOTE_DROPPED,
-                            slot: e.slot,
-                            seq: e.seq,
-                            version: world.version(),
-                            ..Default::default()
-                        })?;
+                        note(
+                            link,
+                            WorldNote {
+                                kind: NOTE_DROPPED,
+                                slot: e.slot,
+                                seq: e.seq,
+                                version: world.version(),
+                                ..Default::default()
+                            },
+                        )?;
                     }
                     Some(r) => {
                         if r.seen_version < world.version() {
@@ -524,12 +546,15 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
                         );
                         // The scheduler must not wait for this cycle any longer.
                         if slot < n {
-                            note(link, WorldNote {
-                                kind: NOTE_REFUSED,
-                                slot: e.slot,
-                                seq: e.seq,
-                                ..Default::default()
-                            })?;
+                            note(
+                                link,
+                                WorldNote {
+                                    kind: NOTE_REFUSED,
+                                    slot: e.slot,
+                                    seq: e.seq,
+                                    ..Default::default()
+                                },
+                            )?;
                         }
                     }
                 }
@@ -575,16 +600,19 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             }
             let last = cycles.len() - 1;
             for (i, (slot, seq, mv)) in cycles.into_iter().enumerate() {
-                note(link, WorldNote {
-                    kind: NOTE_APPLIED,
-                    dir: mv.code(),
-                    slot,
-                    seq,
-                    version: world.version(),
-                    fingerprint: world.fingerprint(),
-                    last_of_batch: (i == last) as u8,
-                    ..Default::default()
-                })?;
+                note(
+                    link,
+                    WorldNote {
+                        kind: NOTE_APPLIED,
+                        dir: mv.code(),
+                        slot,
+                        seq,
+                        version: world.version(),
+                        fingerprint: world.fingerprint(),
+                        last_of_batch: (i == last) as u8,
+                        ..Default::default()
+                    },
+                )?;
             }
             notified = true;
         }
@@ -655,11 +683,14 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
         }
     };
     // The note first: whoever sees agents leave (on the final snapshot) has it already.
-    note(link, WorldNote {
-        kind: NOTE_FINISHED,
-        version: world.version(),
-        ..Default::default()
-    })?;
+    note(
+        link,
+        WorldNote {
+            kind: NOTE_FINISHED,
+            version: world.version(),
+            ..Default::default()
+        },
+    )?;
     publish(link, &world, &mut cells, true)?;
     link.wake_scheduler()?;
     if let Some(t) = trace.as_mut() {

@@ -3,6 +3,7 @@
 //! Nothing else in the project names an iceoryx2 type; this crate knows nothing of the rules.
 
 pub mod clock;
+pub mod floor;
 pub mod link;
 pub mod transport;
 pub mod types;

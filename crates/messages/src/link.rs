@@ -51,10 +51,8 @@ pub trait WorldLink {
     /// The next move or hello, with the identity of the port (or connection) that sent it.
     fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError>;
     /// The next landing order; its entries replace the contents of `entries`.
-    fn next_land(&mut self, entries: &mut Vec<LandEntry>)
-        -> Result<Option<LandHeader>, BusError>;
-    fn publish_snapshot(&mut self, header: SnapshotHeader, cells: &[Cell])
-        -> Result<(), BusError>;
+    fn next_land(&mut self, entries: &mut Vec<LandEntry>) -> Result<Option<LandHeader>, BusError>;
+    fn publish_snapshot(&mut self, header: SnapshotHeader, cells: &[Cell]) -> Result<(), BusError>;
     fn note(&mut self, note: WorldNote) -> Result<(), BusError>;
     /// Wakes the scheduler (and the launcher) after a batch of notes.
     fn wake_scheduler(&mut self) -> Result<(), BusError>;
@@ -77,8 +75,10 @@ pub trait SchedulerLink {
 pub trait AgentLink {
     fn wait(&mut self, timeout: Duration) -> Result<(), BusError>;
     /// The newest snapshot since the last call, copied into `cells`.
-    fn latest_snapshot(&mut self, cells: &mut Vec<Cell>)
-        -> Result<Option<SnapshotHeader>, BusError>;
+    fn latest_snapshot(
+        &mut self,
+        cells: &mut Vec<Cell>,
+    ) -> Result<Option<SnapshotHeader>, BusError>;
     /// The newest activation since the last call.
     fn latest_activation(&mut self) -> Result<Option<Activation>, BusError>;
     /// Sends a move (or hello) to the world-server and wakes it.
@@ -91,8 +91,10 @@ pub trait InjectorLink {
     fn next_note(&mut self) -> Result<Option<WorldNote>, BusError>;
     /// Whether notes are followed at all (only when faults need triggers).
     fn follows_notes(&self) -> bool;
-    fn latest_snapshot(&mut self, cells: &mut Vec<Cell>)
-        -> Result<Option<SnapshotHeader>, BusError>;
+    fn latest_snapshot(
+        &mut self,
+        cells: &mut Vec<Cell>,
+    ) -> Result<Option<SnapshotHeader>, BusError>;
     /// Removes what crashed processes left behind in the run's domain; how many were removed.
     fn remove_dead(&mut self) -> Result<usize, BusError>;
 }
@@ -120,10 +122,7 @@ impl WorldLink for WorldPorts {
     fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError> {
         receive_move(&self.moves)
     }
-    fn next_land(
-        &mut self,
-        entries: &mut Vec<LandEntry>,
-    ) -> Result<Option<LandHeader>, BusError> {
+    fn next_land(&mut self, entries: &mut Vec<LandEntry>) -> Result<Option<LandHeader>, BusError> {
         Ok(self
             .land
             .receive()
@@ -134,11 +133,7 @@ impl WorldLink for WorldPorts {
                 *s.user_header()
             }))
     }
-    fn publish_snapshot(
-        &mut self,
-        header: SnapshotHeader,
-        cells: &[Cell],
-    ) -> Result<(), BusError> {
+    fn publish_snapshot(&mut self, header: SnapshotHeader, cells: &[Cell]) -> Result<(), BusError> {
         publish_snapshot(&self.snapshot, header, cells)
     }
     fn note(&mut self, note: WorldNote) -> Result<(), BusError> {

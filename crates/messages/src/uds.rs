@@ -336,20 +336,13 @@ impl WorldLink for UdsWorld {
     fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError> {
         Ok(self.moves.pop_front())
     }
-    fn next_land(
-        &mut self,
-        entries: &mut Vec<LandEntry>,
-    ) -> Result<Option<LandHeader>, BusError> {
+    fn next_land(&mut self, entries: &mut Vec<LandEntry>) -> Result<Option<LandHeader>, BusError> {
         Ok(self.lands.pop_front().map(|(h, e)| {
             *entries = e;
             h
         }))
     }
-    fn publish_snapshot(
-        &mut self,
-        header: SnapshotHeader,
-        cells: &[Cell],
-    ) -> Result<(), BusError> {
+    fn publish_snapshot(&mut self, header: SnapshotHeader, cells: &[Cell]) -> Result<(), BusError> {
         let f = frame(TAG_SNAPSHOT, &[bytes_of(&[header]), bytes_of(cells)]);
         for c in self.snapshot_to.clone() {
             self.hub.send(c, &f);
@@ -461,11 +454,10 @@ impl SchedulerLink for UdsScheduler {
     }
     fn land(&mut self, header: LandHeader, entries: &[LandEntry]) -> Result<(), BusError> {
         let f = frame(TAG_LAND, &[bytes_of(&[header]), bytes_of(entries)]);
+        // A world-server that has ended the run closes its socket; its final note is on the
+        // way (like a publisher whose subscriber left, this is not an error).
         if !self.hub.send(self.world, &f) {
-            return Err(BusError {
-                what: "sending a landing".into(),
-                detail: "the world-server's socket is closed".into(),
-            });
+            tracing::debug!("landing not sent: the world-server's socket is closed");
         }
         Ok(())
     }
@@ -538,11 +530,9 @@ impl AgentLink for UdsAgent {
     }
     fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError> {
         let f = frame(TAG_MOVE, &[bytes_of(&[m])]);
+        // The world-server closes its socket when the run ends; the final snapshot says so.
         if !self.hub.send(self.world, &f) {
-            return Err(BusError {
-                what: "sending a move".into(),
-                detail: "the world-server's socket is closed".into(),
-            });
+            tracing::debug!("move not sent: the world-server's socket is closed");
         }
         Ok(())
     }
@@ -705,9 +695,25 @@ mod tests {
             ..Default::default()
         };
         let back: MoveMsg = read_one(bytes_of(&[m])).unwrap();
-        assert_eq!((back.slot, back.pid, back.dir, back.seq, back.sent_ns), (7, 42, 3, u64::MAX - 1, 123_456_789));
-        let cells = [Cell { x: -3, y: 9, count: 2, _pad: 0 }, Cell { x: 5, y: -1, count: 0, _pad: 0 }];
-        let mut out = Vec::new();
+        assert_eq!(
+            (back.slot, back.pid, back.dir, back.seq, back.sent_ns),
+            (7, 42, 3, u64::MAX - 1, 123_456_789)
+        );
+        let cells = [
+            Cell {
+                x: -3,
+                y: 9,
+                count: 2,
+                _pad: 0,
+            },
+            Cell {
+                x: 5,
+                y: -1,
+                count: 0,
+                _pad: 0,
+            },
+        ];
+        let mut out: Vec<Cell> = Vec::new();
         read_many(bytes_of(&cells), &mut out);
         assert_eq!(out.len(), 2);
         assert_eq!((out[0].x, out[0].y, out[0].count, out[1].x), (-3, 9, 2, 5));
@@ -731,7 +737,14 @@ mod tests {
                     break;
                 }
             }
-            s.activate(0, Activation { seq: 5, ..Default::default() }).unwrap();
+            s.activate(
+                0,
+                Activation {
+                    seq: 5,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
             loop {
                 s.wait(Duration::from_millis(10)).unwrap();
                 if let Some(n) = s.next_note().unwrap() {
@@ -748,7 +761,12 @@ mod tests {
             loop {
                 a.wait(Duration::from_millis(10)).unwrap();
                 if let Some(act) = a.latest_activation().unwrap() {
-                    a.send_move(MoveMsg { seq: act.seq, dir: 1, ..Default::default() }).unwrap();
+                    a.send_move(MoveMsg {
+                        seq: act.seq,
+                        dir: 1,
+                        ..Default::default()
+                    })
+                    .unwrap();
                     return;
                 }
                 assert!(Instant::now() < deadline, "no activation");
@@ -763,7 +781,13 @@ mod tests {
             assert!(Instant::now() < deadline, "no move");
         };
         assert_eq!((got.seq, got.dir), (5, 1));
-        world.note(WorldNote { kind: NOTE_RECEIVED, seq: got.seq, ..Default::default() }).unwrap();
+        world
+            .note(WorldNote {
+                kind: NOTE_RECEIVED,
+                seq: got.seq,
+                ..Default::default()
+            })
+            .unwrap();
         // Keep serving until the scheduler has its note.
         while !sched.is_finished() {
             world.wait(Duration::from_millis(5)).unwrap();
