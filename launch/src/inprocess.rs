@@ -308,10 +308,29 @@ pub struct ReplaySummary {
     pub final_fingerprint: u64,
 }
 
+/// One change of configuration met during a replay, as pictures need it.
+pub struct ReplayStep<'a> {
+    /// The world after the change.
+    pub world: &'a World,
+    /// The robots that stepped, with their move and the stage their Look recognised.
+    pub moved: &'a [(Slot, Move, Stage)],
+    /// Robots put elsewhere by a transient fault.
+    pub teleported: &'a [(Slot, grid::Point)],
+}
+
 /// Re-executes a schedule log in-process: every Look recomputes its move from the configuration
 /// of the version it saw and must agree with the log; every landing must produce the logged
 /// configuration. Works for logs of either runtime.
 pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
+    replay_observed(log, &mut |_| {})
+}
+
+/// `replay`, calling `observe` after every landing or transient fault that changed the
+/// configuration.
+pub fn replay_observed(
+    log: &RunLog,
+    observe: &mut dyn FnMut(&ReplayStep),
+) -> Result<ReplaySummary, ReplayError> {
     let scn = &log.scenario;
     let plan = PatternPlan::new(&scn.pattern).map_err(|e| ReplayError::World {
         index: 0,
@@ -326,7 +345,7 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
         world.version(),
         (world.occupied(), world.positions().to_vec()),
     );
-    let mut pending: BTreeMap<(Slot, u64), (Move, u64)> = BTreeMap::new();
+    let mut pending: BTreeMap<(Slot, u64), (Move, Stage)> = BTreeMap::new();
     let (mut looks, mut landings) = (0, 0);
     for (index, ev) in log.events.iter().enumerate() {
         match ev {
@@ -348,9 +367,9 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                     version: *version,
                 })?;
                 let frame = Iso::from_index(*frame).unwrap_or(Iso::IDENTITY);
-                let mv = activate(&robogram, snap, pos[r], frame, world.teams()[r])
-                    .map(|a| a.world_move)
-                    .unwrap_or(Move::Stay);
+                let (mv, stage) = activate(&robogram, snap, pos[r], frame, world.teams()[r])
+                    .map(|a| (a.world_move, a.decision.stage))
+                    .unwrap_or((Move::Stay, Stage::Undefined));
                 if mv != *world_move {
                     return Err(ReplayError::DifferentDecision {
                         index,
@@ -359,7 +378,7 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                         logged: *world_move,
                     });
                 }
-                pending.insert((cycle.robot, cycle.seq), (mv, *version));
+                pending.insert((cycle.robot, cycle.seq), (mv, stage));
                 looks += 1;
             }
             ScheduleEvent::Drop { cycle } => {
@@ -394,6 +413,11 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                 history
                     .entry(world.version())
                     .or_insert_with(|| (world.occupied(), world.positions().to_vec()));
+                observe(&ReplayStep {
+                    world: &world,
+                    moved: &[],
+                    teleported: robots,
+                });
             }
             ScheduleEvent::Land {
                 cycles,
@@ -401,8 +425,9 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                 fingerprint,
             } => {
                 let mut batch = Vec::with_capacity(cycles.len());
+                let mut moved = Vec::new();
                 for c in cycles {
-                    let (mv, _) =
+                    let (mv, stage) =
                         pending
                             .remove(&(c.robot, c.seq))
                             .ok_or(ReplayError::LandWithoutLook {
@@ -411,8 +436,11 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                                 seq: c.seq,
                             })?;
                     batch.push((c.robot, mv));
+                    if !mv.is_stay() {
+                        moved.push((c.robot, mv, stage));
+                    }
                 }
-                world.apply(&batch).map_err(|e| ReplayError::World {
+                let changed = world.apply(&batch).map_err(|e| ReplayError::World {
                     index,
                     message: e.to_string(),
                 })?;
@@ -429,6 +457,13 @@ pub fn replay(log: &RunLog) -> Result<ReplaySummary, ReplayError> {
                     .entry(world.version())
                     .or_insert_with(|| (world.occupied(), world.positions().to_vec()));
                 landings += 1;
+                if changed {
+                    observe(&ReplayStep {
+                        world: &world,
+                        moved: &moved,
+                        teleported: &[],
+                    });
+                }
             }
         }
     }

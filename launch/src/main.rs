@@ -124,6 +124,19 @@ enum Command {
         #[arg(long)]
         mode: messages::floor::FloorMode,
     },
+    /// Draw a run log: a self-contained HTML player (`--out`) and/or one frame as SVG (`--svg`).
+    Render {
+        run_log: PathBuf,
+        /// The HTML player to write.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// An SVG figure of one frame.
+        #[arg(long)]
+        svg: Option<PathBuf>,
+        /// Which frame the SVG shows (0 = the start; default: the final configuration).
+        #[arg(long)]
+        frame: Option<usize>,
+    },
     /// Re-execute a run log in-process and confirm it reaches the same configurations.
     Replay {
         run_log: PathBuf,
@@ -399,6 +412,67 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             if let Err(e) = messages::floor::pong(&run_id, mode) {
                 eprintln!("error: floor pong: {e}");
                 return Ok(ExitCode::from(1));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Render {
+            run_log,
+            out,
+            svg,
+            frame,
+        } => {
+            if out.is_none() && svg.is_none() {
+                return Err(InputError(anyhow::anyhow!(
+                    "nothing to write: give --out run.html and/or --svg frame.svg"
+                )));
+            }
+            let log = input(read_run_log(&run_log).map_err(anyhow::Error::from))?;
+            let frames = match launch::frames::run_frames(&log) {
+                Ok(f) => f,
+                Err(e) => {
+                    return Err(InputError(anyhow::anyhow!(
+                        "{}: the run log does not replay: {e}",
+                        run_log.display()
+                    )))
+                }
+            };
+            if let Some(k) = frame {
+                if k >= frames.len() {
+                    return Err(InputError(anyhow::anyhow!(
+                        "--frame {k}: the run has frames 0..={}",
+                        frames.len() - 1
+                    )));
+                }
+            }
+            let title = format!(
+                "{}: {} robots, {} moves, {} ({}), seed {}",
+                run_log
+                    .file_name()
+                    .map_or("run".into(), |n| n.to_string_lossy()),
+                frames.teams.len(),
+                frames.steps.len(),
+                frames.scheduler,
+                frames.runtime,
+                frames.seed
+            );
+            if let Some(path) = &out {
+                let html = input(
+                    launch::render::render_html(&frames, &title).map_err(anyhow::Error::from),
+                )?;
+                input(
+                    write_atomically(path, html.as_bytes())
+                        .with_context(|| format!("writing {}", path.display())),
+                )?;
+                println!("wrote {} ({} frames)", path.display(), frames.len());
+            }
+            if let Some(path) = &svg {
+                let k = frame.unwrap_or(frames.len() - 1);
+                let text = launch::render::render_svg(&frames, k);
+                input(
+                    write_atomically(path, text.as_bytes())
+                        .with_context(|| format!("writing {}", path.display())),
+                )?;
+                println!("wrote {} (frame {k})", path.display());
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -44,6 +44,10 @@ pub struct RuntimeRow {
     pub agent_rss_kib: u64,
     pub agent_pss_kib: u64,
     pub startup_ms: f64,
+    /// CPU used per second of run wall time (1.0 = one core), by role.
+    pub cpu_world: f64,
+    pub cpu_scheduler: f64,
+    pub cpu_agents: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -64,7 +68,10 @@ pub struct FloorRow {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchResult {
+    /// Measured before the sweep and again after it (the VM's idle states make a blocking
+    /// wake-up bimodal: both figures are shown).
     pub floor: Vec<FloorRow>,
+    pub floor_after: Vec<FloorRow>,
     pub runtime: Vec<RuntimeRow>,
     /// iceoryx2 runs with cycle tracing off: cycles/s against the traced rows.
     pub untraced: Vec<RuntimeRow>,
@@ -112,6 +119,7 @@ async fn runtime_point(
     let mut hist = LatencyHistograms::new();
     let (mut runs, mut cycles, mut moves, mut sched_ms) = (0usize, 0u64, 0u64, 0.0f64);
     let (mut rss, mut pss, mut startup) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut cpu_w, mut cpu_s, mut cpu_a, mut wall_ms) = (0.0, 0.0, 0.0, 0.0);
     let mut seed = 1;
     while sched_ms < opts.seconds * 1e3 && runs < 50 {
         let scn = scenario(n, seed)?;
@@ -138,7 +146,12 @@ async fn runtime_point(
         rss.push(r.processes.agent_rss_kib_median);
         pss.push(r.processes.agent_pss_kib_median);
         startup.push(r.processes.all_connected_ms);
+        cpu_w += r.processes.cpu_ms_world_server;
+        cpu_s += r.processes.cpu_ms_scheduler;
+        cpu_a += r.processes.cpu_ms_agents_total;
+        wall_ms += r.report.wall_ms;
     }
+    let wall_ms = f64::max(wall_ms, 1e-9);
     let mid = |mut v: Vec<u64>| {
         v.sort_unstable();
         v.get(v.len() / 2).copied().unwrap_or(0)
@@ -160,6 +173,9 @@ async fn runtime_point(
         agent_rss_kib: mid(rss),
         agent_pss_kib: mid(pss),
         startup_ms: startup.get(startup.len() / 2).copied().unwrap_or(0.0),
+        cpu_world: cpu_w / wall_ms,
+        cpu_scheduler: cpu_s / wall_ms,
+        cpu_agents: cpu_a / wall_ms,
     })
 }
 
@@ -184,6 +200,7 @@ fn in_process_point(n: usize, activations: u64) -> anyhow::Result<InProcessRow> 
 pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
     let mut result = BenchResult {
         floor: Vec::new(),
+        floor_after: Vec::new(),
         runtime: Vec::new(),
         untraced: Vec::new(),
         in_process: Vec::new(),
@@ -210,6 +227,9 @@ pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
             .unwrap_or(10_000);
         result.in_process.push(in_process_point(n, budget)?);
     }
+    for mode in [FloorMode::Blocking, FloorMode::BusyPoll] {
+        result.floor_after.push(floor(opts, mode).await?);
+    }
     Ok(result)
 }
 
@@ -225,13 +245,20 @@ pub fn sweep_table(r: &BenchResult) -> String {
         "  {:<10} {:>9} {:>9} {:>9} {:>9} {:>9}",
         "mode", "p50", "p90", "p99", "p99.9", "max"
     );
-    for f in &r.floor {
-        let p = &f.round_trip;
-        let _ = writeln!(
-            out,
-            "  {:<10} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
-            f.mode, p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us
-        );
+    for (when, rows) in [("before", &r.floor), ("after", &r.floor_after)] {
+        for f in rows {
+            let p = &f.round_trip;
+            let _ = writeln!(
+                out,
+                "  {:<17} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+                format!("{} ({when})", f.mode),
+                p.p50_us,
+                p.p90_us,
+                p.p99_us,
+                p.p999_us,
+                p.max_us
+            );
+        }
     }
     let _ = writeln!(
         out,
@@ -260,6 +287,19 @@ pub fn sweep_table(r: &BenchResult) -> String {
             "  {:>5} {:<9} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>10.0} {:>9.1} {:>9} {:>9} {:>10.1}",
             x.robots, x.transport, p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us,
             x.cycles_per_s, x.moves_per_s, x.agent_rss_kib, x.agent_pss_kib, x.startup_ms
+        );
+    }
+    let _ = writeln!(out, "\nCPU per second of run (1.00 = one core of the two)");
+    let _ = writeln!(
+        out,
+        "  {:>5} {:<9} {:>8} {:>10} {:>8}",
+        "N", "transport", "world", "scheduler", "agents"
+    );
+    for x in &r.runtime {
+        let _ = writeln!(
+            out,
+            "  {:>5} {:<9} {:>8.2} {:>10.2} {:>8.2}",
+            x.robots, x.transport, x.cpu_world, x.cpu_scheduler, x.cpu_agents
         );
     }
     let _ = writeln!(
@@ -315,16 +355,28 @@ pub fn sweep_table(r: &BenchResult) -> String {
         );
     }
     let _ = writeln!(out, "\nratios (same run)");
-    let floor_p50 = r
-        .floor
-        .iter()
-        .find(|f| f.mode == "blocking")
-        .map_or(f64::NAN, |f| f.round_trip.p50_us);
-    let busy_p50 = r
-        .floor
-        .iter()
-        .find(|f| f.mode == "busy-poll")
-        .map_or(f64::NAN, |f| f.round_trip.p50_us);
+    // A blocking wake-up here is bimodal (an idle vCPU halts): ratios against the lower and
+    // the higher of the before/after medians are both shown.
+    let medians = |mode: &str| -> Vec<f64> {
+        r.floor
+            .iter()
+            .chain(&r.floor_after)
+            .filter(|f| f.mode == mode)
+            .map(|f| f.round_trip.p50_us)
+            .collect()
+    };
+    let lo_hi = |v: Vec<f64>| {
+        (
+            v.iter().copied().fold(f64::INFINITY, f64::min),
+            v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let (block_lo, block_hi) = lo_hi(medians("blocking"));
+    let (busy_lo, _) = lo_hi(medians("busy-poll"));
+    let _ = writeln!(
+        out,
+        "  blocking floor p50 {block_lo:.1}..{block_hi:.1} µs, busy-poll floor p50 {busy_lo:.1} µs"
+    );
     for x in r.runtime.iter().filter(|x| x.transport == "iceoryx2") {
         let uds = r
             .runtime
@@ -333,10 +385,11 @@ pub fn sweep_table(r: &BenchResult) -> String {
         let inproc = r.in_process.iter().find(|i| i.robots == x.robots);
         let _ = writeln!(
             out,
-            "  N={:<5} runtime p50 / blocking floor p50 {:>6.2}   / busy-poll floor p50 {:>7.1}   uds / iceoryx2 p50 latency {:>5.2}   iceoryx2 / uds cycles/s {:>5.2}   in-process / iceoryx2 cycles/s {:>7.1}",
+            "  N={:<5} runtime p50 / blocking floor p50 {:.2} (higher floor) .. {:.2} (lower)   / busy-poll floor {:.0}   uds / iceoryx2 p50 latency {:.2}   iceoryx2 / uds cycles/s {:.2}   in-process / iceoryx2 cycles/s {:.1}",
             x.robots,
-            x.latency.p50_us / floor_p50,
-            x.latency.p50_us / busy_p50,
+            x.latency.p50_us / block_hi,
+            x.latency.p50_us / block_lo,
+            x.latency.p50_us / busy_lo,
             uds.map_or(f64::NAN, |u| u.latency.p50_us / x.latency.p50_us),
             uds.map_or(f64::NAN, |u| x.cycles_per_s / u.cycles_per_s),
             inproc.map_or(f64::NAN, |i| i.cycles_per_s / x.cycles_per_s),

@@ -650,8 +650,12 @@ impl InjectorLink for UdsInjector {
     fn control(&mut self, c: ControlMsg) -> Result<(), BusError> {
         self.pump();
         let f = frame(TAG_CONTROL, &[bytes_of(&[c])]);
-        for conn in [&mut self.world, &mut self.scheduler].into_iter().flatten() {
-            conn.write(&f).map_err(io_err("sending control"))?;
+        // A server that has ended the run has closed its socket: like a publisher whose
+        // subscriber left, the message goes nowhere.
+        for conn in [&mut self.world, &mut self.scheduler] {
+            if conn.as_mut().is_some_and(|s| s.write(&f).is_err()) {
+                *conn = None;
+            }
         }
         Ok(())
     }

@@ -1,0 +1,138 @@
+//! Pictures of runs, checked for real: the HTML player in a headless browser (Debian's
+//! chromium) loads without console errors and its step control advances the frame; SVG output
+//! is well-formed. Skips, saying so, only where no browser is installed.
+
+use std::path::PathBuf;
+use std::process::Command;
+use swarm_tests::*;
+
+fn browser() -> Option<PathBuf> {
+    [
+        "chromium",
+        "chromium-browser",
+        "google-chrome",
+        "google-chrome-stable",
+    ]
+    .iter()
+    .find_map(|name| {
+        let out = Command::new("sh")
+            .args(["-c", &format!("command -v {name}")])
+            .output()
+            .ok()?;
+        let p = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        (out.status.success() && !p.is_empty()).then(|| PathBuf::from(p))
+    })
+}
+
+/// A recorded in-process run, rendered.
+fn rendered(robots: usize, apf: usize, seed: u64) -> (TempFile, TempFile, TempFile) {
+    let scn = scenario(robots, apf, seed);
+    let log = TempFile::empty(&format!("pictures-{seed}.log"));
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("sim")
+        .arg(&scn.0)
+        .arg("--log")
+        .arg(&log.0)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let html = TempFile::empty(&format!("pictures-{seed}.html"));
+    let svg = TempFile::empty(&format!("pictures-{seed}.svg"));
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("render")
+        .arg(&log.0)
+        .arg("--out")
+        .arg(&html.0)
+        .arg("--svg")
+        .arg(&svg.0)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (log, html, svg)
+}
+
+#[test]
+fn html_player_loads_in_a_headless_browser_and_steps() {
+    let (_log, html, _svg) = rendered(10, 3, 6);
+    let Some(chromium) = browser() else {
+        eprintln!(
+            "SKIPPED: no headless browser found (install Debian's chromium: \
+             apt-get install chromium); .ci/run installs it"
+        );
+        return;
+    };
+    let profile = TempFile::empty("pictures-chromium-profile");
+    let out = Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--virtual-time-budget=3000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.0.display()))
+        .arg("--dump-dom")
+        .arg(format!("file://{}#selftest", html.0.display()))
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&out.stdout);
+    let log = String::from_utf8_lossy(&out.stderr);
+    let _ = std::fs::remove_dir_all(&profile.0);
+    // The page's self-test pressed the step button: frame 0 became frame 1.
+    assert!(
+        dom.contains("PASS step 0-&gt;1 of"),
+        "the step control did not advance the frame:\n{}\n{log}",
+        dom.lines()
+            .filter(|l| l.contains("selftest"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    let console_errors: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("CONSOLE") && (l.contains("Uncaught") || l.contains("Error")))
+        .collect();
+    assert!(
+        console_errors.is_empty(),
+        "console errors: {console_errors:?}"
+    );
+}
+
+#[test]
+fn svg_frame_is_well_formed_and_bad_frames_are_refused() {
+    let (log, _html, svg) = rendered(8, 2, 9);
+    let text = std::fs::read_to_string(&svg.0).unwrap();
+    let doc = roxmltree::Document::parse(&text).expect("well-formed SVG");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    // A frame past the end is a clear input error (exit 2), and nothing is written.
+    let other = TempFile::empty("pictures-bad.svg");
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("render")
+        .arg(&log.0)
+        .arg("--svg")
+        .arg(&other.0)
+        .args(["--frame", "999999"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--frame 999999"));
+    assert!(!other.0.exists());
+    // So is a file that is not a run log.
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("render")
+        .arg(&svg.0)
+        .arg("--out")
+        .arg(&other.0)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a run log"));
+}
