@@ -1,6 +1,7 @@
 //! The launcher's library: scenario files and their validation, the deterministic in-process
 //! runtime, reports, lower bounds and the scenario generator. The binary is a thin CLI over it.
 
+pub mod batch;
 pub mod bench;
 pub mod bounds;
 pub mod chrome_trace;

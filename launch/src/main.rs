@@ -137,6 +137,21 @@ enum Command {
         #[arg(long)]
         frame: Option<usize>,
     },
+    /// Run a sweep (robots × APF team size × spread × policy × runtime × seeded replicates):
+    /// one CSV row per run, appended as it finishes; then a summary per parameter point.
+    /// Stop it with Ctrl-C and run the same command again to resume.
+    Batch {
+        sweep: PathBuf,
+        /// The results file (created, or resumed when it exists).
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads for in-process runs (default: every core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Re-execute a run log in-process and confirm it reaches the same configurations.
     Replay {
         run_log: PathBuf,
@@ -476,6 +491,63 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Batch {
+            sweep,
+            out,
+            jobs,
+            json,
+        } => {
+            use std::io::IsTerminal;
+            let sweep =
+                input(launch::batch::Sweep::from_path(&sweep).map_err(anyhow::Error::from))?;
+            let exe = input(std::env::current_exe().context("locating the launch executable"))?;
+            let opts = launch::batch::BatchOptions {
+                out: out.clone(),
+                jobs: jobs
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                bin_dir: exe.parent().map(Path::to_path_buf).unwrap_or_default(),
+                stop: stop_flag(),
+                progress: std::io::stderr().is_terminal(),
+            };
+            let outcome = match launch::batch::run_batch(&sweep, &opts) {
+                Ok(o) => o,
+                Err(e @ launch::batch::BatchError::Results { .. }) => {
+                    return Err(InputError(e.into()))
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return Ok(ExitCode::from(1));
+                }
+            };
+            let rows = input(launch::batch::rows_of(&out).map_err(anyhow::Error::from))?;
+            let keys: std::collections::HashSet<&str> =
+                sweep.jobs.iter().map(|j| j.key.as_str()).collect();
+            let rows: Vec<_> = rows
+                .into_iter()
+                .filter(|r| keys.contains(r.key.as_str()))
+                .collect();
+            let summary = launch::batch::summarize(&rows);
+            if json {
+                println!("{}", serde_json::to_string(&summary).unwrap_or_default());
+            } else {
+                print!("{}", launch::batch::summary_table(&summary));
+            }
+            eprintln!(
+                "{}: {} rows written now, {} from before, {} runs in the sweep",
+                out.display(),
+                outcome.written,
+                outcome.resumed,
+                outcome.total
+            );
+            for f in &outcome.failures {
+                eprintln!("failed: {f}");
+            }
+            if outcome.stopped {
+                eprintln!("stopped before the end: run the same command again to resume");
+                return Ok(ExitCode::from(1));
+            }
+            Ok(exit_for(outcome.failures.is_empty()))
+        }
         Command::Replay { run_log, json } => {
             let log = input(read_run_log(&run_log).map_err(anyhow::Error::from))?;
             match replay(&log) {
@@ -500,6 +572,30 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             }
         }
     }
+}
+
+static STOP: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicBool>> =
+    std::sync::OnceLock::new();
+
+extern "C" fn on_stop_signal(_: libc::c_int) {
+    // Only an atomic store: async-signal-safe.
+    if let Some(flag) = STOP.get() {
+        flag.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+/// A flag that SIGINT and SIGTERM set (a batch then starts no new run and keeps what is done).
+fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    let flag = STOP
+        .get_or_init(|| std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)))
+        .clone();
+    let handler = on_stop_signal as extern "C" fn(libc::c_int);
+    // SAFETY: installing a handler that only stores to an atomic.
+    unsafe {
+        libc::signal(libc::SIGINT, handler as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, handler as libc::sighandler_t);
+    }
+    flag
 }
 
 /// Writes `bytes` to a temporary file beside `path`, then renames it: nothing half-written.

@@ -1,0 +1,695 @@
+//! Batch experiments: a sweep file expands into parameter points × seeded replicates; each run
+//! (in-process on every core, or multi-process one at a time) becomes one CSV row, appended as
+//! it finishes, so that a stopped sweep resumes without redoing rows. Summaries per point.
+
+use crate::generate::{generate, GenSpec};
+use crate::inprocess::{run_in_process, SimOptions};
+use crate::multiprocess::{run_multiprocess, RunOptions};
+use crate::report::Report;
+use crate::Scenario;
+use scheduler::Policy;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::Duration;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum BatchError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: `{field}`: {message}")]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
+    #[error("{path}: {message}")]
+    Results { path: PathBuf, message: String },
+    #[error("writing {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Runtime {
+    InProcess,
+    MultiProcess,
+}
+
+impl Runtime {
+    pub fn name(self) -> &'static str {
+        match self {
+            Runtime::InProcess => "in-process",
+            Runtime::MultiProcess => "multi-process",
+        }
+    }
+}
+
+/// A sweep file: every list is one axis; the sweep is their product times `replicates`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    #[serde(default)]
+    pub base_seed: u64,
+    pub replicates: usize,
+    pub robots: Vec<usize>,
+    /// APF team sizes.
+    pub apf: Vec<usize>,
+    /// Sides of the start box; 0 picks one from the robot count.
+    #[serde(default = "default_spread")]
+    pub spread: Vec<i64>,
+    #[serde(default = "default_policy")]
+    pub policy: Vec<Policy>,
+    #[serde(default = "default_runtime")]
+    pub runtime: Vec<Runtime>,
+    /// Stop a run after this many activations (reported as a timeout).
+    #[serde(default)]
+    pub max_activations: Option<u64>,
+    /// Multi-process runs: give up after this many seconds.
+    #[serde(default = "default_wall_limit")]
+    pub wall_limit_s: u64,
+}
+
+fn default_spread() -> Vec<i64> {
+    vec![0]
+}
+fn default_policy() -> Vec<Policy> {
+    vec![Policy::Async]
+}
+fn default_runtime() -> Vec<Runtime> {
+    vec![Runtime::InProcess]
+}
+fn default_wall_limit() -> u64 {
+    300
+}
+
+/// One parameter point.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Point {
+    pub robots: usize,
+    pub apf: usize,
+    pub spread: i64,
+    pub policy: String,
+    pub runtime: String,
+}
+
+/// One run to do.
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub point: Point,
+    pub policy: Policy,
+    pub runtime: Runtime,
+    pub replicate: usize,
+    pub seed: u64,
+    pub key: String,
+}
+
+/// The seed of a replicate: a SplitMix64 mix of the base seed with the start's parameters and
+/// the replicate number. Policy and runtime are left out on purpose, so that every policy and
+/// runtime of a sweep meets the same starts (paired comparisons).
+pub fn replicate_seed(base: u64, robots: usize, apf: usize, spread: i64, replicate: usize) -> u64 {
+    let mut x = base;
+    for v in [robots as u64, apf as u64, spread as u64, replicate as u64] {
+        x = splitmix(x ^ splitmix(v));
+    }
+    x
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+fn policy_name(p: Policy) -> String {
+    serde_json::to_value(p)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
+pub struct Sweep {
+    pub file: SweepFile,
+    pub jobs: Vec<Job>,
+}
+
+impl Sweep {
+    pub fn from_path(path: &Path) -> Result<Sweep, BatchError> {
+        let text = std::fs::read_to_string(path).map_err(|source| BatchError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let file: SweepFile = toml::from_str(&text).map_err(|e| BatchError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Sweep::new(file, path)
+    }
+
+    pub fn new(file: SweepFile, path: &Path) -> Result<Sweep, BatchError> {
+        let invalid = |field: &str, message: String| BatchError::Invalid {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
+        if file.replicates == 0 {
+            return Err(invalid("replicates", "expected at least 1".into()));
+        }
+        for (field, empty) in [
+            ("robots", file.robots.is_empty()),
+            ("apf", file.apf.is_empty()),
+            ("spread", file.spread.is_empty()),
+            ("policy", file.policy.is_empty()),
+            ("runtime", file.runtime.is_empty()),
+        ] {
+            if empty {
+                return Err(invalid(field, "expected a non-empty list".into()));
+            }
+        }
+        if let Some(s) = file.spread.iter().find(|s| **s < 0) {
+            return Err(invalid(
+                "spread",
+                format!("{s}: expected 0 (automatic) or a side > 0"),
+            ));
+        }
+        let mut jobs = Vec::new();
+        for &robots in &file.robots {
+            for &apf in &file.apf {
+                for &spread in &file.spread {
+                    // Every start must be one the generator can make: say which point fails.
+                    let probe = GenSpec {
+                        spread,
+                        ..GenSpec::new(robots, apf, 0)
+                    };
+                    if let Err(e) = generate(&probe) {
+                        return Err(invalid(
+                            "robots/apf/spread",
+                            format!("robots = {robots}, apf = {apf}, spread = {spread}: {e}"),
+                        ));
+                    }
+                    for &policy in &file.policy {
+                        for &runtime in &file.runtime {
+                            let point = Point {
+                                robots,
+                                apf,
+                                spread,
+                                policy: policy_name(policy),
+                                runtime: runtime.name().into(),
+                            };
+                            for replicate in 0..file.replicates {
+                                let seed =
+                                    replicate_seed(file.base_seed, robots, apf, spread, replicate);
+                                let key = format!(
+                                    "n{robots}-apf{apf}-s{spread}-{}-{}-r{replicate}",
+                                    point.policy, point.runtime
+                                );
+                                jobs.push(Job {
+                                    point: point.clone(),
+                                    policy,
+                                    runtime,
+                                    replicate,
+                                    seed,
+                                    key,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(Sweep { file, jobs })
+    }
+}
+
+/// One CSV row: the run's parameters and every field of its report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BatchRow {
+    pub key: String,
+    pub robots: usize,
+    pub apf: usize,
+    pub spread: i64,
+    pub policy: String,
+    pub runtime: String,
+    pub replicate: usize,
+    pub seed: u64,
+    pub success: bool,
+    pub outcome: String,
+    pub reason: String,
+    pub collisions: u64,
+    pub max_multiplicity_points: usize,
+    pub moves: u64,
+    pub activations: u64,
+    pub epochs: u64,
+    pub move_lower_bound: u64,
+    pub moves_over_bound: f64,
+    pub irregular_decisions: u64,
+    pub stale_landings: u64,
+    /// `stage:moves` pairs, `;`-separated.
+    pub moves_by_stage: String,
+    pub gathering_x: Option<i64>,
+    pub gathering_y: Option<i64>,
+    /// `x,y,team` per robot by slot, `;`-separated.
+    pub final_positions: String,
+    pub wall_ms: f64,
+}
+
+impl BatchRow {
+    pub fn new(job: &Job, r: &Report) -> BatchRow {
+        BatchRow {
+            key: job.key.clone(),
+            robots: job.point.robots,
+            apf: job.point.apf,
+            spread: job.point.spread,
+            policy: job.point.policy.clone(),
+            runtime: job.point.runtime.clone(),
+            replicate: job.replicate,
+            seed: job.seed,
+            success: r.success,
+            outcome: r.outcome.to_string(),
+            reason: r.reason.clone(),
+            collisions: r.collisions,
+            max_multiplicity_points: r.max_multiplicity_points,
+            moves: r.moves,
+            activations: r.activations,
+            epochs: r.epochs,
+            move_lower_bound: r.move_lower_bound,
+            moves_over_bound: r.moves as f64 / r.move_lower_bound.max(1) as f64,
+            irregular_decisions: r.irregular_decisions,
+            stale_landings: r.stale_landings,
+            moves_by_stage: r
+                .moves_by_stage
+                .iter()
+                .map(|(s, n)| format!("{s}:{n}"))
+                .collect::<Vec<_>>()
+                .join(";"),
+            gathering_x: r.gathering_vertex.map(|g| g[0]),
+            gathering_y: r.gathering_vertex.map(|g| g[1]),
+            final_positions: r
+                .final_positions
+                .iter()
+                .map(|f| format!("{},{},{}", f.at[0], f.at[1], f.team))
+                .collect::<Vec<_>>()
+                .join(";"),
+            wall_ms: r.wall_ms,
+        }
+    }
+
+    pub fn point(&self) -> Point {
+        Point {
+            robots: self.robots,
+            apf: self.apf,
+            spread: self.spread,
+            policy: self.policy.clone(),
+            runtime: self.runtime.clone(),
+        }
+    }
+}
+
+/// Reads a results file. A last line cut short by a crash is reported as `torn_at` (the byte
+/// offset where the complete rows end) rather than as an error.
+pub fn read_rows(path: &Path) -> Result<(Vec<BatchRow>, Option<u64>), BatchError> {
+    let bytes = std::fs::read(path).map_err(|source| BatchError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let complete = match bytes.iter().rposition(|&b| b == b'\n') {
+        Some(i) => i + 1,
+        None => 0,
+    };
+    let torn = (complete < bytes.len()).then_some(complete as u64);
+    let mut reader = csv::Reader::from_reader(&bytes[..complete]);
+    let mut rows = Vec::new();
+    for (i, row) in reader.deserialize::<BatchRow>().enumerate() {
+        let row = row.map_err(|e| BatchError::Results {
+            path: path.to_path_buf(),
+            // Line 1 is the header.
+            message: format!("line {}: not a batch result row: {e}", i + 2),
+        })?;
+        rows.push(row);
+    }
+    Ok((rows, torn))
+}
+
+/// Where a batch stands: rows written this time, rows found from before, and whether it was
+/// stopped before the end.
+pub struct BatchOutcome {
+    pub written: usize,
+    pub resumed: usize,
+    pub total: usize,
+    pub stopped: bool,
+    pub failures: Vec<String>,
+}
+
+pub struct BatchOptions {
+    pub out: PathBuf,
+    pub jobs: usize,
+    pub bin_dir: PathBuf,
+    /// Set to stop: no new run starts; finished ones are kept.
+    pub stop: Arc<AtomicBool>,
+    pub progress: bool,
+}
+
+fn scenario_of(job: &Job, file: &SweepFile) -> anyhow::Result<Scenario> {
+    let spec = GenSpec {
+        spread: job.point.spread,
+        policy: job.policy,
+        ..GenSpec::new(job.point.robots, job.point.apf, job.seed)
+    };
+    let mut scn = generate(&spec)?;
+    scn.max_activations = file.max_activations;
+    Ok(scn)
+}
+
+fn run_job(job: &Job, file: &SweepFile, opts: &BatchOptions) -> anyhow::Result<BatchRow> {
+    let scn = scenario_of(job, file)?;
+    let report = match job.runtime {
+        Runtime::InProcess => run_in_process(&scn, &SimOptions::default())?.report,
+        Runtime::MultiProcess => {
+            let run = RunOptions {
+                bin_dir: opts.bin_dir.clone(),
+                look_delay: scn.look_delay,
+                land_delay: scn.land_delay,
+                wall_limit: Duration::from_secs(file.wall_limit_s),
+                stall: Duration::from_secs(3),
+                transport: messages::Transport::Iceoryx2,
+                trace_cycles: false,
+            };
+            let work = std::env::temp_dir().join(format!(
+                "robots-batch-{}-{}",
+                std::process::id(),
+                job.key
+            ));
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
+            let r = rt.block_on(run_multiprocess(&scn, &run, &work));
+            let _ = std::fs::remove_dir_all(&work);
+            r?.report
+        }
+    };
+    Ok(BatchRow::new(job, &report))
+}
+
+/// Runs every job of `sweep` whose row is not in `opts.out` yet, appending rows as they finish.
+pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, BatchError> {
+    let out = &opts.out;
+    let write_err = |source| BatchError::Write {
+        path: out.clone(),
+        source,
+    };
+    let (done, torn) = if out.exists() {
+        read_rows(out)?
+    } else {
+        (Vec::new(), None)
+    };
+    if let Some(at) = torn {
+        // A row cut short by a crash: drop it (it will be run again).
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(out)
+            .map_err(write_err)?;
+        f.set_len(at).map_err(write_err)?;
+    }
+    let done_keys: HashSet<String> = done.iter().map(|r| r.key.clone()).collect();
+    let fresh = done.is_empty() && torn.is_none_or(|t| t == 0);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(out)
+        .map_err(write_err)?;
+    let mut writer = csv::WriterBuilder::new()
+        .has_headers(fresh)
+        .from_writer(file);
+    let todo: Vec<&Job> = sweep
+        .jobs
+        .iter()
+        .filter(|j| !done_keys.contains(&j.key))
+        .collect();
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(todo.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} runs, eta {eta} {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let mut outcome = BatchOutcome {
+        written: 0,
+        resumed: done_keys.len(),
+        total: sweep.jobs.len(),
+        stopped: false,
+        failures: Vec::new(),
+    };
+    let mut record = |result: (String, anyhow::Result<BatchRow>),
+                      outcome: &mut BatchOutcome|
+     -> Result<(), BatchError> {
+        match result {
+            (_, Ok(row)) => {
+                // One row at a time, flushed: a crash loses at most the row being written.
+                writer
+                    .serialize(&row)
+                    .map_err(|e| write_err(std::io::Error::other(e)))?;
+                writer.flush().map_err(write_err)?;
+                bar.set_message(format!("last: {} {}", row.key, row.outcome));
+                outcome.written += 1;
+            }
+            (key, Err(e)) => {
+                tracing::warn!(key, "run failed: {e:#}");
+                outcome.failures.push(format!("{key}: {e:#}"));
+            }
+        }
+        bar.inc(1);
+        Ok(())
+    };
+    // In-process runs on every core: workers take jobs from a shared queue.
+    let in_process: Vec<&Job> = todo
+        .iter()
+        .copied()
+        .filter(|j| j.runtime == Runtime::InProcess)
+        .collect();
+    let queue = Mutex::new(in_process.into_iter());
+    let (tx, rx) = mpsc::channel::<(String, anyhow::Result<BatchRow>)>();
+    let mut result = Ok(());
+    std::thread::scope(|scope| {
+        for _ in 0..opts.jobs.max(1) {
+            let tx = tx.clone();
+            let queue = &queue;
+            scope.spawn(move || loop {
+                if opts.stop.load(Ordering::Relaxed) {
+                    return;
+                }
+                let next = queue.lock().ok().and_then(|mut q| q.next());
+                let Some(job) = next else { return };
+                let r = run_job(job, &sweep.file, opts);
+                if tx.send((job.key.clone(), r)).is_err() {
+                    return;
+                }
+            });
+        }
+        drop(tx);
+        for r in rx {
+            if result.is_ok() {
+                result = record(r, &mut outcome);
+            }
+        }
+    });
+    result?;
+    // Multi-process runs one at a time: each already uses every core.
+    for job in todo.iter().filter(|j| j.runtime == Runtime::MultiProcess) {
+        if opts.stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let r = run_job(job, &sweep.file, opts);
+        // An interrupted run is not a result: leave it for the resumed sweep. (The run's own
+        // supervisor takes SIGINT while it runs, and says so.)
+        let interrupted = r
+            .as_ref()
+            .is_err_and(|e| format!("{e:#}").contains("interrupted (SIGINT or SIGTERM)"));
+        if interrupted || opts.stop.load(Ordering::Relaxed) {
+            opts.stop.store(true, Ordering::Relaxed);
+            break;
+        }
+        record((job.key.clone(), r), &mut outcome)?;
+    }
+    bar.finish_and_clear();
+    outcome.stopped = outcome.resumed + outcome.written + outcome.failures.len() < outcome.total;
+    Ok(outcome)
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Summary of one parameter point over its replicates.
+#[derive(Clone, Debug, Serialize)]
+pub struct PointSummary {
+    pub point: Point,
+    pub runs: usize,
+    pub success_rate: f64,
+    pub runs_with_collisions: usize,
+    pub collisions: u64,
+    pub moves_median: f64,
+    pub moves_p90: f64,
+    pub moves_over_bound_median: f64,
+    pub epochs_median: f64,
+    pub wall_ms_median: f64,
+}
+
+pub fn summarize(rows: &[BatchRow]) -> Vec<PointSummary> {
+    let mut by_point: BTreeMap<Point, Vec<&BatchRow>> = BTreeMap::new();
+    for r in rows {
+        by_point.entry(r.point()).or_default().push(r);
+    }
+    by_point
+        .into_iter()
+        .map(|(point, rs)| {
+            let col = |f: &dyn Fn(&BatchRow) -> f64| rs.iter().map(|r| f(r)).collect::<Vec<f64>>();
+            PointSummary {
+                runs: rs.len(),
+                success_rate: rs.iter().filter(|r| r.success).count() as f64 / rs.len() as f64,
+                runs_with_collisions: rs.iter().filter(|r| r.collisions > 0).count(),
+                collisions: rs.iter().map(|r| r.collisions).sum(),
+                moves_median: percentile(&mut col(&|r| r.moves as f64), 0.5),
+                moves_p90: percentile(&mut col(&|r| r.moves as f64), 0.9),
+                moves_over_bound_median: percentile(&mut col(&|r| r.moves_over_bound), 0.5),
+                epochs_median: percentile(&mut col(&|r| r.epochs as f64), 0.5),
+                wall_ms_median: percentile(&mut col(&|r| r.wall_ms), 0.5),
+                point,
+            }
+        })
+        .collect()
+}
+
+pub fn summary_table(s: &[PointSummary]) -> String {
+    let mut out = format!(
+        "{:>6} {:>4} {:>6} {:<18} {:<13} {:>5} {:>8} {:>10} {:>9} {:>9} {:>10} {:>8} {:>9}\n",
+        "robots",
+        "apf",
+        "spread",
+        "policy",
+        "runtime",
+        "runs",
+        "success",
+        "collided",
+        "moves p50",
+        "moves p90",
+        "moves/LB",
+        "epochs",
+        "wall ms"
+    );
+    for p in s {
+        out.push_str(&format!(
+            "{:>6} {:>4} {:>6} {:<18} {:<13} {:>5} {:>7.0}% {:>10} {:>9.0} {:>9.0} {:>10.2} {:>8.0} {:>9.1}\n",
+            p.point.robots,
+            p.point.apf,
+            p.point.spread,
+            p.point.policy,
+            p.point.runtime,
+            p.runs,
+            p.success_rate * 100.0,
+            p.runs_with_collisions,
+            p.moves_median,
+            p.moves_p90,
+            p.moves_over_bound_median,
+            p.epochs_median,
+            p.wall_ms_median
+        ));
+    }
+    out
+}
+
+/// Rows of `path` as written so far, for `summarize` after a run.
+pub fn rows_of(path: &Path) -> Result<Vec<BatchRow>, BatchError> {
+    Ok(read_rows(path)?.0)
+}
+
+/// Writes `bytes` to `path` atomically (temporary file, then rename).
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), BatchError> {
+    let tmp = path.with_extension("partial");
+    let mut f = std::fs::File::create(&tmp).map_err(|source| BatchError::Write {
+        path: tmp.clone(),
+        source,
+    })?;
+    f.write_all(bytes)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|source| BatchError::Write {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sweep(text: &str) -> Result<Sweep, BatchError> {
+        let file: SweepFile = toml::from_str(text).map_err(|e| BatchError::Parse {
+            path: "t.toml".into(),
+            message: e.to_string(),
+        })?;
+        Sweep::new(file, Path::new("t.toml"))
+    }
+
+    #[test]
+    fn a_sweep_is_the_product_of_its_axes_with_distinct_replicate_seeds() {
+        let s =
+            sweep("replicates = 3\nrobots = [8, 10]\napf = [2]\npolicy = [\"async\", \"ssync\"]\n")
+                .unwrap();
+        assert_eq!(s.jobs.len(), 2 * 2 * 3);
+        let keys: HashSet<&str> = s.jobs.iter().map(|j| j.key.as_str()).collect();
+        assert_eq!(keys.len(), s.jobs.len());
+        // Replicates of a start differ; policies share the starts.
+        let seeds = |policy: &str| -> Vec<u64> {
+            s.jobs
+                .iter()
+                .filter(|j| j.point.robots == 8 && j.point.policy == policy)
+                .map(|j| j.seed)
+                .collect()
+        };
+        let a = seeds("async");
+        assert_eq!(a.len(), 3);
+        assert!(a[0] != a[1] && a[1] != a[2] && a[0] != a[2]);
+        assert_eq!(a, seeds("ssync"));
+    }
+
+    #[test]
+    fn bad_sweeps_name_the_field() {
+        let e = sweep("replicates = 0\nrobots = [8]\napf = [2]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("`replicates`"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [4]\napf = [2]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("robots = 4, apf = 2"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [8]\napf = [2]\ncolour = 1\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("colour"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [8]\napf = [2]\npolicy = [\"fair\"]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("fair"), "{e}");
+    }
+}
