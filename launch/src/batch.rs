@@ -386,6 +386,8 @@ fn run_job(job: &Job, file: &SweepFile, opts: &BatchOptions) -> anyhow::Result<B
                 stall: Duration::from_secs(3),
                 transport: messages::Transport::Iceoryx2,
                 trace_cycles: false,
+                watch: false,
+                progress: false,
             };
             let work = std::env::temp_dir().join(format!(
                 "robots-batch-{}-{}",

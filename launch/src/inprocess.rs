@@ -53,9 +53,27 @@ fn policy_name(s: &Scenario) -> String {
         .unwrap_or_default()
 }
 
+/// Where an in-process run stands, for live views and progress lines.
+pub struct SimProgress<'a> {
+    pub world: &'a World,
+    pub activations: u64,
+    pub epochs: u64,
+    /// The stage of the last move applied.
+    pub stage: Option<Stage>,
+}
+
 /// Runs a validated scenario to its end: success, collision, stuck (quiescent but not done) or
 /// timeout (activation budget spent). Never hangs: every loop iteration spends budget.
 pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, PatternError> {
+    run_in_process_observed(scn, opts, &mut |_| {})
+}
+
+/// `run_in_process`, calling `observe` after every change of configuration.
+pub fn run_in_process_observed(
+    scn: &Scenario,
+    opts: &SimOptions,
+    observe: &mut dyn FnMut(&SimProgress),
+) -> Result<SimResult, PatternError> {
     let started = Instant::now();
     let plan = PatternPlan::new(&scn.pattern)?;
     let robogram = TwoTeams::new(plan);
@@ -181,6 +199,7 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
         }
         let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(lands.len());
         let mut cycles = Vec::with_capacity(lands.len());
+        let mut last_stage = None;
         for robot in lands {
             let r = robot as usize;
             if let Some(p) = pending[r].take() {
@@ -191,6 +210,7 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
                     *moves_by_stage
                         .entry(p.stage.name().to_string())
                         .or_default() += 1;
+                    last_stage = Some(p.stage);
                 }
                 batch.push((robot, p.mv));
                 cycles.push(p.cycle);
@@ -210,6 +230,14 @@ pub fn run_in_process(scn: &Scenario, opts: &SimOptions) -> Result<SimResult, Pa
         if changed && opts.check_unique_mover {
             let snap = world.occupied();
             check(&world, &snap, &mut checker, &mut max_enabled);
+        }
+        if changed {
+            observe(&SimProgress {
+                world: &world,
+                activations,
+                epochs: epochs.count(),
+                stage: last_stage,
+            });
         }
     };
     let outcome = if world.collisions() > 0 {

@@ -16,6 +16,7 @@ pub mod report;
 pub mod runlog;
 pub mod runtime_bench;
 pub mod scenario;
+pub mod watch;
 
 pub use inprocess::{run_in_process, SimOptions, SimResult};
 pub use report::{Outcome, Report};

@@ -7,7 +7,7 @@ use launch::generate::{generate, GenSpec, StartShape};
 use launch::inprocess::replay;
 use launch::multiprocess::{run_multiprocess, RunOptions};
 use launch::runlog::{read_run_log, write_run_log};
-use launch::{run_in_process, Scenario, SimOptions};
+use launch::{Scenario, SimOptions};
 use scheduler::Policy;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -46,6 +46,12 @@ enum Command {
         /// Write the run log (scenario + schedule) to this file.
         #[arg(long)]
         log: Option<PathBuf>,
+        /// Draw the grid live in the terminal while the run goes (slowed to be watched).
+        #[arg(long)]
+        watch: bool,
+        /// With --watch: milliseconds to show each change.
+        #[arg(long, default_value_t = 40)]
+        watch_delay_ms: u64,
     },
     /// Run a scenario as separate processes (world-server, scheduler, one robot-agent per
     /// robot) over iceoryx2. Without a scenario: a built-in 12-robot ASYNC experiment.
@@ -75,6 +81,9 @@ enum Command {
         /// Print per-stage cycle latency percentiles (the JSON report carries them too).
         #[arg(long)]
         latency: bool,
+        /// Draw the grid live in the terminal while the run goes.
+        #[arg(long)]
+        watch: bool,
     },
     /// Write a random valid scenario to standard output.
     Gen {
@@ -211,13 +220,57 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             json,
             check_unique_mover,
             log,
+            watch,
+            watch_delay_ms,
         } => {
+            use std::io::IsTerminal;
             let scn = input(Scenario::from_path(&scenario).map_err(anyhow::Error::from))?;
             let opts = SimOptions {
                 check_unique_mover,
                 record_log: log.is_some(),
             };
-            let result = input(run_in_process(&scn, &opts).map_err(anyhow::Error::from))?;
+            let mut view = watch.then(|| launch::watch::TerminalView::new(60));
+            let bar = if !watch && std::io::stderr().is_terminal() {
+                let b = indicatif::ProgressBar::new_spinner();
+                b.enable_steady_tick(Duration::from_millis(200));
+                b
+            } else {
+                indicatif::ProgressBar::hidden()
+            };
+            let title = format!(
+                "{}: {} robots, in-process",
+                scenario.display(),
+                scn.robots()
+            );
+            let mut changes = 0u64;
+            let result = launch::inprocess::run_in_process_observed(&scn, &opts, &mut |p| {
+                changes += 1;
+                if let Some(v) = view.as_mut() {
+                    v.draw(
+                        &launch::watch::ViewState {
+                            positions: p.world.positions(),
+                            teams: p.world.teams(),
+                            moves: p.world.moves(),
+                            activations: p.activations,
+                            epochs: p.epochs,
+                            stage: p.stage.map(|s| s.name()),
+                            collisions: Some(p.world.collisions()),
+                            title: &title,
+                        },
+                        true,
+                    );
+                    std::thread::sleep(Duration::from_millis(watch_delay_ms));
+                } else if changes % 64 == 0 {
+                    bar.set_message(format!(
+                        "{} moves, {} activations, {} epochs",
+                        p.world.moves(),
+                        p.activations,
+                        p.epochs
+                    ));
+                }
+            });
+            bar.finish_and_clear();
+            let result = input(result.map_err(anyhow::Error::from))?;
             if let (Some(path), Some(run_log)) = (&log, &result.log) {
                 input(write_run_log(path, run_log).map_err(anyhow::Error::from))?;
             }
@@ -234,7 +287,9 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             transport,
             trace,
             latency,
+            watch,
         } => {
+            use std::io::IsTerminal;
             let mut scn = match scenario {
                 Some(path) => input(Scenario::from_path(&path).map_err(anyhow::Error::from))?,
                 None => input(generate(&GenSpec::new(12, 4, 42)).map_err(anyhow::Error::from))?,
@@ -260,6 +315,8 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 stall: Duration::from_millis(stall_ms),
                 transport,
                 trace_cycles: trace.is_some() || latency,
+                watch,
+                progress: std::io::stderr().is_terminal(),
             };
             let work = std::env::temp_dir().join(format!("robots-run-{}", std::process::id()));
             let rt = input(

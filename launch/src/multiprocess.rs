@@ -34,6 +34,10 @@ pub struct RunOptions {
     pub transport: Transport,
     /// Record a `CycleRecord` for every cycle (for `--trace` and `--latency`).
     pub trace_cycles: bool,
+    /// Draw the grid live in the terminal (standard error).
+    pub watch: bool,
+    /// Show a progress line on standard error (only when it is a terminal).
+    pub progress: bool,
 }
 
 /// Per-role process figures.
@@ -134,6 +138,9 @@ struct Injector<'a> {
     scheduler_restarts: u64,
     /// The world-server is down between a crash and its restart.
     world_down: bool,
+    /// Followed from the notes, for the live view and the progress line.
+    activations: u64,
+    epochs: world_server::Epochs,
 }
 
 impl<'a> Injector<'a> {
@@ -144,6 +151,8 @@ impl<'a> Injector<'a> {
     ) -> Injector<'a> {
         let n = positions.len();
         Injector {
+            activations: 0,
+            epochs: world_server::Epochs::new(n),
             finished: false,
             scratch: Vec::new(),
             scheduler_restarts: 0,
@@ -190,6 +199,12 @@ impl<'a> Injector<'a> {
             self.connected_at = Some(Instant::now());
         }
         while let Some(note) = self.ports.next_note()? {
+            if matches!(note.kind, messages::NOTE_APPLIED | messages::NOTE_DROPPED) {
+                self.epochs.completed(note.slot as usize);
+            }
+            if note.kind == messages::NOTE_RECEIVED {
+                self.activations += 1;
+            }
             match note.kind {
                 messages::NOTE_ALL_CONNECTED => self.connected_at = Some(Instant::now()),
                 messages::NOTE_FINISHED => self.finished = true,
@@ -861,7 +876,7 @@ async fn supervise(
     let mut tick = tokio::time::interval(Duration::from_millis(500));
     // The injector also watches for agents that die on their own: they are reported and
     // treated as crash-stopped, so the run ends as stuck instead of waiting for them.
-    let follow_notes = !scn.faults.is_empty();
+    let follow_notes = !scn.faults.is_empty() || opts.watch || opts.progress;
     let links: Box<dyn InjectorLink + '_> = match &bus {
         Some(bus) => Box::new(IceoryxInjector {
             ports: bus.injector_ports(follow_notes)?,
@@ -875,6 +890,15 @@ async fn supervise(
         scn.positions.clone(),
     );
     let fault_period = if scn.faults.is_empty() { 10 } else { 1 };
+    let mut view = opts.watch.then(|| crate::watch::TerminalView::new(10));
+    let title = format!("{n} robots, multi-process over {}", opts.transport.name());
+    let bar = if opts.progress && !opts.watch {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.enable_steady_tick(Duration::from_millis(200));
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
     let mut fault_tick = tokio::time::interval(Duration::from_millis(fault_period));
     let world_status = loop {
         let mut inject = false;
@@ -898,8 +922,30 @@ async fn supervise(
                     spawn_world: &spawn_world,
                 })
                 .await?;
+            if let Some(v) = view.as_mut() {
+                v.draw(
+                    &crate::watch::ViewState {
+                        positions: &injector.positions,
+                        teams: &scn.teams,
+                        moves: injector.moves,
+                        activations: injector.activations,
+                        epochs: injector.epochs.count(),
+                        stage: None,
+                        collisions: None,
+                        title: &title,
+                    },
+                    false,
+                );
+            }
+            bar.set_message(format!(
+                "{} moves, {} activations, {} epochs",
+                injector.moves,
+                injector.activations,
+                injector.epochs.count()
+            ));
         }
     };
+    bar.finish_and_clear();
     let fault_records = std::mem::take(&mut injector.records);
     sampler.sample(&figures.agent_pids, id);
     figures.agent_rss_kib_median = median_u64(sampler.rss.clone());

@@ -134,6 +134,8 @@ async fn runtime_point(
             stall: Duration::from_secs(5),
             transport,
             trace_cycles,
+            watch: false,
+            progress: false,
         };
         let r = run_multiprocess(&scn, &run, &opts.work)
             .await
