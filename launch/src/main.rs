@@ -260,7 +260,7 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                         true,
                     );
                     std::thread::sleep(Duration::from_millis(watch_delay_ms));
-                } else if changes % 64 == 0 {
+                } else if changes & 63 == 0 {
                     bar.set_message(format!(
                         "{} moves, {} activations, {} epochs",
                         p.world.moves(),
