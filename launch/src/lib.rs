@@ -11,6 +11,7 @@ pub mod generate;
 pub mod inprocess;
 pub mod latency;
 pub mod multiprocess;
+pub mod plot;
 pub mod render;
 pub mod report;
 pub mod runlog;

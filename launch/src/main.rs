@@ -161,6 +161,16 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Plots as SVG: moves and epochs against N and the success rate per policy from batch
+    /// results; with --trace, the latency CDF per stage of a traced run.
+    Plot {
+        results: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// A Chrome trace from `launch run --trace`.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+    },
     /// Re-execute a run log in-process and confirm it reaches the same configurations.
     Replay {
         run_log: PathBuf,
@@ -605,6 +615,25 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             }
             Ok(exit_for(outcome.failures.is_empty()))
         }
+        Command::Plot {
+            results,
+            out,
+            trace,
+        } => match launch::plot::plot(&results, trace.as_deref(), &out) {
+            Ok(files) => {
+                for f in files {
+                    println!("wrote {}", f.display());
+                }
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(
+                e @ (launch::plot::PlotError::Input { .. } | launch::plot::PlotError::Results(_)),
+            ) => Err(InputError(e.into())),
+            Err(e) => {
+                eprintln!("error: {e}");
+                Ok(ExitCode::from(1))
+            }
+        },
         Command::Replay { run_log, json } => {
             let log = input(read_run_log(&run_log).map_err(anyhow::Error::from))?;
             match replay(&log) {

@@ -136,3 +136,63 @@ fn svg_frame_is_well_formed_and_bad_frames_are_refused() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a run log"));
 }
+
+#[test]
+fn plots_from_batch_results_and_a_trace_are_valid_svg() {
+    let sweep = TempFile::with(
+        "pictures-sweep.toml",
+        b"replicates = 2\nrobots = [8, 10]\napf = [2]\npolicy = [\"async\", \"ssync\"]\n",
+    );
+    let results = TempFile::empty("pictures-results.csv");
+    let o = Command::new(bin_dir().join("launch"))
+        .arg("batch")
+        .arg(&sweep.0)
+        .arg("--out")
+        .arg(&results.0)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scn = scenario(8, 2, 5);
+    let trace = TempFile::empty("pictures-trace.json");
+    run_with(&scn.0, &["--trace".into(), trace.0.clone().into()]);
+    let dir = TempFile::empty("pictures-plots");
+    let o = Command::new(bin_dir().join("launch"))
+        .arg("plot")
+        .arg(&results.0)
+        .arg("--out")
+        .arg(&dir.0)
+        .arg("--trace")
+        .arg(&trace.0)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in [
+        "moves_vs_n.svg",
+        "epochs_vs_n.svg",
+        "success_rate.svg",
+        "latency_cdf.svg",
+    ] {
+        let text = std::fs::read_to_string(dir.0.join(name)).unwrap();
+        let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(doc.root_element().tag_name().name(), "svg", "{name}");
+        assert!(
+            doc.descendants().filter(|n| n.is_element()).count() > 20,
+            "{name} draws something"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir.0);
+    // Results that are not batch results: a clear input error.
+    let o = Command::new(bin_dir().join("launch"))
+        .arg("plot")
+        .arg(&scn.0)
+        .arg("--out")
+        .arg(&dir.0)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
