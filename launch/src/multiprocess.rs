@@ -599,20 +599,6 @@ fn spawn(cmd: &mut Command, role: &str) -> anyhow::Result<Child> {
         .with_context(|| format!("starting the {role} process"))
 }
 
-fn proc_cpu_ms(pid: u32) -> f64 {
-    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-        return 0.0;
-    };
-    let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else {
-        return 0.0;
-    };
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    // SAFETY: sysconf has no preconditions.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
-    (ticks(11) + ticks(12)) * 1000.0 / hz.max(1.0)
-}
-
 fn proc_mem_kib(pid: u32) -> (u64, u64) {
     let Ok(s) = std::fs::read_to_string(format!("/proc/{pid}/smaps_rollup")) else {
         return (0, 0);
@@ -638,9 +624,14 @@ struct AgentSampler {
     rss: Vec<u64>,
     pss: Vec<u64>,
     fds: Vec<u64>,
-    cpu_ms: Vec<f64>,
     shared_kib: u64,
+    /// Which agents the next sample reads (a few per tick, in turn).
+    cursor: usize,
 }
+
+/// Agents read per sample: reading /proc for all of 256 agents every half second took a fifth
+/// of this machine's CPU (perf), so a rotating few are read and the medians come from them.
+const AGENTS_PER_SAMPLE: usize = 8;
 
 impl AgentSampler {
     fn new(n: usize) -> AgentSampler {
@@ -648,26 +639,40 @@ impl AgentSampler {
             rss: vec![0; n],
             pss: vec![0; n],
             fds: vec![0; n],
-            cpu_ms: vec![0.0; n],
             shared_kib: 0,
+            cursor: 0,
         }
     }
 
     fn sample(&mut self, pids: &[u32], run_id: &str) {
         self.shared_kib = self.shared_kib.max(domain_bytes(run_id) / 1024);
-        for (i, &pid) in pids.iter().enumerate() {
-            let (r, p) = proc_mem_kib(pid);
+        let n = pids.len();
+        let k = n.min(AGENTS_PER_SAMPLE);
+        for j in 0..k {
+            let i = (self.cursor + j * n / k.max(1)) % n.max(1);
+            let (r, p) = proc_mem_kib(pids[i]);
             if r > 0 {
                 self.rss[i] = r;
                 self.pss[i] = p;
-                self.fds[i] = proc_fds(pid);
+                self.fds[i] = proc_fds(pids[i]);
             }
-            self.cpu_ms[i] = self.cpu_ms[i].max(proc_cpu_ms(pid));
         }
+        self.cursor += 1;
     }
 }
 
-fn median_u64(mut v: Vec<u64>) -> u64 {
+/// CPU milliseconds of every child process this launcher has waited for so far.
+fn children_cpu_ms() -> f64 {
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: `ru` is a valid rusage to write into.
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) };
+    let t = |tv: libc::timeval| tv.tv_sec as f64 * 1e3 + tv.tv_usec as f64 / 1e3;
+    t(ru.ru_utime) + t(ru.ru_stime)
+}
+
+/// The median of the values sampled (0 = never sampled).
+fn median_u64(v: Vec<u64>) -> u64 {
+    let mut v: Vec<u64> = v.into_iter().filter(|&x| x > 0).collect();
     v.sort_unstable();
     v.get(v.len() / 2).copied().unwrap_or(0)
 }
@@ -730,6 +735,7 @@ async fn supervise(
     start_ns: u64,
 ) -> anyhow::Result<MultiResult> {
     let n = scn.robots();
+    let children_before_ms = children_cpu_ms();
     std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
     let domain = Domain::for_run(id);
     // Under iceoryx2 the launcher creates every service with limits sized for N and holds them
@@ -951,7 +957,7 @@ async fn supervise(
     figures.agent_rss_kib_median = median_u64(sampler.rss.clone());
     figures.agent_pss_kib_median = median_u64(sampler.pss.clone());
     figures.agent_fds_median = median_u64(sampler.fds.clone());
-    figures.cpu_ms_agents_total = sampler.cpu_ms.iter().sum();
+
     figures.shared_memory_kib = sampler.shared_kib;
 
     if world_status.is_some() {
@@ -973,6 +979,8 @@ async fn supervise(
             let _ = p.wait().await;
         }
     }
+    // Every process of the run has been waited for: their CPU is in our children's rusage.
+    let children_ms = children_cpu_ms() - children_before_ms;
     drop(injector);
     drop(services);
     drop(bus);
@@ -1008,6 +1016,9 @@ async fn supervise(
         cpu_ms: 0.0,
     });
     figures.cpu_ms_world_server = summary.cpu_ms;
+    // The agents' CPU: all the run's children less the world-server and the scheduler (their
+    // own accounts; processes restarted by faults count with the agents).
+    figures.cpu_ms_agents_total = (children_ms - summary.cpu_ms - sched_summary.cpu_ms).max(0.0);
     figures.cpu_ms_scheduler = sched_summary.cpu_ms;
     figures.all_connected_ms = summary.all_connected_ns.saturating_sub(start_ns) as f64 / 1e6;
     figures.scheduling_ms =

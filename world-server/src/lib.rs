@@ -50,6 +50,9 @@ pub struct World {
     max_multiplicity_points: usize,
     multiplicity_points: usize,
     gathering: Option<Point>,
+    /// `fingerprint()` of the current positions, kept up to date on every change (the
+    /// world-server reports it for every landing, most of which change nothing).
+    fingerprint: u64,
 }
 
 impl World {
@@ -65,7 +68,9 @@ impl World {
             max_multiplicity_points: 0,
             multiplicity_points: 0,
             gathering: None,
+            fingerprint: 0,
         };
+        w.fingerprint = w.compute_fingerprint();
         let slots: Vec<usize> = (0..w.positions.len()).collect();
         for s in &slots {
             w.enter(w.positions[*s], w.teams[*s]);
@@ -178,16 +183,23 @@ impl World {
     /// Returns whether any robot moved.
     pub fn apply(&mut self, batch: &[(Slot, Move)]) -> Result<bool, MoveError> {
         let n = self.positions.len();
-        let mut seen = vec![false; n];
-        for &(s, _) in batch {
-            let i = s as usize;
-            if i >= n {
-                return Err(MoveError::UnknownSlot(s));
+        if let Some(&(s, _)) = batch.iter().find(|(s, _)| *s as usize >= n) {
+            return Err(MoveError::UnknownSlot(s));
+        }
+        // A batch is one robot under ASYNC: check repeats without an O(N) table then.
+        if batch.len() <= 16 {
+            for (k, &(s, _)) in batch.iter().enumerate() {
+                if batch[..k].iter().any(|&(t, _)| t == s) {
+                    return Err(MoveError::TwiceInBatch(s));
+                }
             }
-            if seen[i] {
-                return Err(MoveError::TwiceInBatch(s));
+        } else {
+            let mut seen = vec![false; n];
+            for &(s, _) in batch {
+                if std::mem::replace(&mut seen[s as usize], true) {
+                    return Err(MoveError::TwiceInBatch(s));
+                }
             }
-            seen[i] = true;
         }
         let mut touched = Vec::new();
         for &(s, mv) in batch {
@@ -207,6 +219,7 @@ impl World {
             return Ok(false);
         }
         self.version += 1;
+        self.fingerprint = self.compute_fingerprint();
         self.note_collisions(touched);
         Ok(true)
     }
@@ -214,6 +227,10 @@ impl World {
     /// A fingerprint of every robot's position (FNV-1a over slots in order): run logs carry it so
     /// a replay can confirm it reaches the same configurations in the same order.
     pub fn fingerprint(&self) -> u64 {
+        self.fingerprint
+    }
+
+    fn compute_fingerprint(&self) -> u64 {
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         for p in &self.positions {
             for b in p.x.to_le_bytes().into_iter().chain(p.y.to_le_bytes()) {
@@ -233,6 +250,7 @@ impl World {
         self.enter(to, team);
         self.positions[i] = to;
         self.version += 1;
+        self.fingerprint = self.compute_fingerprint();
         self.note_collisions(vec![to]);
         Ok(())
     }
