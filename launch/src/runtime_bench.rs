@@ -244,7 +244,7 @@ pub fn sweep_table(r: &BenchResult) -> String {
     );
     let _ = writeln!(
         out,
-        "  {:<10} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "  {:<19} {:>9} {:>9} {:>9} {:>9} {:>9}",
         "mode", "p50", "p90", "p99", "p99.9", "max"
     );
     for (when, rows) in [("before", &r.floor), ("after", &r.floor_after)] {
@@ -252,7 +252,7 @@ pub fn sweep_table(r: &BenchResult) -> String {
             let p = &f.round_trip;
             let _ = writeln!(
                 out,
-                "  {:<17} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+                "  {:<19} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
                 format!("{} ({when})", f.mode),
                 p.p50_us,
                 p.p90_us,
