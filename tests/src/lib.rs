@@ -191,3 +191,31 @@ pub fn wait_until(mut cond: impl FnMut() -> bool, what: &str) {
 }
 
 pub use tempfile_path::TempFile;
+
+/// `launch ARGS...`, its output (whatever the exit status).
+pub fn launch<I, S>(args: I) -> std::process::Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    Command::new(bin_dir().join("launch"))
+        .args(args)
+        .output()
+        .expect("running launch")
+}
+
+/// `launch ARGS...`, asserting that it succeeded.
+pub fn launch_ok<I, S>(args: I) -> std::process::Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    let out = launch(args);
+    assert!(
+        out.status.success(),
+        "launch failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}

@@ -7,13 +7,12 @@ use std::process::{Command, Output};
 use swarm_tests::*;
 
 fn batch(sweep: &std::path::Path, out: &std::path::Path) -> Output {
-    Command::new(bin_dir().join("launch"))
-        .arg("batch")
-        .arg(sweep)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap()
+    launch([
+        std::ffi::OsStr::new("batch"),
+        sweep.as_os_str(),
+        std::ffi::OsStr::new("--out"),
+        out.as_os_str(),
+    ])
 }
 
 /// Rows by key (header dropped), each as its fields.

@@ -2,6 +2,7 @@
 //! chromium) loads without console errors and its step control advances the frame; SVG output
 //! is well-formed. Skips, saying so, only where no browser is installed.
 
+use std::ffi::OsStr;
 use std::path::PathBuf;
 use std::process::Command;
 use swarm_tests::*;
@@ -28,13 +29,12 @@ fn browser() -> Option<PathBuf> {
 fn rendered(robots: usize, apf: usize, seed: u64) -> (TempFile, TempFile, TempFile) {
     let scn = scenario(robots, apf, seed);
     let log = TempFile::empty(&format!("pictures-{seed}.log"));
-    let out = Command::new(bin_dir().join("launch"))
-        .arg("sim")
-        .arg(&scn.0)
-        .arg("--log")
-        .arg(&log.0)
-        .output()
-        .unwrap();
+    let out = launch([
+        OsStr::new("sim"),
+        scn.0.as_os_str(),
+        OsStr::new("--log"),
+        log.0.as_os_str(),
+    ]);
     assert!(
         out.status.success(),
         "{}",
@@ -42,15 +42,14 @@ fn rendered(robots: usize, apf: usize, seed: u64) -> (TempFile, TempFile, TempFi
     );
     let html = TempFile::empty(&format!("pictures-{seed}.html"));
     let svg = TempFile::empty(&format!("pictures-{seed}.svg"));
-    let out = Command::new(bin_dir().join("launch"))
-        .arg("render")
-        .arg(&log.0)
-        .arg("--out")
-        .arg(&html.0)
-        .arg("--svg")
-        .arg(&svg.0)
-        .output()
-        .unwrap();
+    let out = launch([
+        OsStr::new("render"),
+        log.0.as_os_str(),
+        OsStr::new("--out"),
+        html.0.as_os_str(),
+        OsStr::new("--svg"),
+        svg.0.as_os_str(),
+    ]);
     assert!(
         out.status.success(),
         "{}",
@@ -114,25 +113,24 @@ fn svg_frame_is_well_formed_and_bad_frames_are_refused() {
     assert_eq!(doc.root_element().tag_name().name(), "svg");
     // A frame past the end is a clear input error (exit 2), and nothing is written.
     let other = TempFile::empty("pictures-bad.svg");
-    let out = Command::new(bin_dir().join("launch"))
-        .arg("render")
-        .arg(&log.0)
-        .arg("--svg")
-        .arg(&other.0)
-        .args(["--frame", "999999"])
-        .output()
-        .unwrap();
+    let out = launch([
+        OsStr::new("render"),
+        log.0.as_os_str(),
+        OsStr::new("--svg"),
+        other.0.as_os_str(),
+        OsStr::new("--frame"),
+        OsStr::new("999999"),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--frame 999999"));
     assert!(!other.0.exists());
     // So is a file that is not a run log.
-    let out = Command::new(bin_dir().join("launch"))
-        .arg("render")
-        .arg(&svg.0)
-        .arg("--out")
-        .arg(&other.0)
-        .output()
-        .unwrap();
+    let out = launch([
+        OsStr::new("render"),
+        svg.0.as_os_str(),
+        OsStr::new("--out"),
+        other.0.as_os_str(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a run log"));
 }
@@ -144,27 +142,25 @@ fn plots_from_batch_results_and_a_trace_are_valid_svg() {
         b"replicates = 2\nrobots = [8, 10]\napf = [2]\npolicy = [\"async\", \"ssync\"]\n",
     );
     let results = TempFile::empty("pictures-results.csv");
-    let o = Command::new(bin_dir().join("launch"))
-        .arg("batch")
-        .arg(&sweep.0)
-        .arg("--out")
-        .arg(&results.0)
-        .output()
-        .unwrap();
+    let o = launch([
+        OsStr::new("batch"),
+        sweep.0.as_os_str(),
+        OsStr::new("--out"),
+        results.0.as_os_str(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let scn = scenario(8, 2, 5);
     let trace = TempFile::empty("pictures-trace.json");
     run_with(&scn.0, &["--trace".into(), trace.0.clone().into()]);
     let dir = TempFile::empty("pictures-plots");
-    let o = Command::new(bin_dir().join("launch"))
-        .arg("plot")
-        .arg(&results.0)
-        .arg("--out")
-        .arg(&dir.0)
-        .arg("--trace")
-        .arg(&trace.0)
-        .output()
-        .unwrap();
+    let o = launch([
+        OsStr::new("plot"),
+        results.0.as_os_str(),
+        OsStr::new("--out"),
+        dir.0.as_os_str(),
+        OsStr::new("--trace"),
+        trace.0.as_os_str(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for name in [
         "moves_vs_n.svg",
@@ -182,13 +178,12 @@ fn plots_from_batch_results_and_a_trace_are_valid_svg() {
     }
     let _ = std::fs::remove_dir_all(&dir.0);
     // Results that are not batch results: a clear input error.
-    let o = Command::new(bin_dir().join("launch"))
-        .arg("plot")
-        .arg(&scn.0)
-        .arg("--out")
-        .arg(&dir.0)
-        .output()
-        .unwrap();
+    let o = launch([
+        OsStr::new("plot"),
+        scn.0.as_os_str(),
+        OsStr::new("--out"),
+        dir.0.as_os_str(),
+    ]);
     assert_eq!(
         o.status.code(),
         Some(2),

@@ -106,6 +106,14 @@ fn recv_err<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> BusError + '_ {
     }
 }
 
+/// The next value waiting on a subscriber of plain values.
+fn next_value<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy>(
+    sub: &iceoryx2::port::subscriber::Subscriber<crate::transport::Svc, T, ()>,
+    what: &str,
+) -> Result<Option<T>, BusError> {
+    Ok(sub.receive().map_err(recv_err(what))?.map(|s| *s.payload()))
+}
+
 impl WorldLink for WorldPorts {
     fn wait(&mut self, timeout: Duration) -> Result<(), BusError> {
         wait(&self.inbox, timeout)?;
@@ -113,11 +121,7 @@ impl WorldLink for WorldPorts {
         Ok(())
     }
     fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError> {
-        Ok(self
-            .control
-            .receive()
-            .map_err(recv_err("receiving control"))?
-            .map(|s| *s.payload()))
+        next_value(&self.control, "receiving control")
     }
     fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError> {
         receive_move(&self.moves)
@@ -155,18 +159,10 @@ impl SchedulerLink for SchedulerPorts {
         Ok(())
     }
     fn next_note(&mut self) -> Result<Option<WorldNote>, BusError> {
-        Ok(self
-            .notes
-            .receive()
-            .map_err(recv_err("receiving notes"))?
-            .map(|s| *s.payload()))
+        next_value(&self.notes, "receiving notes")
     }
     fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError> {
-        Ok(self
-            .control
-            .receive()
-            .map_err(recv_err("receiving control"))?
-            .map(|s| *s.payload()))
+        next_value(&self.control, "receiving control")
     }
     fn activate(&mut self, slot: u32, activation: Activation) -> Result<(), BusError> {
         let r = slot as usize;
@@ -230,10 +226,7 @@ impl InjectorLink for IceoryxInjector<'_> {
     fn next_note(&mut self) -> Result<Option<WorldNote>, BusError> {
         match &self.ports.notes {
             None => Ok(None),
-            Some(n) => Ok(n
-                .receive()
-                .map_err(recv_err("receiving notes"))?
-                .map(|s| *s.payload())),
+            Some(n) => next_value(n, "receiving notes"),
         }
     }
     fn follows_notes(&self) -> bool {

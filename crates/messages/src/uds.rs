@@ -57,6 +57,13 @@ fn read_many<T: Plain>(b: &[u8], out: &mut Vec<T>) {
     );
 }
 
+/// A snapshot frame's header, its cells copied into `cells`.
+fn decode_snapshot(b: &[u8], cells: &mut Vec<Cell>) -> Option<SnapshotHeader> {
+    let h = read_one::<SnapshotHeader>(b)?;
+    read_many(&b[std::mem::size_of::<SnapshotHeader>()..], cells);
+    Some(h)
+}
+
 const TAG_IDENT: u8 = 1;
 const TAG_SNAPSHOT: u8 = 2;
 const TAG_MOVE: u8 = 3;
@@ -239,6 +246,22 @@ impl Hub {
         self.take(out);
     }
 
+    /// Keeps the writer of a new connection and forgets that of a closed one; returns the
+    /// events the role itself must look at (frames, and closings to clean up after).
+    fn admit(&mut self, e: Event) -> Option<Event> {
+        match e {
+            Event::Connected(id, w) => {
+                self.writers.insert(id, w);
+                None
+            }
+            Event::Closed(id) => {
+                self.writers.remove(&id);
+                Some(Event::Closed(id))
+            }
+            frame => Some(frame),
+        }
+    }
+
     fn take(&mut self, out: &mut Vec<Event>) {
         while let Ok(e) = self.rx.try_recv() {
             out.push(e);
@@ -278,12 +301,9 @@ impl UdsWorld {
 
     fn sort(&mut self) {
         for e in std::mem::take(&mut self.events) {
+            let Some(e) = self.hub.admit(e) else { continue };
             match e {
-                Event::Connected(id, w) => {
-                    self.hub.writers.insert(id, w);
-                }
                 Event::Closed(id) => {
-                    self.hub.writers.remove(&id);
                     self.snapshot_to.retain(|&c| c != id);
                     self.notes_to.retain(|&c| c != id);
                 }
@@ -318,7 +338,7 @@ impl UdsWorld {
                         self.lands.push_back((h, entries));
                     }
                 }
-                Event::Frame(..) => {}
+                Event::Frame(..) | Event::Connected(..) => {}
             }
         }
     }
@@ -393,12 +413,9 @@ impl UdsScheduler {
 
     fn sort(&mut self) {
         for e in std::mem::take(&mut self.events) {
+            let Some(e) = self.hub.admit(e) else { continue };
             match e {
-                Event::Connected(id, w) => {
-                    self.hub.writers.insert(id, w);
-                }
                 Event::Closed(id) => {
-                    self.hub.writers.remove(&id);
                     self.agents.retain(|_, c| *c != id);
                 }
                 Event::Frame(id, TAG_IDENT, b) => {
@@ -419,7 +436,7 @@ impl UdsScheduler {
                         self.controls.push_back(c);
                     }
                 }
-                Event::Frame(..) => {}
+                Event::Frame(..) | Event::Connected(..) => {}
             }
         }
     }
@@ -519,11 +536,10 @@ impl AgentLink for UdsAgent {
     ) -> Result<Option<SnapshotHeader>, BusError> {
         self.hub.take(&mut self.events);
         self.sort();
-        Ok(self.snapshot.take().and_then(|b| {
-            let h = read_one::<SnapshotHeader>(&b)?;
-            read_many(&b[std::mem::size_of::<SnapshotHeader>()..], cells);
-            Some(h)
-        }))
+        Ok(self
+            .snapshot
+            .take()
+            .and_then(|b| decode_snapshot(&b, cells)))
     }
     fn latest_activation(&mut self) -> Result<Option<Activation>, BusError> {
         Ok(self.activation.take())
@@ -673,11 +689,10 @@ impl InjectorLink for UdsInjector {
         cells: &mut Vec<Cell>,
     ) -> Result<Option<SnapshotHeader>, BusError> {
         self.pump();
-        Ok(self.snapshot.take().and_then(|b| {
-            let h = read_one::<SnapshotHeader>(&b)?;
-            read_many(&b[std::mem::size_of::<SnapshotHeader>()..], cells);
-            Some(h)
-        }))
+        Ok(self
+            .snapshot
+            .take()
+            .and_then(|b| decode_snapshot(&b, cells)))
     }
     fn remove_dead(&mut self) -> Result<usize, BusError> {
         Ok(0)
