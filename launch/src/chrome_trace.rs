@@ -118,6 +118,7 @@ mod tests {
             scheduler_pid: 20,
             world_pid: 10,
             decided_ns: 1000,
+            activation_due_ns: 1500,
             activation_sent_ns: 2000,
             activation_received_ns: 3000,
             compute_start_ns: 3500,
@@ -125,6 +126,7 @@ mod tests {
             move_sent_ns: 4100,
             world_received_ns: 5000,
             note_seen_ns: 6000,
+            land_due_ns: 6800,
             land_sent_ns: 7000,
             land_received_ns: 7500,
             applied_ns: 7600,
@@ -136,8 +138,8 @@ mod tests {
         let spans: Vec<&Value> = events.iter().filter(|e| e["ph"] == "X").collect();
         assert_eq!(
             spans.len(),
-            12,
-            "one cycle span and 11 stages; the incomplete one is left out"
+            14,
+            "one cycle span and 13 stages; the incomplete one is left out"
         );
         let cycle = spans.iter().find(|e| e["name"] == "cycle").unwrap();
         let sum: f64 = spans

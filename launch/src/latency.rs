@@ -199,17 +199,19 @@ mod tests {
         let t = |i: u64| base + i * step;
         CycleRecord {
             decided_ns: t(0),
-            activation_sent_ns: t(1),
-            activation_received_ns: t(2),
-            compute_start_ns: t(3),
-            compute_end_ns: t(4),
-            move_sent_ns: t(5),
-            world_received_ns: t(6),
-            note_seen_ns: t(7),
-            land_sent_ns: t(8),
-            land_received_ns: t(9),
-            applied_ns: t(10),
-            published_ns: t(11),
+            activation_due_ns: t(1),
+            activation_sent_ns: t(2),
+            activation_received_ns: t(3),
+            compute_start_ns: t(4),
+            compute_end_ns: t(5),
+            move_sent_ns: t(6),
+            world_received_ns: t(7),
+            note_seen_ns: t(8),
+            land_due_ns: t(9),
+            land_sent_ns: t(10),
+            land_received_ns: t(11),
+            applied_ns: t(12),
+            published_ns: t(13),
             snapshot_published_ns: base,
             ..Default::default()
         }
@@ -222,16 +224,16 @@ mod tests {
         let r = latency_report(&records);
         assert_eq!(r.cycles, 101);
         assert_eq!(r.complete_cycles, 100);
-        assert_eq!(r.stages.len(), 11);
+        assert_eq!(r.stages.len(), 13);
         // Each stage of record i lasts i µs: the median is about 50 µs, the max 100 µs.
-        let compute = &r.stages[3];
+        let compute = &r.stages[4];
         assert_eq!(compute.name, "compute");
         assert!((compute.p50_us - 50.0).abs() < 0.1, "{compute:?}");
         assert!((compute.max_us - 100.0).abs() < 0.1);
-        // 11 stages in the total, 9 of them the system's.
-        assert!((r.total.max_us - 1100.0).abs() < 1.0);
-        assert!((r.cycle_latency.max_us - 900.0).abs() < 1.0);
-        assert!(r.stages[0].injected && r.stages[7].injected && !r.stages[1].injected);
+        // 13 stages in the total, 11 of them the system's.
+        assert!((r.total.max_us - 1300.0).abs() < 1.0);
+        assert!((r.cycle_latency.max_us - 1100.0).abs() < 1.0);
+        assert!(r.stages[0].injected && r.stages[8].injected && !r.stages[1].injected);
         assert!(latency_table(&r).contains("land_hold *"));
     }
 }

@@ -95,7 +95,8 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
     let mut outstanding = vec![(0u64, 0u8); n];
     const RESEND_NS: u64 = 500_000_000;
     // Fault injection: the next landing of these robots is dropped / delivered twice.
-    let mut drop_next = vec![false; n];
+    // (A count: two drop faults before one landing lose that move and the next.)
+    let mut drop_next = vec![0u32; n];
     // The cycle whose move the world holds for each robot: the one a landing names.
     let mut received_seq = vec![0u64; n];
     let mut applied_seq = vec![0u64; n];
@@ -188,7 +189,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
         // 2. Fire due timers.
         let now = monotonic_ns();
         while timers.peek().is_some_and(|t| t.0 .0 <= now) {
-            let Some(Reverse((_, _, timer))) = timers.pop() else {
+            let Some(Reverse((due_ns, _, timer))) = timers.pop() else {
                 break;
             };
             match timer {
@@ -221,7 +222,8 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                         .iter()
                         .map(|&r| LandEntry {
                             slot: r,
-                            flags: if std::mem::take(&mut drop_next[r as usize]) {
+                            flags: if drop_next[r as usize] > 0 {
+                                drop_next[r as usize] -= 1;
                                 LAND_DROP
                             } else {
                                 0
@@ -233,6 +235,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     let header = LandHeader {
                         sent_ns: monotonic_ns(),
                         injected_delay_us: delay_us,
+                        due_ns,
                         scheduler_pid: pid,
                         _pad: 0,
                     };
@@ -271,7 +274,7 @@ pub fn serve(setup: &SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
                     }
                     outstanding[r].0 = 0;
                 }
-                CONTROL_DROP_NEXT => drop_next[r] = true,
+                CONTROL_DROP_NEXT => drop_next[r] += 1,
                 CONTROL_DUPLICATE_NEXT => duplicate_next[r] = true,
                 _ => {}
             }

@@ -5,8 +5,9 @@ use serde_json::Value;
 use std::collections::HashMap;
 use swarm_tests::*;
 
-const STAGES: [&str; 11] = [
+const STAGES: [&str; 13] = [
     "look_delay",
+    "activation_queue",
     "activation_transport",
     "look",
     "compute",
@@ -14,6 +15,7 @@ const STAGES: [&str; 11] = [
     "move_transport",
     "note_transport",
     "land_hold",
+    "land_queue",
     "land_transport",
     "apply",
     "publish",
@@ -119,7 +121,7 @@ fn traced_run(transport: &str) {
     }
     // The report carries the percentiles; injected delay is apart from the system's latency.
     let lat = &report["latency"];
-    assert_eq!(lat["stages"].as_array().unwrap().len(), 11);
+    assert_eq!(lat["stages"].as_array().unwrap().len(), 13);
     assert_eq!(
         lat["complete_cycles"].as_u64().unwrap(),
         cycles.len() as u64

@@ -34,6 +34,8 @@ pub struct CycleRecord {
     pub look_delay_us: u64,
     pub land_delay_us: u64,
     pub decided_ns: u64,
+    /// When the activation was due: the choice plus the drawn look delay.
+    pub activation_due_ns: u64,
     pub activation_sent_ns: u64,
     pub activation_received_ns: u64,
     pub snapshot_published_ns: u64,
@@ -42,6 +44,8 @@ pub struct CycleRecord {
     pub move_sent_ns: u64,
     pub world_received_ns: u64,
     pub note_seen_ns: u64,
+    /// When the landing was due: the adversary's choice plus the drawn land delay.
+    pub land_due_ns: u64,
     pub land_sent_ns: u64,
     pub land_received_ns: u64,
     pub applied_ns: u64,
@@ -67,70 +71,40 @@ pub struct StageDef {
     pub track: Track,
 }
 
+const fn stage(name: &'static str, injected: bool, track: Track) -> StageDef {
+    StageDef {
+        name,
+        injected,
+        track,
+    }
+}
+
 /// The stages of a cycle in order; consecutive, so their durations add up to the total.
-pub const STAGES: [StageDef; 11] = [
-    StageDef {
-        name: "look_delay",
-        injected: true,
-        track: Track::Scheduler,
-    },
-    StageDef {
-        name: "activation_transport",
-        injected: false,
-        track: Track::Agent,
-    },
-    StageDef {
-        name: "look",
-        injected: false,
-        track: Track::Agent,
-    },
-    StageDef {
-        name: "compute",
-        injected: false,
-        track: Track::Agent,
-    },
-    StageDef {
-        name: "move_send",
-        injected: false,
-        track: Track::Agent,
-    },
-    StageDef {
-        name: "move_transport",
-        injected: false,
-        track: Track::World,
-    },
-    StageDef {
-        name: "note_transport",
-        injected: false,
-        track: Track::Scheduler,
-    },
-    StageDef {
-        name: "land_hold",
-        injected: true,
-        track: Track::Scheduler,
-    },
-    StageDef {
-        name: "land_transport",
-        injected: false,
-        track: Track::World,
-    },
-    StageDef {
-        name: "apply",
-        injected: false,
-        track: Track::World,
-    },
-    StageDef {
-        name: "publish",
-        injected: false,
-        track: Track::World,
-    },
+/// `look_delay` and `land_hold` are the scheduler's choices (the drawn delays and the
+/// adversary's hold: what the experiment asked for); `activation_queue` and `land_queue` are
+/// its own lag past the due time (the system's).
+pub const STAGES: [StageDef; 13] = [
+    stage("look_delay", true, Track::Scheduler),
+    stage("activation_queue", false, Track::Scheduler),
+    stage("activation_transport", false, Track::Agent),
+    stage("look", false, Track::Agent),
+    stage("compute", false, Track::Agent),
+    stage("move_send", false, Track::Agent),
+    stage("move_transport", false, Track::World),
+    stage("note_transport", false, Track::Scheduler),
+    stage("land_hold", true, Track::Scheduler),
+    stage("land_queue", false, Track::Scheduler),
+    stage("land_transport", false, Track::World),
+    stage("apply", false, Track::World),
+    stage("publish", false, Track::World),
 ];
 
 impl CycleRecord {
-    /// The 12 stamps that bound the 11 stages, in order.
-    pub fn stamps(&self) -> [u64; 12] {
+    /// The 14 stamps that bound the 13 stages, in order.
+    pub fn stamps(&self) -> [u64; 14] {
         [
             self.decided_ns,
+            self.activation_due_ns,
             self.activation_sent_ns,
             self.activation_received_ns,
             self.compute_start_ns,
@@ -138,6 +112,7 @@ impl CycleRecord {
             self.move_sent_ns,
             self.world_received_ns,
             self.note_seen_ns,
+            self.land_due_ns,
             self.land_sent_ns,
             self.land_received_ns,
             self.applied_ns,
@@ -152,7 +127,7 @@ impl CycleRecord {
     }
 
     /// (start, end) of each stage of `STAGES`; only meaningful for a complete record.
-    pub fn spans(&self) -> [(u64, u64); 11] {
+    pub fn spans(&self) -> [(u64, u64); 13] {
         let s = self.stamps();
         std::array::from_fn(|i| (s[i], s[i + 1].max(s[i])))
     }
@@ -241,6 +216,7 @@ mod tests {
             slot: 1,
             seq: 2,
             decided_ns: 100,
+            activation_due_ns: 140,
             activation_sent_ns: 150,
             activation_received_ns: 200,
             compute_start_ns: 210,
@@ -248,6 +224,7 @@ mod tests {
             move_sent_ns: 261,
             world_received_ns: 300,
             note_seen_ns: 340,
+            land_due_ns: 390,
             land_sent_ns: 400,
             land_received_ns: 430,
             applied_ns: 440,
@@ -263,8 +240,9 @@ mod tests {
         let sum: u64 = r.spans().iter().map(|(a, b)| b - a).sum();
         assert_eq!(sum, r.total_ns());
         assert_eq!(r.total_ns(), 350);
-        // look_delay 50 and land_hold 60 are the scheduler's.
-        assert_eq!(r.latency_ns(), 350 - 50 - 60);
+        // look_delay 40 and land_hold 50 are the scheduler's choices; its lag past the due
+        // times (10 + 10) is the system's.
+        assert_eq!(r.latency_ns(), 350 - 40 - 50);
     }
 
     #[test]

@@ -224,6 +224,12 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             look_delay_us: m.look_delay_us,
             land_delay_us: land.injected_delay_us,
             decided_ns: m.activation_decided_ns,
+            // The due times, kept between their neighbours (a re-sent activation keeps the
+            // choice of the first).
+            activation_due_ns: (m.activation_decided_ns + m.look_delay_us * 1000).clamp(
+                m.activation_decided_ns,
+                m.activation_sent_ns.max(m.activation_decided_ns),
+            ),
             activation_sent_ns: m.activation_sent_ns,
             activation_received_ns: m.activation_received_ns,
             snapshot_published_ns: m.snapshot_published_ns,
@@ -232,6 +238,9 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
             move_sent_ns: m.sent_ns,
             world_received_ns: r.received_ns,
             note_seen_ns: e.note_seen_ns,
+            land_due_ns: land
+                .due_ns
+                .clamp(e.note_seen_ns, land.sent_ns.max(e.note_seen_ns)),
             land_sent_ns: land.sent_ns,
             land_received_ns,
             applied_ns: 0,

@@ -568,12 +568,29 @@ pub fn receive_move(
 /// Blocks until `listener` is notified or `timeout` passes; returns whether it was notified.
 /// A signal that interrupts the wait (SIGSTOP/SIGCONT of a paused process, say) counts as a
 /// spurious wake-up, not as an error.
+///
+/// The listener's own timed wait sleeps in whole kernel ticks here (a 50 µs timeout came back
+/// after up to 8 ms, seen in the traces as the scheduler's lag past a delay's due time), so
+/// the wait is a `ppoll` on the listener's descriptor, which has high-resolution timeouts, and
+/// the notifications are then taken without blocking.
 pub fn wait(listener: &Listener<Svc>, timeout: Duration) -> Result<bool, BusError> {
-    let mut got = false;
-    match listener.timed_wait(|_| got = true, timeout) {
-        Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(got),
-        Err(e) => Err(err("waiting on a listener")(e)),
+    // SAFETY: the descriptor belongs to `listener`, which outlives this call; it is only polled.
+    let fd = unsafe { listener.file_descriptor().native_handle() };
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs() as libc::time_t,
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+    let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+    if r < 0 && std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
+        return Err(err("waiting on a listener")(std::io::Error::last_os_error()));
     }
+    drain(listener)
 }
 
 /// Drains pending notifications without blocking.

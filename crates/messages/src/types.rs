@@ -84,6 +84,9 @@ pub struct LandHeader {
     pub sent_ns: u64,
     /// Microseconds of delay the scheduler injected before this landing.
     pub injected_delay_us: u64,
+    /// When the landing was due (the adversary's choice plus the drawn delay); from here to
+    /// `sent_ns` is the scheduler's own lag.
+    pub due_ns: u64,
     /// The scheduler process that ordered it (its track in a trace).
     pub scheduler_pid: u32,
     pub _pad: u32,
