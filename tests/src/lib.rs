@@ -59,17 +59,23 @@ pub fn scenario(robots: usize, apf: usize, seed: u64) -> TempFile {
 /// A file in the temp folder, removed on drop.
 pub mod tempfile_path {
     use std::path::PathBuf;
+    use std::sync::atomic::{AtomicU64, Ordering};
     pub struct TempFile(pub PathBuf);
+    /// Tests of one binary run in parallel: every temp file gets its own number, so that two
+    /// tests asking for the same name never share (or delete) each other's file.
+    fn unique(name: &str) -> PathBuf {
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let k = NEXT.fetch_add(1, Ordering::Relaxed);
+        std::env::temp_dir().join(format!("robots-test-{}-{k}-{name}", std::process::id()))
+    }
     impl TempFile {
         pub fn with(name: &str, bytes: &[u8]) -> TempFile {
-            let p = std::env::temp_dir().join(format!("robots-test-{}-{name}", std::process::id()));
+            let p = unique(name);
             std::fs::write(&p, bytes).expect("writing a temp file");
             TempFile(p)
         }
         pub fn empty(name: &str) -> TempFile {
-            TempFile(
-                std::env::temp_dir().join(format!("robots-test-{}-{name}", std::process::id())),
-            )
+            TempFile(unique(name))
         }
     }
     impl Drop for TempFile {

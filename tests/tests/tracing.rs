@@ -23,7 +23,7 @@ const STAGES: [&str; 13] = [
 
 fn traced_run(transport: &str) {
     let scn = scenario(10, 3, 8);
-    let trace = TempFile::empty("trace.json");
+    let trace = TempFile::empty(&format!("trace-{transport}.json"));
     let report = run_with(
         &scn.0,
         &[
