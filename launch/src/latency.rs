@@ -37,8 +37,10 @@ pub struct LatencyReport {
     pub look_age: Percentiles,
 }
 
-/// A histogram of nanoseconds (1 ns to 1 hour, 3 significant digits).
-pub struct NsHistogram(Histogram<u64>);
+/// A histogram of nanoseconds (1 ns to 1 hour, 3 significant digits). The bounds are
+/// constants `hdrhistogram` accepts; were it ever to refuse them, the histogram stays empty
+/// rather than panicking.
+pub struct NsHistogram(Option<Histogram<u64>>);
 
 impl Default for NsHistogram {
     fn default() -> NsHistogram {
@@ -48,56 +50,52 @@ impl Default for NsHistogram {
 
 impl NsHistogram {
     pub fn new() -> NsHistogram {
-        // Bounds and precision are constants that `new_with_bounds` accepts.
-        let h = Histogram::new_with_bounds(1, 3_600_000_000_000, 3)
-            .unwrap_or_else(|_| Histogram::new(3).unwrap_or_else(|_| unreachable_histogram()));
-        NsHistogram(h)
+        NsHistogram(Histogram::new_with_bounds(1, 3_600_000_000_000, 3).ok())
     }
 
     pub fn record(&mut self, ns: u64) {
-        // Clamped into the histogram's range, so recording cannot fail.
-        let _ = self.0.record(ns.clamp(1, self.0.high()));
+        if let Some(h) = &mut self.0 {
+            // Clamped into the histogram's range, so recording cannot fail.
+            let _ = h.record(ns.clamp(1, h.high()));
+        }
     }
 
     pub fn add(&mut self, other: &NsHistogram) {
-        let _ = self.0.add(&other.0);
+        if let (Some(h), Some(o)) = (&mut self.0, &other.0) {
+            let _ = h.add(o);
+        }
     }
 
     pub fn len(&self) -> u64 {
-        self.0.len()
+        self.0.as_ref().map_or(0, |h| h.len())
     }
 
     pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
+        self.len() == 0
     }
 
     pub fn percentiles(&self, name: &str, injected: bool) -> Percentiles {
-        let us = |v: u64| v as f64 / 1e3;
-        let q = |p: f64| us(self.0.value_at_quantile(p));
-        if self.0.is_empty() {
-            return Percentiles {
-                name: name.into(),
-                injected,
-                ..Default::default()
-            };
-        }
-        Percentiles {
+        let empty = Percentiles {
             name: name.into(),
             injected,
-            count: self.0.len(),
-            mean_us: self.0.mean() / 1e3,
+            ..Default::default()
+        };
+        let Some(h) = self.0.as_ref().filter(|h| !h.is_empty()) else {
+            return empty;
+        };
+        let us = |v: u64| v as f64 / 1e3;
+        let q = |p: f64| us(h.value_at_quantile(p));
+        Percentiles {
+            count: h.len(),
+            mean_us: h.mean() / 1e3,
             p50_us: q(0.5),
             p90_us: q(0.9),
             p99_us: q(0.99),
             p999_us: q(0.999),
-            max_us: us(self.0.max()),
+            max_us: us(h.max()),
+            ..empty
         }
     }
-}
-
-fn unreachable_histogram() -> Histogram<u64> {
-    // `Histogram::new(3)` only fails for a precision above 5.
-    panic!("an HDR histogram with 3 significant digits is always valid")
 }
 
 /// Histograms of every stage, the total, the system latency and the Look age.
