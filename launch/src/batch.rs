@@ -388,6 +388,7 @@ fn run_job(job: &Job, file: &SweepFile, opts: &BatchOptions) -> anyhow::Result<B
                 trace_cycles: false,
                 watch: false,
                 progress: false,
+                agent_nice: crate::multiprocess::DEFAULT_AGENT_NICE,
             };
             let work = std::env::temp_dir().join(format!(
                 "robots-batch-{}-{}",

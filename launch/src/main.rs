@@ -84,6 +84,10 @@ enum Command {
         /// Draw the grid live in the terminal while the run goes.
         #[arg(long)]
         watch: bool,
+        /// Niceness added to the agent processes, so that the world-server and the scheduler
+        /// (the serial stages) do not queue behind them on a busy machine; 0 for none.
+        #[arg(long, default_value_t = launch::multiprocess::DEFAULT_AGENT_NICE)]
+        agent_nice: i32,
     },
     /// Write a random valid scenario to standard output.
     Gen {
@@ -298,6 +302,7 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
             trace,
             latency,
             watch,
+            agent_nice,
         } => {
             use std::io::IsTerminal;
             let mut scn = match scenario {
@@ -327,6 +332,7 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 trace_cycles: trace.is_some() || latency,
                 watch,
                 progress: std::io::stderr().is_terminal(),
+                agent_nice,
             };
             let work = std::env::temp_dir().join(format!("robots-run-{}", std::process::id()));
             let rt = input(

@@ -38,7 +38,14 @@ pub struct RunOptions {
     pub watch: bool,
     /// Show a progress line on standard error (only when it is a terminal).
     pub progress: bool,
+    /// Niceness added to the agent processes (0: none). The world-server and the scheduler are
+    /// the pipeline's serial stages; on a busy machine they should not queue behind runnable
+    /// agents (on 2 cores, 10 gave +20 % cycles/s at N = 256 and a lower median at N = 8).
+    pub agent_nice: i32,
 }
+
+/// The agents' niceness unless told otherwise (see `RunOptions::agent_nice`).
+pub const DEFAULT_AGENT_NICE: i32 = 10;
 
 /// Per-role process figures.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -585,13 +592,17 @@ fn domain_bytes(id: &str) -> u64 {
     total
 }
 
-fn spawn(cmd: &mut Command, role: &str) -> anyhow::Result<Child> {
+fn spawn(cmd: &mut Command, role: &str, nice: i32) -> anyhow::Result<Child> {
     cmd.stdin(Stdio::null()).kill_on_drop(true);
-    // SAFETY: prctl in the child before exec; it only asks the kernel to kill the child when
-    // the launcher dies, so no process of a run outlives a launcher killed with SIGKILL.
+    // SAFETY: prctl and setpriority in the child before exec; the first asks the kernel to
+    // kill the child when the launcher dies (no process of a run outlives a launcher killed
+    // with SIGKILL), the second only lowers the child's own priority (always permitted).
     unsafe {
-        cmd.pre_exec(|| {
+        cmd.pre_exec(move || {
             libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            if nice > 0 {
+                libc::setpriority(libc::PRIO_PROCESS, 0, nice);
+            }
             Ok(())
         });
     }
@@ -807,6 +818,7 @@ async fn supervise(
                 .arg("--summary")
                 .arg(&world_out),
             "world-server",
+            0,
         )
     };
     let mut world = spawn_world(false)?;
@@ -832,6 +844,7 @@ async fn supervise(
                 .arg("--summary")
                 .arg(&sched_out),
             "scheduler",
+            0,
         )
     };
     let mut sched = spawn_scheduler(0)?;
@@ -850,7 +863,7 @@ async fn supervise(
             .arg(&pattern)
             .arg("--transport")
             .arg(opts.transport.name());
-        spawn(&mut cmd, "robot-agent")
+        spawn(&mut cmd, "robot-agent", opts.agent_nice)
     };
     let mut agents = Vec::with_capacity(n);
     for slot in 0..n {

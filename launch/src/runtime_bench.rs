@@ -136,6 +136,7 @@ async fn runtime_point(
             trace_cycles,
             watch: false,
             progress: false,
+            agent_nice: crate::multiprocess::DEFAULT_AGENT_NICE,
         };
         let r = run_multiprocess(&scn, &run, &opts.work)
             .await

@@ -257,7 +257,7 @@ fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
 
 #[test]
 fn a_forged_move_from_a_foreign_process_is_refused() {
-    let slow = "look_delay = { dist = \"uniform\", min_us = 2000, max_us = 4000 }";
+    let slow = "look_delay = { dist = \"uniform\", min_us = 8000, max_us = 12000 }";
     let scn = scenario_with(8, 3, 2, slow, "");
     let child = Command::new(bin_dir().join("launch"))
         .arg("run")

@@ -182,3 +182,48 @@ fn a_killed_launchers_run_dies_and_is_cleaned_by_the_next_run() {
         "the next run removed the stale domain"
     );
 }
+
+/// Niceness of a process (field 19 of /proc/PID/stat).
+fn nice_of(pid: u32) -> Option<i64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = stat.rsplit_once(')')?.1;
+    rest.split_whitespace().nth(16)?.parse().ok()
+}
+
+fn command_of(pid: u32) -> String {
+    let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    String::from_utf8_lossy(&cmd).replace('\0', " ")
+}
+
+#[test]
+fn agents_run_at_the_niceness_asked_for_and_the_servers_do_not() {
+    let scn = slow_scenario("slow-nice.toml");
+    let mut child = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(&scn.0)
+        .args(["--agent-nice", "7"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    wait_until(
+        || run_processes_of(pid).len() >= 18,
+        "all processes of the run",
+    );
+    let procs = run_processes_of(pid);
+    let niceness = |role: &str| -> Vec<i64> {
+        procs
+            .iter()
+            .filter(|p| command_of(**p).contains(role))
+            .filter_map(|p| nice_of(*p))
+            .collect()
+    };
+    let agents = niceness("robot-agent");
+    let servers: Vec<i64> = [niceness("world-server"), niceness("scheduler")].concat();
+    // SAFETY: signalling our own child process.
+    unsafe { libc::kill(pid as i32, libc::SIGINT) };
+    let _ = child.wait();
+    assert_eq!(agents.len(), 16, "{agents:?}");
+    assert!(agents.iter().all(|&n| n == 7), "{agents:?}");
+    assert_eq!(servers, [0, 0]);
+}
