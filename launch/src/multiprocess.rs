@@ -206,6 +206,12 @@ impl<'a> Injector<'a> {
             self.connected_at = Some(Instant::now());
         }
         while let Some(note) = self.ports.next_note()? {
+            // Cycles going on mean the agents are connected, even if that note was missed.
+            if self.connected_at.is_none()
+                && matches!(note.kind, messages::NOTE_RECEIVED | messages::NOTE_APPLIED)
+            {
+                self.connected_at = Some(Instant::now());
+            }
             if matches!(note.kind, messages::NOTE_APPLIED | messages::NOTE_DROPPED) {
                 self.epochs.completed(note.slot as usize);
             }
@@ -821,6 +827,16 @@ async fn supervise(
             0,
         )
     };
+    // The injector subscribes before any process starts, so that it cannot miss the world's
+    // "all connected" note (with fast start-ups it could, and then no fault ever fired).
+    let follow_notes = !scn.faults.is_empty() || opts.watch || opts.progress;
+    let links: Box<dyn InjectorLink + '_> = match &bus {
+        Some(bus) => Box::new(IceoryxInjector {
+            ports: bus.injector_ports(follow_notes)?,
+            bus,
+        }),
+        None => Box::new(UdsInjector::new(domain.root(), follow_notes)),
+    };
     let mut world = spawn_world(false)?;
     // A restarted scheduler resumes: agents are connected, and its cycle ids start above
     // every earlier one.
@@ -895,14 +911,6 @@ async fn supervise(
     let mut tick = tokio::time::interval(Duration::from_millis(500));
     // The injector also watches for agents that die on their own: they are reported and
     // treated as crash-stopped, so the run ends as stuck instead of waiting for them.
-    let follow_notes = !scn.faults.is_empty() || opts.watch || opts.progress;
-    let links: Box<dyn InjectorLink + '_> = match &bus {
-        Some(bus) => Box::new(IceoryxInjector {
-            ports: bus.injector_ports(follow_notes)?,
-            bus,
-        }),
-        None => Box::new(UdsInjector::new(domain.root(), follow_notes)),
-    };
     let mut injector = Injector::new(
         links,
         FaultPlan::new(scn.faults.clone(), scn.seed),
