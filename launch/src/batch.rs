@@ -2,6 +2,7 @@
 //! (in-process on every core, or multi-process one at a time) becomes one CSV row, appended as
 //! it finishes, so that a stopped sweep resumes without redoing rows. Summaries per point.
 
+use crate::bench::percentile;
 use crate::generate::{generate, GenSpec};
 use crate::inprocess::{run_in_process, SimOptions};
 use crate::multiprocess::{run_multiprocess, RunOptions};
@@ -10,7 +11,6 @@ use crate::Scenario;
 use scheduler::Policy;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
@@ -134,13 +134,6 @@ fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn policy_name(p: Policy) -> String {
-    serde_json::to_value(p)
-        .ok()
-        .and_then(|v| v.as_str().map(String::from))
-        .unwrap_or_default()
-}
-
 pub struct Sweep {
     pub file: SweepFile,
     pub jobs: Vec<Job>,
@@ -206,7 +199,7 @@ impl Sweep {
                                 robots,
                                 apf,
                                 spread,
-                                policy: policy_name(policy),
+                                policy: policy.name().to_string(),
                                 runtime: runtime.name().into(),
                             };
                             for replicate in 0..file.replicates {
@@ -536,14 +529,6 @@ pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, Bat
     Ok(outcome)
 }
 
-fn percentile(v: &mut [f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[((v.len() - 1) as f64 * q).round() as usize]
-}
-
 /// Summary of one parameter point over its replicates.
 #[derive(Clone, Debug, Serialize)]
 pub struct PointSummary {
@@ -625,21 +610,6 @@ pub fn summary_table(s: &[PointSummary]) -> String {
 /// Rows of `path` as written so far, for `summarize` after a run.
 pub fn rows_of(path: &Path) -> Result<Vec<BatchRow>, BatchError> {
     Ok(read_rows(path)?.0)
-}
-
-/// Writes `bytes` to `path` atomically (temporary file, then rename).
-pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), BatchError> {
-    let tmp = path.with_extension("partial");
-    let mut f = std::fs::File::create(&tmp).map_err(|source| BatchError::Write {
-        path: tmp.clone(),
-        source,
-    })?;
-    f.write_all(bytes)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|source| BatchError::Write {
-            path: path.to_path_buf(),
-            source,
-        })
 }
 
 #[cfg(test)]

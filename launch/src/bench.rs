@@ -7,7 +7,8 @@ use algorithm::{Look, LookCell, PatternPlan, Robogram, TwoTeams};
 use std::fmt::Write;
 use std::time::Instant;
 
-fn median(v: &mut [f64]) -> f64 {
+/// The median (NaN when empty); sorts `v`.
+pub(crate) fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
@@ -15,7 +16,8 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-fn percentile(v: &mut [f64], q: f64) -> f64 {
+/// The `q` quantile by nearest rank (NaN when empty); sorts `v`.
+pub(crate) fn percentile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }

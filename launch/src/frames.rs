@@ -142,10 +142,7 @@ pub fn run_frames(log: &RunLog) -> Result<RunFrames, ReplayError> {
         goal_reached,
         min,
         max,
-        scheduler: serde_json::to_value(scn.policy)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default(),
+        scheduler: scn.policy.name().to_string(),
         runtime: log.runtime.clone(),
         seed: scn.seed,
     })

@@ -46,13 +46,6 @@ struct Pending {
     seen_version: u64,
 }
 
-fn policy_name(s: &Scenario) -> String {
-    serde_json::to_value(s.policy)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_default()
-}
-
 /// Where an in-process run stands, for live views and progress lines.
 pub struct SimProgress<'a> {
     pub world: &'a World,
@@ -258,7 +251,7 @@ pub fn run_in_process_observed(
         outcome,
         reason,
         runtime: "in-process".into(),
-        scheduler: policy_name(scn),
+        scheduler: scn.policy.name().to_string(),
         seed: scn.seed,
         robots: n,
         collisions: world.collisions(),
@@ -334,6 +327,25 @@ pub struct ReplaySummary {
     pub landings: usize,
     pub configurations: u64,
     pub final_fingerprint: u64,
+}
+
+/// Whether the replayed world is where the log says event `index` left it.
+fn same_configuration(
+    index: usize,
+    world: &World,
+    version: u64,
+    fingerprint: u64,
+) -> Result<(), ReplayError> {
+    if world.version() != version || world.fingerprint() != fingerprint {
+        return Err(ReplayError::DifferentConfiguration {
+            index,
+            replayed: world.version(),
+            logged: version,
+            replayed_fp: world.fingerprint(),
+            logged_fp: fingerprint,
+        });
+    }
+    Ok(())
 }
 
 /// One change of configuration met during a replay, as pictures need it.
@@ -429,15 +441,7 @@ pub fn replay_observed(
                         message: e.to_string(),
                     })?;
                 }
-                if world.version() != *version_after || world.fingerprint() != *fingerprint {
-                    return Err(ReplayError::DifferentConfiguration {
-                        index,
-                        replayed: world.version(),
-                        logged: *version_after,
-                        replayed_fp: world.fingerprint(),
-                        logged_fp: *fingerprint,
-                    });
-                }
+                same_configuration(index, &world, *version_after, *fingerprint)?;
                 history
                     .entry(world.version())
                     .or_insert_with(|| (world.occupied(), world.positions().to_vec()));
@@ -472,15 +476,7 @@ pub fn replay_observed(
                     index,
                     message: e.to_string(),
                 })?;
-                if world.version() != *version_after || world.fingerprint() != *fingerprint {
-                    return Err(ReplayError::DifferentConfiguration {
-                        index,
-                        replayed: world.version(),
-                        logged: *version_after,
-                        replayed_fp: world.fingerprint(),
-                        logged_fp: *fingerprint,
-                    });
-                }
+                same_configuration(index, &world, *version_after, *fingerprint)?;
                 history
                     .entry(world.version())
                     .or_insert_with(|| (world.occupied(), world.positions().to_vec()));
@@ -507,6 +503,19 @@ pub fn replay_observed(
 #[cfg(test)]
 mod tests {
     use algorithm::Stage;
+
+    #[test]
+    fn policy_names_are_the_serde_names() {
+        use scheduler::Policy;
+        for p in [
+            Policy::Fsync,
+            Policy::Ssync,
+            Policy::Async,
+            Policy::AsyncAdversarial,
+        ] {
+            assert_eq!(serde_json::to_value(p).unwrap(), p.name());
+        }
+    }
 
     #[test]
     fn report_stage_names_are_the_serde_names() {

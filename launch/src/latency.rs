@@ -60,12 +60,6 @@ impl NsHistogram {
         }
     }
 
-    pub fn add(&mut self, other: &NsHistogram) {
-        if let (Some(h), Some(o)) = (&mut self.0, &other.0) {
-            let _ = h.add(o);
-        }
-    }
-
     pub fn len(&self) -> u64 {
         self.0.as_ref().map_or(0, |h| h.len())
     }

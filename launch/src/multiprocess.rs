@@ -1058,10 +1058,7 @@ async fn supervise(
         outcome,
         reason: summary.reason.clone(),
         runtime: "multi-process".into(),
-        scheduler: serde_json::to_value(scn.policy)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default(),
+        scheduler: scn.policy.name().to_string(),
         seed: scn.seed,
         robots: n,
         collisions: summary.collisions,

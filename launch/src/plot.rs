@@ -29,15 +29,6 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
 /// Series name → sorted (x, y) points.
 type Series = BTreeMap<String, Vec<(f64, f64)>>;
 
@@ -51,8 +42,11 @@ fn by_n(rows: &[BatchRow], value: &dyn Fn(&BatchRow) -> f64) -> Series {
             .push(value(r));
     }
     let mut series = Series::new();
-    for ((name, n), v) in groups {
-        series.entry(name).or_default().push((n as f64, median(v)));
+    for ((name, n), mut v) in groups {
+        series
+            .entry(name)
+            .or_default()
+            .push((n as f64, crate::bench::median(&mut v)));
     }
     series
 }

@@ -22,6 +22,16 @@ pub enum Policy {
 }
 
 impl Policy {
+    /// The name scenario files and reports use (the serde name).
+    pub fn name(self) -> &'static str {
+        match self {
+            Policy::Fsync => "fsync",
+            Policy::Ssync => "ssync",
+            Policy::Async => "async",
+            Policy::AsyncAdversarial => "async-adversarial",
+        }
+    }
+
     pub fn is_async(self) -> bool {
         matches!(self, Policy::Async | Policy::AsyncAdversarial)
     }
