@@ -139,6 +139,31 @@ pub struct Sweep {
     pub jobs: Vec<Job>,
 }
 
+/// Results files larger than this are not read back (a million rows is far less).
+pub const MAX_RESULTS_BYTES: u64 = 2 << 30;
+
+impl Sweep {
+    /// What makes two sweeps the same: every run's key and seed and the limits every run gets,
+    /// as 16 hex digits (FNV-1a). Each row carries it, so rows of another sweep are never mixed
+    /// in and a file of another sweep is never resumed.
+    pub fn identity(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bytes: &[u8]| {
+            for &b in bytes {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        for j in &self.jobs {
+            eat(j.key.as_bytes());
+            eat(&j.seed.to_le_bytes());
+        }
+        eat(&self.file.max_activations.unwrap_or(0).to_le_bytes());
+        eat(&self.file.wall_limit_s.to_le_bytes());
+        format!("{h:016x}")
+    }
+}
+
 impl Sweep {
     pub fn from_path(path: &Path) -> Result<Sweep, BatchError> {
         let text = std::fs::read_to_string(path).map_err(|source| BatchError::Read {
@@ -231,6 +256,8 @@ impl Sweep {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BatchRow {
     pub key: String,
+    /// The sweep's identity (`Sweep::identity`).
+    pub sweep: String,
     pub robots: usize,
     pub apf: usize,
     pub spread: i64,
@@ -260,9 +287,10 @@ pub struct BatchRow {
 }
 
 impl BatchRow {
-    pub fn new(job: &Job, r: &Report) -> BatchRow {
+    pub fn new(sweep: &str, job: &Job, r: &Report) -> BatchRow {
         BatchRow {
             key: job.key.clone(),
+            sweep: sweep.to_string(),
             robots: job.point.robots,
             apf: job.point.apf,
             spread: job.point.spread,
@@ -311,13 +339,69 @@ impl BatchRow {
     }
 }
 
-/// Reads a results file. A last line cut short by a crash is reported as `torn_at` (the byte
-/// offset where the complete rows end) rather than as an error.
+/// The header line every results file starts with.
+pub fn results_header() -> String {
+    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+    // Serializing one row writes the header first; keep only that line.
+    let probe = BatchRow {
+        key: String::new(),
+        sweep: String::new(),
+        robots: 0,
+        apf: 0,
+        spread: 0,
+        policy: String::new(),
+        runtime: String::new(),
+        replicate: 0,
+        seed: 0,
+        success: false,
+        outcome: String::new(),
+        reason: String::new(),
+        collisions: 0,
+        max_multiplicity_points: 0,
+        moves: 0,
+        activations: 0,
+        epochs: 0,
+        move_lower_bound: 0,
+        moves_over_bound: 0.0,
+        irregular_decisions: 0,
+        stale_landings: 0,
+        moves_by_stage: String::new(),
+        gathering_x: None,
+        gathering_y: None,
+        final_positions: String::new(),
+        wall_ms: 0.0,
+    };
+    let _ = w.serialize(&probe);
+    let bytes = w.into_inner().unwrap_or_default();
+    let text = String::from_utf8_lossy(&bytes);
+    text.lines().next().unwrap_or_default().to_string()
+}
+
+/// Reads a results file: it must be a regular file that starts with the results header. A last
+/// line cut short by a crash is reported as `torn_at` (the byte offset where the complete rows
+/// end) rather than as an error.
 pub fn read_rows(path: &Path) -> Result<(Vec<BatchRow>, Option<u64>), BatchError> {
-    let bytes = std::fs::read(path).map_err(|source| BatchError::Read {
+    let results = |message: String| BatchError::Results {
         path: path.to_path_buf(),
-        source,
+        message,
+    };
+    let bytes = crate::input::read_regular_file(path, MAX_RESULTS_BYTES).map_err(|e| match e {
+        crate::input::InputFileError::Io(source) => BatchError::Read {
+            path: path.to_path_buf(),
+            source,
+        },
+        other => results(other.to_string()),
     })?;
+    let header = results_header();
+    let first = bytes.split(|&b| b == b'\n').next().unwrap_or_default();
+    let first = first.strip_suffix(b"\r").unwrap_or(first);
+    if first != header.as_bytes() || bytes.len() <= header.len() {
+        return Err(results(
+            "this is not a results file of `launch batch` (its first line is not the results \
+             header); it is left untouched: give another --out"
+                .into(),
+        ));
+    }
     let complete = match bytes.iter().rposition(|&b| b == b'\n') {
         Some(i) => i + 1,
         None => 0,
@@ -326,12 +410,30 @@ pub fn read_rows(path: &Path) -> Result<(Vec<BatchRow>, Option<u64>), BatchError
     let mut reader = csv::Reader::from_reader(&bytes[..complete]);
     let mut rows = Vec::new();
     for (i, row) in reader.deserialize::<BatchRow>().enumerate() {
-        let row = row.map_err(|e| BatchError::Results {
-            path: path.to_path_buf(),
+        let row = row.map_err(|e| {
             // Line 1 is the header.
-            message: format!("line {}: not a batch result row: {e}", i + 2),
+            results(format!("line {}: not a batch result row: {e}", i + 2))
         })?;
         rows.push(row);
+    }
+    Ok((rows, torn))
+}
+
+/// Checks that an existing results file belongs to `sweep` before anything is appended to it.
+fn check_resumable(path: &Path, sweep: &Sweep) -> Result<(Vec<BatchRow>, Option<u64>), BatchError> {
+    let results = |message: String| BatchError::Results {
+        path: path.to_path_buf(),
+        message,
+    };
+    let (rows, torn) = read_rows(path)?;
+    let id = sweep.identity();
+    if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.sweep != id) {
+        return Err(results(format!(
+            "line {}: a row of another sweep ({}, this sweep is {id}); the file is left \
+             untouched: give another --out",
+            i + 2,
+            r.sweep
+        )));
     }
     Ok((rows, torn))
 }
@@ -366,7 +468,12 @@ fn scenario_of(job: &Job, file: &SweepFile) -> anyhow::Result<Scenario> {
     Ok(scn)
 }
 
-fn run_job(job: &Job, file: &SweepFile, opts: &BatchOptions) -> anyhow::Result<BatchRow> {
+fn run_job(
+    job: &Job,
+    sweep: &str,
+    file: &SweepFile,
+    opts: &BatchOptions,
+) -> anyhow::Result<BatchRow> {
     let scn = scenario_of(job, file)?;
     let report = match job.runtime {
         Runtime::InProcess => run_in_process(&scn, &SimOptions::default())?.report,
@@ -383,31 +490,37 @@ fn run_job(job: &Job, file: &SweepFile, opts: &BatchOptions) -> anyhow::Result<B
                 progress: false,
                 agent_nice: crate::multiprocess::DEFAULT_AGENT_NICE,
             };
-            let work = std::env::temp_dir().join(format!(
-                "robots-batch-{}-{}",
-                std::process::id(),
-                job.key
-            ));
             let rt = tokio::runtime::Builder::new_current_thread()
                 .enable_all()
                 .build()?;
-            let r = rt.block_on(run_multiprocess(&scn, &run, &work));
-            let _ = std::fs::remove_dir_all(&work);
-            r?.report
+            rt.block_on(run_multiprocess(&scn, &run))?.report
         }
     };
-    Ok(BatchRow::new(job, &report))
+    Ok(BatchRow::new(sweep, job, &report))
 }
 
 /// Runs every job of `sweep` whose row is not in `opts.out` yet, appending rows as they finish.
 pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, BatchError> {
     let out = &opts.out;
+    let identity = sweep.identity();
+    let identity = identity.as_str();
     let write_err = |source| BatchError::Write {
         path: out.clone(),
         source,
     };
-    let (done, torn) = if out.exists() {
-        read_rows(out)?
+    let existing = match std::fs::symlink_metadata(out) {
+        Ok(m) if m.is_file() && m.len() == 0 => false,
+        Ok(_) => true,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+        Err(source) => {
+            return Err(BatchError::Read {
+                path: out.clone(),
+                source,
+            })
+        }
+    };
+    let (done, torn) = if existing {
+        check_resumable(out, sweep)?
     } else {
         (Vec::new(), None)
     };
@@ -420,7 +533,7 @@ pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, Bat
         f.set_len(at).map_err(write_err)?;
     }
     let done_keys: HashSet<String> = done.iter().map(|r| r.key.clone()).collect();
-    let fresh = done.is_empty() && torn.is_none_or(|t| t == 0);
+    let fresh = !existing;
     let file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -493,7 +606,7 @@ pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, Bat
                 }
                 let next = queue.lock().ok().and_then(|mut q| q.next());
                 let Some(job) = next else { return };
-                let r = run_job(job, &sweep.file, opts);
+                let r = run_job(job, identity, &sweep.file, opts);
                 if tx.send((job.key.clone(), r)).is_err() {
                     return;
                 }
@@ -512,7 +625,7 @@ pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, Bat
         if opts.stop.load(Ordering::Relaxed) {
             break;
         }
-        let r = run_job(job, &sweep.file, opts);
+        let r = run_job(job, identity, &sweep.file, opts);
         // An interrupted run is not a result: leave it for the resumed sweep. (The run's own
         // supervisor takes SIGINT while it runs, and says so.)
         let interrupted = r

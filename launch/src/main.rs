@@ -334,15 +334,13 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 progress: std::io::stderr().is_terminal(),
                 agent_nice,
             };
-            let work = std::env::temp_dir().join(format!("robots-run-{}", std::process::id()));
             let rt = input(
                 tokio::runtime::Builder::new_current_thread()
                     .enable_all()
                     .build()
                     .context("starting the tokio runtime"),
             )?;
-            let result = rt.block_on(run_multiprocess(&scn, &opts, &work));
-            let _ = std::fs::remove_dir_all(&work);
+            let result = rt.block_on(run_multiprocess(&scn, &opts));
             let result = match result {
                 Ok(r) => r,
                 Err(e) => {
@@ -476,7 +474,6 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                 floor_rounds,
                 bin_dir: exe.parent().map(Path::to_path_buf).unwrap_or_default(),
                 launch_exe: exe,
-                work: std::env::temp_dir().join(format!("robots-bench-{}", std::process::id())),
             };
             let rt = input(
                 tokio::runtime::Builder::new_current_thread()
@@ -485,7 +482,6 @@ fn run(cli: Cli) -> Result<ExitCode, InputError> {
                     .context("starting the tokio runtime"),
             )?;
             let result = rt.block_on(launch::runtime_bench::runtime_sweep(&opts));
-            let _ = std::fs::remove_dir_all(&opts.work);
             match result {
                 Ok(r) if json => println!("{}", serde_json::to_string(&r).unwrap_or_default()),
                 Ok(r) => print!("{}", launch::runtime_bench::sweep_table(&r)),

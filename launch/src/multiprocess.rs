@@ -5,6 +5,7 @@
 use crate::faults::{FaultKind, FaultPlan, Firing};
 use crate::inprocess::RunLog;
 use crate::report::{FinalRobot, Outcome, Report};
+use crate::run_files::{clean_stale_runs, write_private_file, RunFiles};
 use crate::scenario::Scenario;
 use anyhow::{bail, Context};
 use messages::link::IceoryxInjector;
@@ -14,7 +15,7 @@ use messages::{ControlMsg, InjectorLink, Transport};
 use scheduler::process::{SchedulerSetup, SchedulerSummary};
 use scheduler::Delay;
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 use tokio::process::{Child, Command};
@@ -537,54 +538,6 @@ pub fn raise_fd_limit() {
     }
 }
 
-fn marker_path(id: &str) -> PathBuf {
-    PathBuf::from(format!("/dev/shm/robots-run-{id}.launcher"))
-}
-
-/// Removes every file of a run's domain: its root folder and its prefixed shared-memory files.
-pub fn remove_domain(id: &str) {
-    let d = Domain::for_run(id);
-    let _ = std::fs::remove_dir_all(d.root());
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&d.prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-    let _ = std::fs::remove_file(marker_path(id));
-}
-
-/// Cleans the domains of earlier runs whose launcher died (SIGKILL leaves them behind).
-pub fn clean_stale_runs() -> usize {
-    let mut cleaned = 0;
-    let Ok(dir) = std::fs::read_dir("/dev/shm") else {
-        return 0;
-    };
-    for e in dir.flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let Some(id) = name
-            .strip_prefix("robots-run-")
-            .and_then(|s| s.strip_suffix(".launcher"))
-        else {
-            continue;
-        };
-        let pid: i32 = std::fs::read_to_string(e.path())
-            .ok()
-            .and_then(|s| s.trim().parse().ok())
-            .unwrap_or(0);
-        // SAFETY: kill with signal 0 only checks for existence.
-        let alive = pid > 0 && unsafe { libc::kill(pid, 0) } == 0;
-        if !alive {
-            remove_domain(id);
-            // The dead launcher's work folder (setup and summary files) goes too.
-            let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("robots-run-{pid}")));
-            cleaned += 1;
-        }
-    }
-    cleaned
-}
-
 fn domain_bytes(id: &str) -> u64 {
     let d = Domain::for_run(id);
     let mut total = 0;
@@ -606,6 +559,8 @@ fn spawn(cmd: &mut Command, role: &str, nice: i32) -> anyhow::Result<Child> {
     unsafe {
         cmd.pre_exec(move || {
             libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            // The run's files (journal, summaries, traces) are the owner's only.
+            libc::umask(0o077);
             if nice > 0 {
                 libc::setpriority(libc::PRIO_PROCESS, 0, nice);
             }
@@ -702,12 +657,9 @@ fn pattern_arg(s: &Scenario) -> String {
         .join(";")
 }
 
-/// Runs a scenario as separate processes. `work` receives the setup and summary files.
-pub async fn run_multiprocess(
-    scn: &Scenario,
-    opts: &RunOptions,
-    work: &Path,
-) -> anyhow::Result<MultiResult> {
+/// Runs a scenario as separate processes. The run's files (setup, journal, summaries) live in
+/// a private work folder of its own, removed at the end with the run's shared memory.
+pub async fn run_multiprocess(scn: &Scenario, opts: &RunOptions) -> anyhow::Result<MultiResult> {
     for name in ["world-server", "scheduler", "robot-agent"] {
         let p = opts.bin_dir.join(name);
         if !p.is_file() {
@@ -728,33 +680,34 @@ pub async fn run_multiprocess(
     let started = Instant::now();
     let start_ns = messages::monotonic_ns();
     raise_fd_limit();
-    let cleaned = clean_stale_runs();
+    let temp = std::env::temp_dir();
+    let cleaned = clean_stale_runs(&temp);
     if cleaned > 0 {
         info!(
             cleaned,
             "removed shared memory of earlier runs whose launcher died"
         );
     }
-    let id = format!("{}x{}", std::process::id(), start_ns % 1_000_000_000);
-    std::fs::write(marker_path(&id), std::process::id().to_string())
-        .context("writing the run marker in /dev/shm")?;
-    let result = supervise(scn, opts, work, &id, started, start_ns).await;
-    remove_domain(&id);
+    let mut files = RunFiles::create(&temp)?;
+    let result = supervise(scn, opts, &mut files, started, start_ns).await;
+    files.remove();
     result
 }
 
 async fn supervise(
     scn: &Scenario,
     opts: &RunOptions,
-    work: &Path,
-    id: &str,
+    files: &mut RunFiles,
     started: Instant,
     start_ns: u64,
 ) -> anyhow::Result<MultiResult> {
     let n = scn.robots();
     let children_before_ms = children_cpu_ms();
-    std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
-    let domain = Domain::for_run(id);
+    let work = files.work.clone();
+    let work = work.as_path();
+    let id = files.id.clone();
+    let id = id.as_str();
+    let domain = files.domain().clone();
     // Under iceoryx2 the launcher creates every service with limits sized for N and holds them
     // for the run; the Unix-socket servers create their own sockets in the run's folder.
     let bus = match opts.transport {
@@ -765,8 +718,8 @@ async fn supervise(
         Some(b) => Some(b.create_services()?),
         None => None,
     };
+    files.restrict_shared_memory();
     let trace_path = work.join("cycles.bin");
-    let _ = std::fs::remove_file(&trace_path);
 
     let world_setup = WorldSetup {
         run_id: id.to_string(),
@@ -781,7 +734,6 @@ async fn supervise(
         transport: opts.transport,
         trace: opts.trace_cycles.then(|| trace_path.clone()),
     };
-    let _ = std::fs::remove_file(&world_setup.journal);
     let sched_setup = SchedulerSetup {
         run_id: id.to_string(),
         robots: n,
@@ -798,21 +750,21 @@ async fn supervise(
     let sched_json = work.join("scheduler-setup.json");
     let world_out = work.join("world-summary.json");
     let sched_out = work.join("schedule.bin");
-    let _ = std::fs::remove_file(&world_out);
-    let _ = std::fs::remove_file(&sched_out);
-    std::fs::write(&world_json, serde_json::to_vec(&world_setup)?)?;
-    std::fs::write(&sched_json, serde_json::to_vec(&sched_setup)?)?;
+    write_private_file(&world_json, &serde_json::to_vec(&world_setup)?)?;
+    write_private_file(&sched_json, &serde_json::to_vec(&sched_setup)?)?;
+    let world_restarts = std::cell::Cell::new(0u32);
 
     let bin = |name: &str| opts.bin_dir.join(name);
     // A restarted world-server recovers from its journal.
     let spawn_world = |recover: bool| -> anyhow::Result<Child> {
         let setup_path = if recover {
-            let p = work.join("world-setup-recover.json");
+            world_restarts.set(world_restarts.get() + 1);
+            let p = work.join(format!("world-setup-recover-{}.json", world_restarts.get()));
             let again = WorldSetup {
                 recover: true,
                 ..world_setup.clone()
             };
-            std::fs::write(&p, serde_json::to_vec(&again)?)?;
+            write_private_file(&p, &serde_json::to_vec(&again)?)?;
             p
         } else {
             world_json.clone()
@@ -850,7 +802,7 @@ async fn supervise(
                 ..sched_setup.clone()
             };
             let p = work.join(format!("scheduler-setup-{restart}.json"));
-            std::fs::write(&p, serde_json::to_vec(&resumed)?)?;
+            write_private_file(&p, &serde_json::to_vec(&resumed)?)?;
             p
         };
         spawn(
@@ -1019,6 +971,13 @@ async fn supervise(
             .ok()
             .map(|(s, _)| s)
     });
+    // A journal damaged in the middle is never cut: the run stops, and its folder (journal and
+    // the world-server's copy) stays for the user.
+    let journal = world_server::journal::read_journal(&world_setup.journal);
+    if let Err(e @ world_server::journal::JournalError::Corrupt { .. }) = &journal {
+        files.keep_work_folder();
+        bail!("{e}; the run's files are kept in {}", work.display());
+    }
     let Some(summary) = summary else {
         if timed_out {
             bail!("the run did not finish within {:?}", opts.wall_limit);
@@ -1028,7 +987,7 @@ async fn supervise(
             world_status
         );
     };
-    let journal = world_server::journal::read_journal(&world_setup.journal)
+    let journal = journal
         .with_context(|| format!("reading the journal {}", world_setup.journal.display()))?;
     let sched_summary = sched_summary.unwrap_or(SchedulerSummary {
         activations_sent: 0,

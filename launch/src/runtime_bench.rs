@@ -5,7 +5,8 @@
 use crate::generate::{generate, GenSpec};
 use crate::inprocess::{run_in_process, SimOptions};
 use crate::latency::{LatencyHistograms, NsHistogram, Percentiles};
-use crate::multiprocess::{remove_domain, run_multiprocess, RunOptions};
+use crate::multiprocess::{run_multiprocess, RunOptions};
+use crate::run_files::RunFiles;
 use anyhow::Context;
 use messages::floor::FloorMode;
 use messages::Transport;
@@ -24,7 +25,6 @@ pub struct BenchOptions {
     pub bin_dir: PathBuf,
     /// The `launch` executable (it runs the floor's pong side).
     pub launch_exe: PathBuf,
-    pub work: PathBuf,
 }
 
 /// One (N, transport) point of the sweep.
@@ -88,7 +88,8 @@ fn scenario(n: usize, seed: u64) -> anyhow::Result<crate::Scenario> {
 
 /// Runs one floor mode: the pong side as a child process, the ping side here.
 async fn floor(opts: &BenchOptions, mode: FloorMode) -> anyhow::Result<FloorRow> {
-    let id = format!("{}f{}", std::process::id(), mode.name().len());
+    let mut files = RunFiles::create(&std::env::temp_dir())?;
+    let id = files.id.clone();
     let mut pong = tokio::process::Command::new(&opts.launch_exe)
         .args(["floor-pong", "--run-id", &id, "--mode", mode.name()])
         .kill_on_drop(true)
@@ -97,7 +98,7 @@ async fn floor(opts: &BenchOptions, mode: FloorMode) -> anyhow::Result<FloorRow>
     let rtts = messages::floor::ping(&id, mode, opts.floor_rounds + 200);
     let _ = tokio::time::timeout(Duration::from_secs(5), pong.wait()).await;
     let _ = pong.start_kill();
-    remove_domain(&id);
+    files.remove();
     let rtts = rtts.context("floor ping-pong")?;
     let mut h = NsHistogram::new();
     // The first 200 round trips warm caches and page in the segments.
@@ -138,7 +139,7 @@ async fn runtime_point(
             progress: false,
             agent_nice: crate::multiprocess::DEFAULT_AGENT_NICE,
         };
-        let r = run_multiprocess(&scn, &run, &opts.work)
+        let r = run_multiprocess(&scn, &run)
             .await
             .with_context(|| format!("N={n} over {}", transport.name()))?;
         runs += 1;

@@ -207,3 +207,58 @@ fn a_bad_sweep_is_refused_with_the_field() {
     assert!(err.contains("robots = 4, apf = 3"), "{err}");
     assert!(!out.0.exists(), "nothing written");
 }
+
+#[test]
+fn a_file_that_is_not_this_sweeps_results_is_refused_and_left_untouched() {
+    let sweep = TempFile::with(
+        "batch-guard.toml",
+        b"replicates = 1\nrobots = [8]\napf = [2]\n",
+    );
+    let other = TempFile::with(
+        "batch-guard-other.toml",
+        b"replicates = 2\nrobots = [8]\napf = [2]\n",
+    );
+    // Another sweep's results: a real results file, but not of this sweep.
+    let theirs = TempFile::empty("batch-guard-theirs.csv");
+    let o = batch(&other.0, &theirs.0);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let unrelated: Vec<(&str, Vec<u8>)> = vec![
+        ("notes.txt", b"my notes, no final newline".to_vec()),
+        ("data.json", b"{\"a\": [1, 2, 3]}\n".to_vec()),
+        ("table.csv", b"x,y\n1,2\n".to_vec()),
+        ("theirs.csv", std::fs::read(&theirs.0).unwrap()),
+    ];
+    for (name, bytes) in unrelated {
+        let f = TempFile::with(name, &bytes);
+        let o = batch(&sweep.0, &f.0);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("left untouched"),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_eq!(std::fs::read(&f.0).unwrap(), bytes, "{name} is unchanged");
+    }
+    // A folder and a FIFO: exit 2 at once, no hang.
+    let dir = TempFile::empty("batch-guard-dir");
+    std::fs::create_dir(&dir.0).unwrap();
+    let o = batch(&sweep.0, &dir.0);
+    assert_eq!(o.status.code(), Some(2));
+    std::fs::remove_dir(&dir.0).unwrap();
+    let fifo = TempFile::empty("batch-guard-fifo");
+    let c = std::ffi::CString::new(fifo.0.to_str().unwrap()).unwrap();
+    // SAFETY: a valid path; creates a FIFO.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let o = batch(&sweep.0, &fifo.0);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

@@ -280,8 +280,9 @@ fn a_forged_move_from_a_foreign_process_is_refused() {
                         .strip_prefix("robots-run-")?
                         .strip_suffix(".launcher")?
                         .to_string();
-                    let pid = std::fs::read_to_string(e.path()).ok()?;
-                    (pid.trim() == launcher.to_string()).then_some(rid)
+                    let marker = std::fs::read_to_string(e.path()).ok()?;
+                    let pid = marker.split_whitespace().next()?;
+                    (pid == launcher.to_string()).then_some(rid)
                 });
             id.is_some() && run_processes_of(launcher).len() >= 10
         },

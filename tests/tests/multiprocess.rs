@@ -183,6 +183,38 @@ fn a_killed_launchers_run_dies_and_is_cleaned_by_the_next_run() {
     );
 }
 
+#[test]
+fn stale_run_clean_up_never_follows_a_planted_link() {
+    // A folder of the user's, and a link to it planted in world-writable /dev/shm under a run's
+    // name, with a marker naming a dead launcher (by name alone, as an attacker would write it).
+    let victim = TempFile::empty("victim-dir");
+    std::fs::create_dir(&victim.0).unwrap();
+    std::fs::write(victim.0.join("precious.txt"), b"keep me").unwrap();
+    let id = format!("{}xplant", std::process::id());
+    let link = std::path::PathBuf::from(format!("/dev/shm/robots-run-{id}"));
+    let marker = std::path::PathBuf::from(format!("/dev/shm/robots-run-{id}.launcher"));
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&victim.0, &link).unwrap();
+    std::fs::write(&marker, "2999999\n").unwrap();
+    let small = scenario(6, 2, 41);
+    check_run(&run(&small.0, None), 6);
+    assert_eq!(
+        std::fs::read(victim.0.join("precious.txt")).unwrap(),
+        b"keep me",
+        "the link's target is untouched"
+    );
+    // A marker with a made-up token and a dead pid: still nothing of the victim goes.
+    std::fs::write(&marker, "2999999 0 12345\n").unwrap();
+    check_run(&run(&small.0, None), 6);
+    assert_eq!(
+        std::fs::read(victim.0.join("precious.txt")).unwrap(),
+        b"keep me"
+    );
+    let _ = std::fs::remove_file(&link);
+    let _ = std::fs::remove_file(&marker);
+    std::fs::remove_dir_all(&victim.0).unwrap();
+}
+
 /// Niceness of a process (field 19 of /proc/PID/stat).
 fn nice_of(pid: u32) -> Option<i64> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;

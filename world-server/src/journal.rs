@@ -43,6 +43,31 @@ pub enum ScheduleEvent {
     },
 }
 
+/// The largest record a run can write (a landing of every robot of a large run, with room to
+/// spare); a length field above it is corruption, not a record.
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+/// Bytes of header before each record's body: u32 length and u32 CRC-32 (little-endian).
+const RECORD_HEADER: usize = 8;
+
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    #[error("cannot read the journal {path}: {cause}")]
+    Io {
+        path: std::path::PathBuf,
+        cause: std::io::Error,
+    },
+    /// A damaged record with whole records after it: not a torn tail. Nothing may be cut.
+    #[error(
+        "the journal {path} is damaged in the middle: record {record} at byte {offset} fails its \
+         check but whole records follow it; recovery stops here and the file is left as it is"
+    )]
+    Corrupt {
+        path: std::path::PathBuf,
+        record: usize,
+        offset: u64,
+    },
+}
+
 /// Appends records to a journal file. Each record: u32 length (LE), u32 CRC-32 of the body,
 /// then the bincode body. A crash can tear only the last record, which readers drop.
 pub struct JournalWriter {
@@ -50,21 +75,31 @@ pub struct JournalWriter {
 }
 
 impl JournalWriter {
-    /// Opens `path` for appending (creating it), after cutting off a torn tail if there is one.
-    pub fn open(path: &Path) -> std::io::Result<JournalWriter> {
+    /// Opens `path` for appending (creating it), after cutting off a torn final record if there
+    /// is one. A journal damaged anywhere else is refused and left untouched.
+    pub fn open(path: &Path) -> Result<JournalWriter, JournalError> {
+        let io = |cause| JournalError::Io {
+            path: path.to_path_buf(),
+            cause,
+        };
         let valid = match read_journal(path) {
             Ok(j) => j.valid_bytes,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0,
+            Err(JournalError::Io { cause, .. }) if cause.kind() == std::io::ErrorKind::NotFound => {
+                0
+            }
             Err(e) => return Err(e),
         };
         let file = std::fs::OpenOptions::new()
             .create(true)
             .truncate(false)
             .write(true)
-            .open(path)?;
-        file.set_len(valid)?;
+            .open(path)
+            .map_err(io)?;
+        if file.metadata().map_err(io)?.len() != valid {
+            file.set_len(valid).map_err(io)?;
+        }
         let mut out = BufWriter::new(file);
-        std::io::Seek::seek(out.get_mut(), std::io::SeekFrom::Start(valid))?;
+        std::io::Seek::seek(out.get_mut(), std::io::SeekFrom::Start(valid)).map_err(io)?;
         Ok(JournalWriter { out })
     }
 
@@ -88,42 +123,64 @@ pub struct Journal {
     pub events: Vec<ScheduleEvent>,
     /// Bytes of whole, checksummed records.
     pub valid_bytes: u64,
-    /// A torn or corrupt record ended the file (and was dropped).
+    /// The final record was torn (cut short by a crash, or garbled with nothing after it) and
+    /// was dropped.
     pub torn_tail: bool,
 }
 
-pub fn read_journal(path: &Path) -> std::io::Result<Journal> {
+/// The record starting at `at`, if a whole, checksummed, decodable one starts there.
+fn record_at(bytes: &[u8], at: usize) -> Option<(ScheduleEvent, usize)> {
+    let head = bytes.get(at..at.checked_add(RECORD_HEADER)?)?;
+    let len = u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as usize;
+    let crc = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
+    if len > MAX_RECORD_BYTES {
+        return None;
+    }
+    let body = bytes.get(at + RECORD_HEADER..at + RECORD_HEADER + len)?;
+    if crc32fast::hash(body) != crc {
+        return None;
+    }
+    let config = bincode::config::standard().with_limit::<MAX_RECORD_BYTES>();
+    match bincode::serde::decode_from_slice::<ScheduleEvent, _>(body, config) {
+        Ok((e, used)) if used == len => Some((e, RECORD_HEADER + len)),
+        _ => None,
+    }
+}
+
+/// Reads every record. A bad record with nothing valid after it is a torn tail (dropped and
+/// reported); a bad record followed by any whole record is corruption in the middle: an error,
+/// so that recovery never cuts off records silently.
+pub fn read_journal(path: &Path) -> Result<Journal, JournalError> {
+    let io = |cause| JournalError::Io {
+        path: path.to_path_buf(),
+        cause,
+    };
     let mut bytes = Vec::new();
-    File::open(path)?.read_to_end(&mut bytes)?;
+    File::open(path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(io)?;
     let mut j = Journal::default();
     let mut at = 0usize;
     while at < bytes.len() {
-        let Some(head) = bytes.get(at..at + 8) else {
-            j.torn_tail = true;
-            break;
-        };
-        let len = u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as usize;
-        let crc = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
-        let Some(body) = bytes.get(at + 8..at + 8 + len) else {
-            j.torn_tail = true;
-            break;
-        };
-        if crc32fast::hash(body) != crc {
-            j.torn_tail = true;
-            break;
-        }
-        match bincode::serde::decode_from_slice::<ScheduleEvent, _>(
-            body,
-            bincode::config::standard(),
-        ) {
-            Ok((e, _)) => j.events.push(e),
-            Err(_) => {
+        match record_at(&bytes, at) {
+            Some((e, used)) => {
+                j.events.push(e);
+                at += used;
+                j.valid_bytes = at as u64;
+            }
+            None => {
+                // Torn, or damaged? Damaged if a whole record starts anywhere after this one.
+                if (at + 1..bytes.len()).any(|k| record_at(&bytes, k).is_some()) {
+                    return Err(JournalError::Corrupt {
+                        path: path.to_path_buf(),
+                        record: j.events.len(),
+                        offset: at as u64,
+                    });
+                }
                 j.torn_tail = true;
                 break;
             }
         }
-        at += 8 + len;
-        j.valid_bytes = at as u64;
     }
     Ok(j)
 }
@@ -174,6 +231,45 @@ mod tests {
         let j = read_journal(&path).unwrap();
         assert_eq!(j.events.len(), 4);
         assert!(j.torn_tail);
+        let _ = std::fs::remove_file(&path);
+    }
+
+    #[test]
+    fn a_damaged_record_in_the_middle_stops_recovery_and_leaves_the_file_as_it_was() {
+        let path = std::env::temp_dir().join(format!("journal-mid-{}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let mut w = JournalWriter::open(&path).unwrap();
+        let mut offsets = Vec::new();
+        for s in 0..600 {
+            offsets.push(std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0));
+            w.append(&look(s)).unwrap();
+            w.flush().unwrap();
+        }
+        drop(w);
+        let mut bytes = std::fs::read(&path).unwrap();
+        // Flip one byte of record 300's body.
+        let at = offsets[300] as usize + RECORD_HEADER + 2;
+        bytes[at] ^= 0x01;
+        std::fs::write(&path, &bytes).unwrap();
+        match read_journal(&path) {
+            Err(JournalError::Corrupt { record, .. }) => assert_eq!(record, 300),
+            other => panic!("expected corruption, got {other:?}"),
+        }
+        let e = JournalWriter::open(&path).err().expect("refused");
+        assert!(e.to_string().contains("damaged in the middle"), "{e}");
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            bytes,
+            "the file is unchanged"
+        );
+        // A damaged length field in the middle is caught the same way.
+        bytes[at] ^= 0x01;
+        bytes[offsets[100] as usize + 1] = 0xff;
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(matches!(
+            read_journal(&path),
+            Err(JournalError::Corrupt { record: 100, .. })
+        ));
         let _ = std::fs::remove_file(&path);
     }
 }

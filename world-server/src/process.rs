@@ -127,6 +127,24 @@ fn note(link: &mut dyn WorldLink, n: WorldNote) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Beside a journal that cannot be recovered, a copy to inspect (`journal.bin.damaged`); never
+/// over an existing file.
+fn keep_damaged_copy(journal: &std::path::Path) {
+    let copy = journal.with_extension("bin.damaged");
+    let copied = std::fs::read(journal).and_then(|bytes| {
+        use std::io::Write;
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&copy)?
+            .write_all(&bytes)
+    });
+    match copied {
+        Ok(()) => warn!(copy = %copy.display(), "kept a copy of the damaged journal"),
+        Err(e) => warn!(copy = %copy.display(), "could not copy the damaged journal: {e}"),
+    }
+}
+
 /// Runs the world-server until the run is over; returns its summary.
 pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let started_ns = monotonic_ns();
@@ -152,7 +170,13 @@ pub fn serve(setup: &WorldSetup) -> anyhow::Result<WorldSummary> {
     let pid = std::process::id();
     // A restarted world-server first re-applies its journal (a torn last record is dropped).
     let recovered = if setup.recover {
-        let j = read_journal(&setup.journal)?;
+        let j = match read_journal(&setup.journal) {
+            Ok(j) => j,
+            Err(e) => {
+                keep_damaged_copy(&setup.journal);
+                return Err(e.into());
+            }
+        };
         let rec = rebuild(setup.positions.clone(), setup.teams.clone(), &j.events)
             .map_err(|e| anyhow::anyhow!("journal {}: {e}", setup.journal.display()))?;
         info!(
