@@ -2,39 +2,21 @@
 
 use anyhow::Context;
 use clap::Parser;
-use grid::Point;
-use robot_agent::process::{serve, AgentSetup};
+use robot_agent::process::serve;
+use robot_agent::AgentSetup;
+use std::path::PathBuf;
 
 #[derive(Parser)]
 #[command(about = "One robot of a multi-process run (started by `launch run`)")]
 struct Args {
+    /// The agents' setup JSON written by the launcher.
     #[arg(long)]
-    run_id: String,
+    setup: PathBuf,
     #[arg(long)]
     slot: u32,
-    #[arg(long)]
-    robots: usize,
-    /// "gather" or "apf".
-    #[arg(long)]
-    team: String,
-    /// The pattern as "x,y;x,y;...".
-    #[arg(long)]
-    pattern: String,
-    /// `iceoryx2` (the design) or `uds` (the Unix-socket peer).
-    #[arg(long, default_value = "iceoryx2")]
-    transport: messages::Transport,
-}
-
-fn parse_pattern(s: &str) -> anyhow::Result<Vec<Point>> {
-    s.split(';')
-        .filter(|p| !p.is_empty())
-        .map(|p| {
-            let (x, y) = p
-                .split_once(',')
-                .with_context(|| format!("pattern point {p:?} is not x,y"))?;
-            Ok(Point::new(x.trim().parse()?, y.trim().parse()?))
-        })
-        .collect()
+    /// The robot's private input (its algorithm's code, e.g. its team).
+    #[arg(long, default_value_t = 0)]
+    input: u32,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -44,18 +26,9 @@ fn main() -> anyhow::Result<()> {
         .init();
     let args = Args::parse();
     let _span = tracing::info_span!("robot-agent", slot = args.slot).entered();
-    let team = match args.team.as_str() {
-        "gather" => algorithm::Team::Gather,
-        "apf" => algorithm::Team::Apf,
-        other => anyhow::bail!("--team must be gather or apf, not {other:?}"),
-    };
-    let setup = AgentSetup {
-        run_id: args.run_id,
-        slot: args.slot,
-        robots: args.robots,
-        team,
-        pattern: parse_pattern(&args.pattern)?,
-        transport: args.transport,
-    };
-    serve(&setup)
+    let text = std::fs::read_to_string(&args.setup)
+        .with_context(|| format!("reading {}", args.setup.display()))?;
+    let setup: AgentSetup =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
+    serve(&setup, args.slot, algorithm::Input(args.input))
 }

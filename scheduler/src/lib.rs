@@ -1,11 +1,10 @@
-//! Scheduler policies ("demons"): the adversary that decides who Looks when, in which private
-//! frame, and when a computed move lands. Shared by both runtimes; it never sees the algorithm's
-//! decisions beyond "this pending move is a step", and it never touches positions.
+//! The scheduler process: the adversary and the clock of a multi-process run. It asks the same
+//! `model::Demon` as the in-process runtime who acts next and in which frame, injects the
+//! configured delays, activates agents and orders landings. It never touches positions.
 
-pub mod delay;
-pub mod demon;
 pub mod process;
+pub mod setup;
+pub mod state;
 
-pub use delay::Delay;
-pub use demon::{Demon, Policy, RobotPhase, Step};
-pub use world_server::journal::{Cycle, ScheduleEvent};
+#[cfg(test)]
+mod tests;

@@ -2,7 +2,8 @@
 
 use anyhow::Context;
 use clap::Parser;
-use scheduler::process::{serve, SchedulerSetup};
+use scheduler::process::serve;
+use scheduler::setup::SchedulerSetup;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -10,7 +11,7 @@ use std::path::PathBuf;
 struct Args {
     #[arg(long)]
     setup: PathBuf,
-    /// Where to write the schedule log (bincode) at the end.
+    /// Where to write the summary (bincode) at the end.
     #[arg(long)]
     summary: PathBuf,
 }
@@ -26,10 +27,9 @@ fn main() -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.setup.display()))?;
     let setup: SchedulerSetup =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
-    let summary = serve(&setup)?;
+    let summary = serve(setup)?;
     let bytes = bincode::serde::encode_to_vec(&summary, bincode::config::standard())?;
-    let tmp = args.summary.with_extension("partial");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &args.summary)?;
+    model::input_file::write_atomically(&args.summary, &bytes)
+        .with_context(|| format!("writing {}", args.summary.display()))?;
     Ok(())
 }

@@ -172,17 +172,25 @@ pub fn run_processes_of(launcher: u32) -> Vec<u32> {
         .collect()
 }
 
+/// A generated two-team scenario, as a value.
+pub fn two_teams(robots: usize, apf: usize, seed: u64) -> scenario::Scenario {
+    let spec = scenario::GenSpec::new("two-teams", robots, seed).axis("apf", apf as i64);
+    scenario::generate(&spec).expect("a valid generated scenario")
+}
+
+/// A scenario value written to a temp file.
+pub fn scenario_file(scn: &scenario::Scenario, name: &str) -> TempFile {
+    TempFile::with(name, scn.to_toml().as_bytes())
+}
+
 /// A run slowed down by long injected delays, so that it is still going when signalled.
 pub fn slow_scenario(name: &str) -> TempFile {
-    let out = Command::new(bin_dir().join("launch"))
-        .args(["gen", "--robots", "16", "--apf", "5", "--seed", "9"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).replace(
-        "kind = \"async\"",
-        "kind = \"async\"\nlook_delay = { dist = \"uniform\", min_us = 20000, max_us = 40000 }",
-    );
-    TempFile::with(name, text.as_bytes())
+    let mut scn = two_teams(16, 5, 9);
+    scn.look_delay = model::Delay::Uniform {
+        min_us: 20_000,
+        max_us: 40_000,
+    };
+    scenario_file(&scn, name)
 }
 
 pub fn wait_until(mut cond: impl FnMut() -> bool, what: &str) {

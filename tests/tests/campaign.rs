@@ -1,11 +1,13 @@
-//! The algorithm's property campaign: many random valid instances under every scheduler policy;
-//! every run must succeed with no collision, at most one multiplicity point, and at most one
-//! robot enabled in any configuration reached. `CAMPAIGN_CASES` raises the count.
+//! The property campaigns: for every registered algorithm, random valid starts of its own
+//! generator under every scheduler policy succeed with no collision (and, where the algorithm
+//! claims it, with at most one robot enabled); and the two-team algorithm's deeper campaign over
+//! its team splits and pattern shapes. `CAMPAIGN_CASES` raises the counts.
 
-use launch::generate::{generate, GenSpec, StartShape};
-use launch::{run_in_process, Outcome, SimOptions};
+use algorithm::StartShape;
+use model::{Outcome, Policy};
 use proptest::prelude::*;
-use scheduler::Policy;
+use scenario::{generate, GenSpec};
+use sim::{run_in_process, SimOptions};
 
 fn cases() -> u32 {
     std::env::var("CAMPAIGN_CASES")
@@ -46,17 +48,51 @@ fn check(spec: GenSpec) -> Result<(), TestCaseError> {
     let r = run_in_process(&scn, &opts)
         .map_err(|e| TestCaseError::fail(e.to_string()))?
         .report;
-    let toml = toml::to_string(&scn.to_file()).unwrap_or_default();
+    let toml = scn.to_toml();
     prop_assert_eq!(r.outcome, Outcome::Success, "{}\n{}", r.reason, toml);
     prop_assert_eq!(r.collisions, 0);
-    prop_assert!(r.max_multiplicity_points <= 1, "{}", toml);
-    prop_assert!(
-        r.max_enabled.unwrap_or(0) <= 1,
-        "two robots enabled\n{}",
-        toml
-    );
     prop_assert_eq!(r.irregular_decisions, 0, "{}", toml);
+    let claims = scn
+        .prepare()
+        .map_err(|e| TestCaseError::fail(e.to_string()))?
+        .configured
+        .problem
+        .claims_unique_mover();
+    if claims {
+        prop_assert!(r.max_multiplicity_points <= 1, "{}", toml);
+        prop_assert!(
+            r.max_enabled.unwrap_or(0) <= 1,
+            "two robots enabled\n{}",
+            toml
+        );
+    }
     Ok(())
+}
+
+fn two_teams(robots: usize, apf: usize, seed: u64) -> GenSpec {
+    GenSpec::new("two-teams", robots, seed).axis("apf", apf as i64)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: (cases() / 4).max(20), ..ProptestConfig::default() })]
+
+    /// Every registered algorithm, on starts its own generator makes.
+    #[test]
+    fn every_algorithm_succeeds_under_every_policy(
+        which in 0usize..64,
+        robots in 4usize..=14,
+        seed in any::<u64>(),
+        shape in shape(),
+        policy in policy(),
+    ) {
+        let all = algorithms::all();
+        let plugin = all[which % all.len()];
+        let mut spec = GenSpec::new(plugin.name(), robots, seed).shape(shape).policy(policy);
+        for a in plugin.gen_axes().iter().filter(|a| a.required) {
+            spec = spec.axis(a.key, 1 + (seed % (robots as u64 - 3)) as i64);
+        }
+        check(spec)?;
+    }
 }
 
 proptest! {
@@ -72,12 +108,12 @@ proptest! {
         line_pattern in proptest::bool::weighted(0.2),
         pattern_box in 0i64..6,
     ) {
-        let mut spec = GenSpec::new(robots, apf, seed);
-        spec.spread = spread;
-        spec.shape = shape;
-        spec.policy = policy;
-        spec.line_pattern = line_pattern;
-        spec.pattern_box = pattern_box;
+        let spec = two_teams(robots, apf, seed)
+            .spread(spread)
+            .shape(shape)
+            .policy(policy)
+            .axis("line_pattern", line_pattern as i64)
+            .axis("pattern_box", pattern_box);
         check(spec)?;
     }
 }
@@ -93,10 +129,10 @@ proptest! {
         shape in shape(),
         policy in policy(),
     ) {
-        let mut spec = GenSpec::new(robots, apf, seed);
-        spec.spread = if sparse { 4 * robots as i64 } else { 0 };
-        spec.shape = shape;
-        spec.policy = policy;
+        let spec = two_teams(robots, apf, seed)
+            .spread(if sparse { 4 * robots as i64 } else { 0 })
+            .shape(shape)
+            .policy(policy);
         check(spec)?;
     }
 }

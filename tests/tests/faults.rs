@@ -1,42 +1,48 @@
 //! Fault-injection experiments on real processes: crash-restart, pause, crash-stop, transient
 //! faults, lost and duplicated moves, and a forged move from a process outside the run.
 
-use launch::inprocess::{run_in_process, SimOptions};
-use launch::Scenario;
-use scheduler::ScheduleEvent;
+use model::{Delay, ScheduleEvent};
+use scenario::faults::FaultEntry;
+use scenario::Scenario;
+use sim::{run_in_process, SimOptions};
 use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
 use swarm_tests::*;
 
-/// A generated scenario with extra TOML (faults, delays) appended or spliced into [scheduler].
+/// Faults as a scenario's `[[faults]]` tables (values, not validated here).
+fn fault_entries(faults: &str) -> Vec<FaultEntry> {
+    #[derive(serde::Deserialize)]
+    struct List {
+        #[serde(default)]
+        faults: Vec<FaultEntry>,
+    }
+    toml::from_str::<List>(faults).unwrap().faults
+}
+
+/// A generated two-team scenario (built as a value) with this look delay and these faults.
 fn scenario_with(
     robots: usize,
     apf: usize,
     seed: u64,
-    scheduler_extra: &str,
+    look_delay: Option<Delay>,
     faults: &str,
 ) -> TempFile {
-    let out = Command::new(bin_dir().join("launch"))
-        .args([
-            "gen",
-            "--robots",
-            &robots.to_string(),
-            "--apf",
-            &apf.to_string(),
-            "--seed",
-            &seed.to_string(),
-        ])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).replace(
-        "kind = \"async\"",
-        &format!("kind = \"async\"\n{scheduler_extra}"),
-    );
+    let mut scn = two_teams(robots, apf, seed);
+    if let Some(d) = look_delay {
+        scn.look_delay = d;
+    }
+    let mut file = scn.to_file();
+    file.faults = fault_entries(faults);
+    let text = toml::to_string(&file).unwrap();
     TempFile::with(
         &format!("faults-{robots}-{seed}-{}.toml", faults.len()),
-        format!("{text}\n{faults}").as_bytes(),
+        text.as_bytes(),
     )
+}
+
+fn uniform(min_us: u64, max_us: u64) -> Option<Delay> {
+    Some(Delay::Uniform { min_us, max_us })
 }
 
 fn run_json(scn: &Path, extra: &[&str]) -> (serde_json::Value, i32) {
@@ -92,13 +98,7 @@ target = "random"
 after_moves = 60
 delay_ms = 80
 "#;
-    let scn = scenario_with(
-        12,
-        4,
-        8,
-        "look_delay = { dist = \"uniform\", min_us = 0, max_us = 2000 }",
-        faults,
-    );
+    let scn = scenario_with(12, 4, 8, uniform(0, 2000), faults);
     let log = TempFile::empty("restart.log");
     let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
     assert_eq!(code, 0, "{v}");
@@ -117,7 +117,7 @@ delay_ms = 80
 #[test]
 fn a_pause_longer_than_the_rest_needs_is_just_a_long_delay() {
     let faults = "[[faults]]\nkind = \"pause\"\ntarget = 2\nat_ms = 5\ndelay_ms = 1500\n";
-    let scn = scenario_with(10, 3, 4, "", faults);
+    let scn = scenario_with(10, 3, 4, None, faults);
     let (v, code) = run_json(&scn.0, &[]);
     assert_eq!(code, 0, "{v}");
     check_run(&v, 10);
@@ -133,7 +133,7 @@ fn a_pause_longer_than_the_rest_needs_is_just_a_long_delay() {
 #[test]
 fn crash_stop_of_the_robot_that_must_move_is_reported_stuck() {
     // The unique mover of the start is fixed by the configuration: find it in-process.
-    let base = scenario_with(10, 3, 6, "", "");
+    let base = scenario_with(10, 3, 6, None, "");
     let scn = Scenario::from_path(&base.0).unwrap();
     let sim = run_in_process(
         &scn,
@@ -167,7 +167,7 @@ fn crash_stop_of_the_robot_that_must_move_is_reported_stuck() {
     }
     let mover = mover.unwrap();
     let faults = format!("[[faults]]\nkind = \"crash-stop\"\ntarget = {mover}\nat_ms = 0\n");
-    let slow = "look_delay = { dist = \"uniform\", min_us = 20000, max_us = 40000 }";
+    let slow = uniform(20000, 40000);
     let scn = scenario_with(10, 3, 6, slow, &faults);
     let (v, code) = run_json(&scn.0, &[]);
     assert_eq!(code, 1, "{v}");
@@ -194,7 +194,7 @@ target = "random"
 probability = 0.2
 count = 5
 "#;
-    let scn = scenario_with(9, 3, 12, "", faults);
+    let scn = scenario_with(9, 3, 12, None, faults);
     let log = TempFile::empty("dup.log");
     let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
     assert_eq!(code, 0, "{v}");
@@ -225,7 +225,7 @@ count = 5
 fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
     let faults = "[[faults]]\nkind = \"teleport\"\ntarget = 0\nat_ms = 20\nto = [40, 40]\n\
                   [[faults]]\nkind = \"swap\"\ntarget = 1\nwith = 2\nat_ms = 60\n";
-    let scn = scenario_with(10, 3, 14, "", faults);
+    let scn = scenario_with(10, 3, 14, None, faults);
     let log = TempFile::empty("teleport.log");
     let (v, code) = run_json(
         &scn.0,
@@ -257,7 +257,7 @@ fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
 
 #[test]
 fn a_forged_move_from_a_foreign_process_is_refused() {
-    let slow = "look_delay = { dist = \"uniform\", min_us = 8000, max_us = 12000 }";
+    let slow = uniform(8000, 12000);
     let scn = scenario_with(8, 3, 2, slow, "");
     let child = Command::new(bin_dir().join("launch"))
         .arg("run")
@@ -327,7 +327,7 @@ fn bad_fault_descriptions_are_refused_with_the_field() {
         8,
         3,
         2,
-        "",
+        None,
         "[[faults]]\nkind = \"crash-stop\"\ntarget = 99\nat_ms = 1\n",
     );
     let out = Command::new(bin_dir().join("launch"))
@@ -352,13 +352,7 @@ fn bad_fault_descriptions_are_refused_with_the_field() {
 #[test]
 fn the_scheduler_killed_mid_run_and_restarted_carries_on() {
     let faults = "[[faults]]\nkind = \"crash-scheduler\"\nafter_moves = 40\ndelay_ms = 150\n";
-    let scn = scenario_with(
-        12,
-        4,
-        3,
-        "look_delay = { dist = \"uniform\", min_us = 0, max_us = 1000 }",
-        faults,
-    );
+    let scn = scenario_with(12, 4, 3, uniform(0, 1000), faults);
     let log = TempFile::empty("sched.log");
     let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
     assert_eq!(code, 0, "{v}");
@@ -375,13 +369,7 @@ fn the_scheduler_killed_mid_run_and_restarted_carries_on() {
 #[test]
 fn the_world_server_killed_mid_run_recovers_from_its_journal() {
     let faults = "[[faults]]\nkind = \"crash-world-server\"\nafter_moves = 40\ndelay_ms = 200\n";
-    let scn = scenario_with(
-        12,
-        4,
-        3,
-        "look_delay = { dist = \"uniform\", min_us = 0, max_us = 1000 }",
-        faults,
-    );
+    let scn = scenario_with(12, 4, 3, uniform(0, 1000), faults);
     let log = TempFile::empty("world.log");
     let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
     assert_eq!(code, 0, "{v}");
@@ -393,7 +381,7 @@ fn the_world_server_killed_mid_run_recovers_from_its_journal() {
     );
     // The journal shows every applied move exactly once: no cycle lands twice, and the steps it
     // records are exactly the moves the run made.
-    let run_log = launch::runlog::read_run_log(&log.0).unwrap();
+    let run_log = model::runlog::read_run_log(&log.0).unwrap();
     let mut looks = HashMap::new();
     let mut landed = std::collections::HashSet::new();
     let mut steps = 0u64;

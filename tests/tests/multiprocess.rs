@@ -22,7 +22,7 @@ fn forty_robots_over(transport: &str) {
     assert!(report["stale_landings"].as_u64().unwrap() > 0, "{report}");
     // Every stage's moves are attributed, and no robot saw an irregular configuration.
     assert!(
-        report["moves_by_stage"].as_object().unwrap().len() >= 5,
+        report["moves_by_label"].as_object().unwrap().len() >= 5,
         "{report}"
     );
     assert_eq!(report["irregular_decisions"], 0);

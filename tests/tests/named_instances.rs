@@ -1,14 +1,20 @@
 //! Named instances for the stages and corner cases of `docs/algorithm.md` (T-numbers follow the
 //! spec's list), and the negative tests of its section 7.3: what breaks when preconditions fail.
 
-use algorithm::{decide, Look, LookCell, PatternPlan, Stage, Team};
+use algorithm::{Look, LookCell, ModelOptions};
+use algorithms::two_teams::{decide, PatternPlan, Stage, Team};
 use grid::{Iso, Move, Point};
-use launch::{run_in_process, Outcome, Scenario, SimOptions};
-use scheduler::Policy;
+use model::{Outcome, Policy};
+use scenario::{generate, GenSpec, Scenario};
+use sim::{run_in_process, SimOptions};
 use std::path::Path;
 
 const G: Team = Team::Gather;
 const A: Team = Team::Apf;
+
+fn two_teams(robots: usize, apf: i64, seed: u64) -> GenSpec {
+    GenSpec::new("two-teams", robots, seed).axis("apf", apf)
+}
 
 fn pts(v: &[(i64, i64)]) -> Vec<Point> {
     v.iter().map(|&p| Point::from(p)).collect()
@@ -21,16 +27,23 @@ fn scenario(
     policy: Policy,
     seed: u64,
 ) -> Scenario {
+    let mut params = toml::Table::new();
+    params.insert(
+        "pattern".into(),
+        algorithm::params::points_value(&pts(pattern)),
+    );
     Scenario {
         seed,
         policy,
         ssync_probability: 0.5,
         max_activations: Some(300_000),
-        pattern: pts(pattern),
+        algorithm: "two-teams".into(),
+        params,
+        model: ModelOptions::default(),
         positions: pts(start),
-        teams: teams.to_vec(),
-        look_delay: scheduler::delay::DEFAULT_LOOK,
-        land_delay: scheduler::delay::DEFAULT_LAND,
+        inputs: teams.iter().map(|t| t.input()).collect(),
+        look_delay: model::DEFAULT_LOOK,
+        land_delay: model::DEFAULT_LAND,
         faults: Vec::new(),
     }
 }
@@ -88,10 +101,11 @@ fn decisions(config: &[(i64, i64)], teams: &[Team], pattern: &[(i64, i64)]) -> V
                         .iter()
                         .map(|&p| LookCell {
                             at: f.apply(p.minus(me)),
-                            multiple: false,
+                            count: 1,
+                            lights: 0,
                         })
                         .collect();
-                    let d = decide(&Look::new(cells).unwrap(), team, &plan);
+                    let d = decide(&Look::new(cells, 0).unwrap(), team, &plan);
                     (d.stage, f.inverse().apply_move(d.mv))
                 })
                 .collect();
@@ -344,7 +358,7 @@ fn t17_wide_pattern_keeps_the_lane_off_the_tail_column() {
 
 #[test]
 fn t19_scale() {
-    let scn = launch::generate::generate(&launch::generate::GenSpec::new(30, 12, 7)).unwrap();
+    let scn = generate(&two_teams(30, 12, 7)).unwrap();
     let r = run_in_process(
         &scn,
         &SimOptions {
@@ -413,12 +427,11 @@ fn every_stage_moves_someone_across_a_small_campaign() {
     use std::collections::BTreeSet;
     let mut seen = BTreeSet::new();
     for seed in 0..40 {
-        let spec =
-            launch::generate::GenSpec::new(7 + (seed as usize % 5), 1 + (seed as usize % 3), seed);
-        let scn = launch::generate::generate(&spec).unwrap();
+        let spec = two_teams(7 + (seed as usize % 5), 1 + (seed as i64 % 3), seed);
+        let scn = generate(&spec).unwrap();
         let r = run_in_process(&scn, &SimOptions::default()).unwrap().report;
         assert!(r.success, "{}", r.reason);
-        seen.extend(r.moves_by_stage.keys().cloned());
+        seen.extend(r.moves_by_label.keys().cloned());
     }
     for stage in [
         "tail_up",

@@ -3,7 +3,8 @@
 use anyhow::Context;
 use clap::Parser;
 use std::path::PathBuf;
-use world_server::process::{serve, WorldSetup};
+use world_server::process::serve;
+use world_server::setup::WorldSetup;
 
 #[derive(Parser)]
 #[command(about = "The world-server process of a multi-process run (started by `launch run`)")]
@@ -27,10 +28,8 @@ fn main() -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", args.setup.display()))?;
     let setup: WorldSetup =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", args.setup.display()))?;
-    let summary = serve(&setup)?;
-    let tmp = args.summary.with_extension("partial");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(&summary)?)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &args.summary)?;
+    let summary = serve(setup)?;
+    model::input_file::write_atomically(&args.summary, &serde_json::to_vec_pretty(&summary)?)
+        .with_context(|| format!("writing {}", args.summary.display()))?;
     Ok(())
 }

@@ -1,19 +1,20 @@
-//! The two-team algorithm of Ghosh, Sharma, Goswami and Sau (gathering + arbitrary pattern
-//! formation on the grid), as repaired in `docs/algorithm.md`: a pure function from a Look to a
-//! move. It does no I/O and knows nothing of processes, time, iceoryx2 or the world's true frame.
+//! The algorithm API: what a robot algorithm for the Look-Compute-Move model is given (a Look
+//! under the scenario's model options, its private input) and must give back (a Decision), and
+//! the problem's side the tools ask it (goal, collisions, preconditions, generator, pictures).
+//! It does no I/O and knows nothing of processes, time, transports or any one algorithm.
 
-mod decide;
-mod dispatch;
-mod frames;
+mod decision;
+pub mod gen;
 mod look;
-mod pattern;
-mod preconditions;
-mod preline;
-mod routes;
+mod model;
+pub mod params;
+mod plugin;
 
-pub use decide::{decide, Decision, Robogram, Stage, TwoTeams};
-pub use dispatch::{analyze_dispatch, DispatchState};
-pub use frames::{lp1_frame, Lp1};
-pub use look::{Look, LookCell, LookError, Team};
-pub use pattern::{PatternError, PatternPlan};
-pub use preconditions::mid_run_reason;
+pub use decision::{Decision, Label, LabelInfo};
+pub use look::{observe, Look, LookCell, LookError, Occupied};
+pub use model::{Axes, ModelOptions, Multiplicity, Requirements, Visibility, MAX_COLORS};
+pub use params::{ParamError, ParamInfo};
+pub use plugin::{
+    activate, Activation, Configured, GenRequest, Generated, Goal, Input, Landmark, Moved, Plugin,
+    Problem, Referee, Refusal, Robogram, Start, StartShape, Style,
+};

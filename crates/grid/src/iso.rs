@@ -22,6 +22,19 @@ const MATRICES: [[i64; 4]; 8] = [
 
 impl Iso {
     pub const IDENTITY: Iso = Iso(0);
+    /// All 8 isometries, by index: the private frames of robots that agree on nothing.
+    pub const ALL: [Iso; 8] = [
+        Iso(0),
+        Iso(1),
+        Iso(2),
+        Iso(3),
+        Iso(4),
+        Iso(5),
+        Iso(6),
+        Iso(7),
+    ];
+    /// The 4 rotations (identity first): the frames of robots that agree on chirality.
+    pub const ROTATIONS: [Iso; 4] = [Iso(0), Iso(1), Iso(2), Iso(3)];
 
     pub fn all() -> impl Iterator<Item = Iso> + Clone {
         (0..8u8).map(Iso)
@@ -71,6 +84,11 @@ impl Iso {
 
     pub fn is_identity(self) -> bool {
         self.0 == 0
+    }
+
+    /// Whether this isometry keeps orientation (a rotation, not a reflection).
+    pub fn is_rotation(self) -> bool {
+        self.0 < 4
     }
 
     /// A human name, for error messages ("rotation by 90°", "reflection across the diagonal").

@@ -5,11 +5,12 @@
 pub mod clock;
 pub mod floor;
 pub mod link;
+pub mod memory;
 pub mod transport;
 pub mod types;
 pub mod uds;
 
-pub use clock::monotonic_ns;
+pub use clock::{cpu_ms_self, monotonic_ns};
 pub use link::{AgentLink, InjectorLink, SchedulerLink, Transport, WorldLink};
 pub use transport::{Bus, BusError, Domain, Role};
 pub use types::*;

@@ -19,7 +19,9 @@ pub struct SnapshotHeader {
     pub _pad: u32,
 }
 
-/// One occupied vertex and how many robots stand on it.
+/// One occupied vertex, how many robots stand on it and the colours their lights show (bit c
+/// for colour c); or, in the per-slot part of a snapshot, where one robot stands (`count` 0)
+/// and the colour its light shows (`lights` is then the colour itself, not a bit set).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[type_name("robots::Cell")]
@@ -27,7 +29,7 @@ pub struct Cell {
     pub x: i64,
     pub y: i64,
     pub count: u32,
-    pub _pad: u32,
+    pub lights: u32,
 }
 
 /// Scheduler → one agent: Look now, in this frame, as cycle `seq`.
@@ -48,6 +50,8 @@ pub struct Activation {
 
 pub const MOVE_KIND_MOVE: u8 = 0;
 pub const MOVE_KIND_HELLO: u8 = 1;
+/// `MoveMsg::light`: the decision leaves the light as it is.
+pub const NO_LIGHT: u8 = 0xff;
 
 /// Agent → world: the move computed in cycle (`slot`, `seq`) from snapshot `seen_version`, with
 /// the cycle's timestamps; or a hello when the agent has connected.
@@ -60,9 +64,11 @@ pub struct MoveMsg {
     pub kind: u8,
     pub dir: u8,
     pub frame: u8,
-    /// The stage the robot recognised (`algorithm::Stage::code`).
-    pub stage: u8,
-    pub _pad: [u8; 4],
+    /// The label of the robot's decision (an index into its algorithm's labels).
+    pub label: u8,
+    /// The colour the robot's light shows from now on, or `NO_LIGHT` for no change.
+    pub light: u8,
+    pub _pad: [u8; 3],
     pub seq: u64,
     pub seen_version: u64,
     /// Copied from the activation: when the scheduler chose the Look, and the delay it drew.

@@ -723,13 +723,13 @@ mod tests {
                 x: -3,
                 y: 9,
                 count: 2,
-                _pad: 0,
+                lights: 0,
             },
             Cell {
                 x: 5,
                 y: -1,
                 count: 0,
-                _pad: 0,
+                lights: 0,
             },
         ];
         let mut out: Vec<Cell> = Vec::new();

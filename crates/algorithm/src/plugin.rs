@@ -1,0 +1,264 @@
+//! The plug-in traits. A `Plugin` is one registered algorithm: it parses its own parameters and
+//! each robot's private input, and configures a `Robogram` (the robot's brain, a pure function
+//! of a Look) and a `Problem` (what the world and the tools ask: goal, collisions,
+//! preconditions, bounds, pictures). A generator of valid starts comes with it.
+
+use crate::decision::{Decision, LabelInfo};
+use crate::look::{observe, Occupied};
+use crate::model::{ModelOptions, Requirements};
+use crate::params::{ParamError, ParamInfo, Table};
+use crate::Look;
+use grid::{Iso, Move, Point};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// A robot's private input, if the algorithm has one (the two-team algorithm's team): parsed by
+/// the plug-in from the robot's scenario table, handed to that robot's Compute only, never
+/// shown to other robots. Opaque to the tools: a code the plug-in defines (0 when unused).
+#[derive(
+    Copy, Clone, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+)]
+pub struct Input(pub u32);
+
+/// The robot's brain (Pactole's "robogram"): a pure function of one Look and the robot's
+/// private input. It takes `&self` and returns a value: there is nowhere to keep state between
+/// activations (the one state the model allows, a light, comes back in the Look).
+pub trait Robogram: Send + Sync {
+    fn decide(&self, look: &Look, input: Input) -> Decision;
+}
+
+/// Whether a configuration is the problem's goal.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Goal {
+    Reached,
+    NotYet { reason: String },
+}
+
+/// A robot that changed vertex in one applied batch (or a transient fault).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct Moved {
+    pub slot: u32,
+    pub from: Point,
+    pub to: Point,
+}
+
+/// A vertex the problem names for reports and pictures (the two-team gathering vertex).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Landmark {
+    pub name: String,
+    pub at: Point,
+}
+
+/// The omniscient judge of one run: it may look at every robot's input (robots cannot). The
+/// world asks it after every change which meetings are collisions; it keeps whatever it needs
+/// (a vertex fixed by the first meeting, say) and is rebuilt by replaying the same changes.
+pub trait Referee: Send + Sync {
+    /// The start: how many collisions it already holds. `count` tells how many robots stand on
+    /// a vertex.
+    fn start(&mut self, positions: &[Point], count: &dyn Fn(Point) -> u32) -> u64;
+    /// After one batch of moves (or a transient fault): how many collisions this change made.
+    fn judge(&mut self, moved: &[Moved], count: &dyn Fn(Point) -> u32) -> u64;
+    /// Whether the robots stand in the problem's goal.
+    fn goal(&self, positions: &[Point]) -> Goal;
+    fn landmarks(&self) -> Vec<Landmark> {
+        Vec::new()
+    }
+    fn box_clone(&self) -> Box<dyn Referee>;
+}
+
+impl Clone for Box<dyn Referee> {
+    fn clone(&self) -> Self {
+        self.box_clone()
+    }
+}
+
+/// A start configuration as the problem is asked about it.
+#[derive(Copy, Clone, Debug)]
+pub struct Start<'a> {
+    pub positions: &'a [Point],
+    pub inputs: &'a [Input],
+    pub model: &'a ModelOptions,
+}
+
+/// Why the algorithm refuses a start: the scenario field to blame, and the reason.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Refusal {
+    pub field: String,
+    pub reason: String,
+}
+
+/// How pictures draw a robot of one input.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct Style {
+    /// The role's name (legends, reports' final positions).
+    pub role: &'static str,
+    /// A CSS colour.
+    pub fill: &'static str,
+    /// One character for the terminal view.
+    pub glyph: char,
+    /// An ANSI colour code for the terminal view (e.g. 34 blue).
+    pub ansi: u8,
+}
+
+/// The problem's side of a configured algorithm.
+pub trait Problem: Send + Sync {
+    /// The preconditions on a start the robots cannot check themselves (asymmetry, team sizes,
+    /// not mid-run, ...). Generic checks (distinct starts, coordinates in range) are done first.
+    fn check_start(&self, start: &Start) -> Result<(), Refusal>;
+    /// A fresh judge for a run whose robots have these inputs.
+    fn referee(&self, inputs: &[Input]) -> Box<dyn Referee>;
+    /// A lower bound on the moves any algorithm needs from this start, if one is known.
+    fn move_lower_bound(&self, _start: &Start) -> Option<u64> {
+        None
+    }
+    /// How pictures draw a robot of this input.
+    fn style(&self, _input: Input) -> Style {
+        Style {
+            role: "robot",
+            fill: "#3366cc",
+            glyph: 'o',
+            ansi: 34,
+        }
+    }
+    /// Where pictures show the problem's targets in world coordinates, for a run that ended in
+    /// `final_positions` (pattern formation: the formed pattern).
+    fn targets(
+        &self,
+        _final_positions: &[Point],
+        _inputs: &[Input],
+        _goal: &Goal,
+    ) -> Option<Vec<Point>> {
+        None
+    }
+    /// The algorithm claims that at most one robot is enabled (would move) in every reachable
+    /// configuration; explorers and campaigns check it.
+    fn claims_unique_mover(&self) -> bool {
+        false
+    }
+}
+
+/// A configured algorithm: the robot's brain and the problem's side, built from one scenario.
+#[derive(Clone)]
+pub struct Configured {
+    pub robogram: Arc<dyn Robogram>,
+    pub problem: Arc<dyn Problem>,
+}
+
+/// The shape of generated start configurations (every generator understands these).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartShape {
+    /// Uniform in a `spread × spread` box.
+    Box,
+    /// Uniform in a tall `spread/2 × spread·2` box.
+    Tall,
+    /// All robots on one horizontal line (with gaps).
+    Line,
+    /// A compact line with one robot off it.
+    LinePlusOne,
+}
+
+/// What `launch gen` and `launch batch` ask a generator for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GenRequest {
+    pub robots: usize,
+    pub seed: u64,
+    /// Side of the start box; 0 picks one from the robot count.
+    pub spread: i64,
+    pub shape: StartShape,
+    /// The algorithm's own generator axes (`Plugin::gen_axes`), e.g. the two-team APF size.
+    pub axes: BTreeMap<String, i64>,
+}
+
+impl GenRequest {
+    pub fn new(robots: usize, seed: u64) -> GenRequest {
+        GenRequest {
+            robots,
+            seed,
+            spread: 0,
+            shape: StartShape::Box,
+            axes: BTreeMap::new(),
+        }
+    }
+
+    pub fn axis(&self, key: &str) -> Option<i64> {
+        self.axes.get(key).copied()
+    }
+}
+
+/// A generated valid start: the positions, each robot's input, and the scenario's
+/// `[algorithm]` parameters and model that go with it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Generated {
+    pub positions: Vec<Point>,
+    pub inputs: Vec<Input>,
+    pub params: Table,
+    pub model: ModelOptions,
+}
+
+/// One registered algorithm. Adding an algorithm is one module implementing this plus one
+/// registry line; nothing else in the workspace names it.
+pub trait Plugin: Send + Sync {
+    /// The scenario's `[algorithm] name`.
+    fn name(&self) -> &'static str;
+    /// One line for `launch algorithms`.
+    fn summary(&self) -> &'static str;
+    /// The keys of `[algorithm]` besides `name`.
+    fn params(&self) -> &'static [ParamInfo];
+    /// The keys of each `[[robots]]` table besides `at` (the robot's private input).
+    fn robot_keys(&self) -> &'static [ParamInfo] {
+        &[]
+    }
+    /// The labels its decisions carry, indexed by `Label`.
+    fn labels(&self) -> &'static [LabelInfo];
+    /// The least the model must give it.
+    fn requires(&self) -> Requirements;
+    /// A robot's private input from its scenario table (without `at`).
+    fn input(&self, robot: &Table) -> Result<Input, ParamError>;
+    /// The robot table that gives `input` (for writing scenarios back).
+    fn input_table(&self, _input: Input) -> Table {
+        Table::new()
+    }
+    /// The algorithm for these parameters under this model, or why they are refused.
+    fn configure(&self, params: &Table, model: &ModelOptions) -> Result<Configured, ParamError>;
+    /// The generator's own axes (batch sweeps may list them).
+    fn gen_axes(&self) -> &'static [ParamInfo] {
+        &[]
+    }
+    /// A random valid start (seeded), or why none can be made for this request.
+    fn generate(&self, req: &GenRequest) -> Result<Generated, String>;
+}
+
+/// What one activation produced: the move in world coordinates and the decision.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct Activation {
+    pub world_move: Move,
+    pub decision: Decision,
+}
+
+/// Look, Compute, and express the move in world coordinates: the one robot step both runtimes,
+/// replay and the explorer share. `None` when the snapshot does not hold the robot's vertex.
+#[allow(clippy::too_many_arguments)]
+pub fn activate(
+    robogram: &dyn Robogram,
+    snapshot: &[Occupied],
+    me: Point,
+    my_light: u8,
+    frame: Iso,
+    model: &ModelOptions,
+    input: Input,
+) -> Option<Activation> {
+    let look = observe(snapshot, me, my_light, frame, model)?;
+    let mut decision = robogram.decide(&look, input);
+    if model.colors == 0 {
+        decision.light = None;
+    } else if let Some(c) = decision.light {
+        // A colour the model does not have is no colour change.
+        decision.light = (c < model.colors).then_some(c);
+    }
+    Some(Activation {
+        world_move: frame.inverse().apply_move(decision.mv),
+        decision,
+    })
+}

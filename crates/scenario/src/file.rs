@@ -1,0 +1,276 @@
+//! Scenario files (TOML): parsing with line numbers, and validation of everything before
+//! anything runs: the generic checks here (keys, ranges, distinct starts, scheduler, faults),
+//! the algorithm's own through its plug-in (parameters, robot inputs, model, preconditions).
+//! Owns the file format; it must not run anything.
+
+use crate::faults::{FaultEntry, FaultSpec};
+use algorithm::params::{in_range, Table, MAX_COORD};
+use algorithm::{Configured, Input, ModelOptions, Plugin, Start};
+use grid::Point;
+use model::{Delay, Policy, World, DEFAULT_LAND, DEFAULT_LOOK};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Scenario files larger than this are not read.
+pub const MAX_SCENARIO_BYTES: u64 = 64 << 20;
+/// The most robots a scenario may have.
+pub const MAX_ROBOTS: usize = algorithm::gen::MAX_ROBOTS;
+
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    #[error("cannot read scenario {path}: {cause}")]
+    Io { path: PathBuf, cause: String },
+    #[error("scenario {path} is not valid TOML or has an unexpected key: {message}")]
+    Syntax { path: PathBuf, message: String },
+    #[error("scenario {path}: {field}: {message}")]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
+}
+
+/// The file as written. Unknown keys are errors, so a typo never silently means a default.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    #[serde(default)]
+    pub seed: u64,
+    /// Stop a run after this many activations (Looks) and report it as timed out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_activations: Option<u64>,
+    #[serde(default)]
+    pub scheduler: SchedulerSection,
+    /// `name = "..."` and the algorithm's own keys; absent: the two-team algorithm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub algorithm: Option<Table>,
+    /// The LCM model's options (multiplicity, visibility, axes, colors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<Table>,
+    /// The first format's `[pattern] points = ...`: the algorithm's `pattern` parameter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pattern: Option<PatternSection>,
+    #[serde(default)]
+    pub robots: Vec<RobotEntry>,
+    /// Faults to inject in multi-process runs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultEntry>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SchedulerSection {
+    /// "fsync" | "ssync" | "async" | "async-adversarial".
+    pub kind: Policy,
+    /// SSYNC: each robot's chance to be in a round.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ssync_probability: Option<f64>,
+    /// Multi-process runs: delay injected before each Look, e.g.
+    /// `{ dist = "uniform", min_us = 0, max_us = 200 }` or `{ dist = "exponential", mean_us = 100 }`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub look_delay: Option<DelayEntry>,
+    /// Multi-process runs: delay injected before each computed move lands.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub land_delay: Option<DelayEntry>,
+}
+
+/// A delay distribution as written in a scenario file.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "dist", rename_all = "lowercase", deny_unknown_fields)]
+pub enum DelayEntry {
+    Zero,
+    Uniform { min_us: u64, max_us: u64 },
+    Exponential { mean_us: u64 },
+}
+
+impl From<DelayEntry> for Delay {
+    fn from(d: DelayEntry) -> Delay {
+        match d {
+            DelayEntry::Zero => Delay::Zero,
+            DelayEntry::Uniform { min_us, max_us } => Delay::Uniform { min_us, max_us },
+            DelayEntry::Exponential { mean_us } => Delay::Exponential { mean_us },
+        }
+    }
+}
+
+impl From<Delay> for DelayEntry {
+    fn from(d: Delay) -> DelayEntry {
+        match d {
+            Delay::Zero => DelayEntry::Zero,
+            Delay::Uniform { min_us, max_us } => DelayEntry::Uniform { min_us, max_us },
+            Delay::Exponential { mean_us } => DelayEntry::Exponential { mean_us },
+        }
+    }
+}
+
+impl Default for SchedulerSection {
+    fn default() -> Self {
+        SchedulerSection {
+            kind: Policy::Async,
+            ssync_probability: None,
+            look_delay: None,
+            land_delay: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatternSection {
+    pub points: toml::Value,
+}
+
+/// One robot: where it starts, and the algorithm's keys (its private input, e.g. `team`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RobotEntry {
+    pub at: [i64; 2],
+    #[serde(flatten)]
+    pub keys: Table,
+}
+
+/// A validated scenario: every generic check and every precondition of its algorithm holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    pub seed: u64,
+    pub policy: Policy,
+    pub ssync_probability: f64,
+    pub max_activations: Option<u64>,
+    /// The registered algorithm's name and its `[algorithm]` parameters (without `name`).
+    pub algorithm: String,
+    pub params: Table,
+    pub model: ModelOptions,
+    pub positions: Vec<Point>,
+    /// Each robot's private input, as its algorithm parsed it.
+    pub inputs: Vec<Input>,
+    pub look_delay: Delay,
+    pub land_delay: Delay,
+    pub faults: Vec<FaultSpec>,
+}
+
+/// A scenario's algorithm, looked up and configured.
+#[derive(Clone)]
+pub struct Prepared {
+    pub plugin: &'static dyn Plugin,
+    pub configured: Configured,
+}
+
+impl Scenario {
+    pub fn from_path(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = model::input_file::read_regular_text(path, MAX_SCENARIO_BYTES).map_err(|e| {
+            ScenarioError::Io {
+                path: path.to_path_buf(),
+                cause: match e {
+                    model::input_file::InputFileError::Io(io) => io.to_string(),
+                    other => other.to_string(),
+                },
+            }
+        })?;
+        Scenario::from_toml(&text, path)
+    }
+
+    /// Parses and validates; `origin` names the source in errors.
+    pub fn from_toml(text: &str, origin: &Path) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Syntax {
+            path: origin.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        Scenario::validate(file, origin)
+    }
+
+    pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioError> {
+        crate::validate::validate(file, origin)
+    }
+
+    /// The registered plug-in and the algorithm configured for this scenario.
+    pub fn prepare(&self) -> Result<Prepared, ScenarioError> {
+        let invalid = |field: String, message: String| ScenarioError::Invalid {
+            path: PathBuf::from("<scenario>"),
+            field,
+            message,
+        };
+        let plugin = algorithms::find(&self.algorithm).ok_or_else(|| {
+            invalid(
+                "algorithm.name".into(),
+                format!("`{}` is not a registered algorithm", self.algorithm),
+            )
+        })?;
+        let configured = plugin
+            .configure(&self.params, &self.model)
+            .map_err(|e| invalid(format!("algorithm.{}", e.field), e.reason))?;
+        Ok(Prepared { plugin, configured })
+    }
+
+    /// The start as the problem is asked about it.
+    pub fn start(&self) -> Start<'_> {
+        Start {
+            positions: &self.positions,
+            inputs: &self.inputs,
+            model: &self.model,
+        }
+    }
+
+    /// A fresh world at the start, judged by the problem's referee.
+    pub fn world(&self, prepared: &Prepared) -> World {
+        World::new(
+            self.positions.clone(),
+            self.inputs.clone(),
+            prepared.configured.problem.referee(&self.inputs),
+            self.model.colors > 0,
+        )
+    }
+
+    /// The file form, for writing generated scenarios and run logs.
+    pub fn to_file(&self) -> ScenarioFile {
+        let plugin = algorithms::find(&self.algorithm);
+        let mut algorithm = Table::new();
+        algorithm.insert("name".into(), self.algorithm.clone().into());
+        algorithm.extend(self.params.clone());
+        ScenarioFile {
+            seed: self.seed,
+            max_activations: self.max_activations,
+            scheduler: SchedulerSection {
+                kind: self.policy,
+                ssync_probability: (self.policy == Policy::Ssync).then_some(self.ssync_probability),
+                look_delay: (self.look_delay != DEFAULT_LOOK).then_some(self.look_delay.into()),
+                land_delay: (self.land_delay != DEFAULT_LAND).then_some(self.land_delay.into()),
+            },
+            algorithm: Some(algorithm),
+            model: self.model.to_table(),
+            pattern: None,
+            robots: self
+                .positions
+                .iter()
+                .zip(&self.inputs)
+                .map(|(p, i)| RobotEntry {
+                    at: [p.x, p.y],
+                    keys: plugin.map(|pl| pl.input_table(*i)).unwrap_or_default(),
+                })
+                .collect(),
+            faults: self.faults.iter().map(FaultSpec::to_entry).collect(),
+        }
+    }
+
+    /// The scenario file's text (what run logs carry).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.to_file()).unwrap_or_default()
+    }
+
+    pub fn robots(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// The default activation budget: generous for algorithms with O(R·(D+R)) moves.
+    pub fn activation_budget(&self) -> u64 {
+        let n = self.robots() as u64;
+        self.max_activations
+            .unwrap_or(200_000u64.saturating_add(5_000u64.saturating_mul(n).saturating_mul(n)))
+    }
+}
+
+/// Whether a start coordinate is in range (without an `abs` that could wrap).
+pub fn coordinate_problem(c: [i64; 2]) -> Option<String> {
+    (!in_range(c[0], c[1])).then(|| {
+        format!("{c:?} is out of range: coordinates must lie in [-{MAX_COORD}, {MAX_COORD}]")
+    })
+}

@@ -1,0 +1,156 @@
+//! Random valid scenarios for `launch gen`, `launch batch` and the property tests: the chosen
+//! algorithm's generator draws a start (seeded), and the result goes through the same
+//! validation as a scenario file, so a generated scenario is always one the tools accept.
+
+use crate::file::{RobotEntry, Scenario, ScenarioFile, SchedulerSection};
+use algorithm::{GenRequest, StartShape};
+use model::Policy;
+use std::path::Path;
+use thiserror::Error;
+
+#[derive(Debug, Error, PartialEq, Eq)]
+pub enum GenerateError {
+    #[error("`{0}` is not a registered algorithm; registered: {1}")]
+    UnknownAlgorithm(String, String),
+    #[error("{algorithm}: {axis} is not a generator axis; it understands {known}")]
+    UnknownAxis {
+        algorithm: String,
+        axis: String,
+        known: String,
+    },
+    #[error("{algorithm}: {message}")]
+    Refused { algorithm: String, message: String },
+}
+
+/// What to generate: an algorithm, its generator request, and the scheduler policy to write.
+#[derive(Clone, Debug)]
+pub struct GenSpec {
+    pub algorithm: String,
+    pub request: GenRequest,
+    pub policy: Policy,
+}
+
+impl GenSpec {
+    pub fn new(algorithm: &str, robots: usize, seed: u64) -> GenSpec {
+        GenSpec {
+            algorithm: algorithm.to_string(),
+            request: GenRequest::new(robots, seed),
+            policy: Policy::Async,
+        }
+    }
+
+    /// Sets one of the algorithm's generator axes.
+    pub fn axis(mut self, key: &str, value: i64) -> GenSpec {
+        self.request.axes.insert(key.to_string(), value);
+        self
+    }
+
+    pub fn shape(mut self, shape: StartShape) -> GenSpec {
+        self.request.shape = shape;
+        self
+    }
+
+    pub fn spread(mut self, spread: i64) -> GenSpec {
+        self.request.spread = spread;
+        self
+    }
+
+    pub fn policy(mut self, policy: Policy) -> GenSpec {
+        self.policy = policy;
+        self
+    }
+}
+
+/// A random scenario meeting every precondition, or why none was made.
+pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
+    let Some(plugin) = algorithms::find(&spec.algorithm) else {
+        return Err(GenerateError::UnknownAlgorithm(
+            spec.algorithm.clone(),
+            algorithms::names().join(", "),
+        ));
+    };
+    let refused = |message: String| GenerateError::Refused {
+        algorithm: plugin.name().to_string(),
+        message,
+    };
+    for axis in spec.request.axes.keys() {
+        if !plugin.gen_axes().iter().any(|a| a.key == axis) {
+            let known: Vec<&str> = plugin.gen_axes().iter().map(|a| a.key).collect();
+            return Err(GenerateError::UnknownAxis {
+                algorithm: plugin.name().to_string(),
+                axis: axis.clone(),
+                known: if known.is_empty() {
+                    "none".into()
+                } else {
+                    known.join(", ")
+                },
+            });
+        }
+    }
+    let g = plugin.generate(&spec.request).map_err(refused)?;
+    let mut algorithm = g.params.clone();
+    algorithm.insert("name".into(), plugin.name().into());
+    let file = ScenarioFile {
+        seed: spec.request.seed,
+        max_activations: None,
+        scheduler: SchedulerSection {
+            kind: spec.policy,
+            ..SchedulerSection::default()
+        },
+        algorithm: Some(algorithm),
+        model: g.model.to_table(),
+        pattern: None,
+        robots: g
+            .positions
+            .iter()
+            .zip(&g.inputs)
+            .map(|(p, i)| RobotEntry {
+                at: [p.x, p.y],
+                keys: plugin.input_table(*i),
+            })
+            .collect(),
+        faults: Vec::new(),
+    };
+    Scenario::validate(file, Path::new("<generated>")).map_err(|e| refused(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generated_scenarios_of_every_algorithm_validate_and_round_trip() {
+        for plugin in algorithms::all() {
+            for seed in 0..20 {
+                for shape in [
+                    StartShape::Box,
+                    StartShape::Tall,
+                    StartShape::Line,
+                    StartShape::LinePlusOne,
+                ] {
+                    let mut spec = GenSpec::new(plugin.name(), 9, seed).shape(shape);
+                    for a in plugin.gen_axes().iter().filter(|a| a.required) {
+                        spec = spec.axis(a.key, 3);
+                    }
+                    let Ok(s) = generate(&spec) else { continue };
+                    let back = Scenario::from_toml(&s.to_toml(), Path::new("gen")).unwrap();
+                    assert_eq!(back, s);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn refuses_impossible_requests() {
+        let e = generate(&GenSpec::new("two-teams", 4, 0).axis("apf", 2)).unwrap_err();
+        assert!(e.to_string().contains("at least 3"), "{e}");
+        let e = generate(&GenSpec::new("two-teams", 4, 0).axis("apf", 0)).unwrap_err();
+        assert!(e.to_string().contains("at least 1"), "{e}");
+        let e = generate(&GenSpec::new("two-teams", 9, 0).axis("colour", 1)).unwrap_err();
+        assert!(matches!(e, GenerateError::UnknownAxis { .. }), "{e}");
+        let e = generate(&GenSpec::new("nope", 9, 0)).unwrap_err();
+        assert!(matches!(e, GenerateError::UnknownAlgorithm(..)), "{e}");
+        let e = generate(&GenSpec::new("two-teams", usize::MAX, 0).axis("apf", 2)).unwrap_err();
+        assert!(e.to_string().contains("at most"), "{e}");
+    }
+}

@@ -1,0 +1,16 @@
+//! The experiment's file formats and their validation: scenario files (the algorithm and its
+//! parameters, the model, robots, scheduler, faults), fault descriptions and triggers, the
+//! generator front for every algorithm, sweep files and batch results. Nothing here runs a run.
+
+pub mod faults;
+mod file;
+mod generate;
+pub mod results;
+pub mod sweep;
+mod validate;
+
+pub use file::{
+    coordinate_problem, DelayEntry, PatternSection, Prepared, RobotEntry, Scenario, ScenarioError,
+    ScenarioFile, SchedulerSection, MAX_ROBOTS, MAX_SCENARIO_BYTES,
+};
+pub use generate::{generate, GenSpec, GenerateError};

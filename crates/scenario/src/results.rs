@@ -1,0 +1,207 @@
+//! The results file of `launch batch`: one CSV row per run with the run's parameters and every
+//! field of its report, under a fixed header; reading it back (to resume, summarise and plot)
+//! checks the header and reports a torn last line. Owns the format; it runs nothing.
+
+use crate::sweep::{Job, Point};
+use model::Report;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Results files larger than this are not read back (a million rows is far less).
+pub const MAX_RESULTS_BYTES: u64 = 2 << 30;
+
+#[derive(Debug, Error)]
+pub enum ResultsError {
+    #[error("cannot read {path}: {cause}")]
+    Read { path: PathBuf, cause: String },
+    #[error("{path}: {message}")]
+    Format { path: PathBuf, message: String },
+}
+
+/// One CSV row: the run's parameters and every field of its report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BatchRow {
+    pub key: String,
+    /// The sweep's identity (`Sweep::identity`).
+    pub sweep: String,
+    pub algorithm: String,
+    pub robots: usize,
+    /// The generator axes, `apf=2;pattern_box=3`.
+    pub axes: String,
+    pub spread: i64,
+    pub policy: String,
+    pub runtime: String,
+    pub replicate: usize,
+    pub seed: u64,
+    pub success: bool,
+    pub outcome: String,
+    pub reason: String,
+    pub collisions: u64,
+    pub max_multiplicity_points: usize,
+    pub moves: u64,
+    pub activations: u64,
+    pub epochs: u64,
+    pub move_lower_bound: Option<u64>,
+    pub moves_over_bound: Option<f64>,
+    pub irregular_decisions: u64,
+    pub stale_landings: u64,
+    /// `label:moves` pairs, `;`-separated.
+    pub moves_by_label: String,
+    /// `name=x,y` pairs, `;`-separated.
+    pub landmarks: String,
+    /// `x,y,role` per robot by slot, `;`-separated.
+    pub final_positions: String,
+    pub wall_ms: f64,
+}
+
+impl BatchRow {
+    pub fn new(sweep: &str, job: &Job, r: &Report) -> BatchRow {
+        BatchRow {
+            key: job.key.clone(),
+            sweep: sweep.to_string(),
+            algorithm: job.point.algorithm.clone(),
+            robots: job.point.robots,
+            axes: job.point.axes_text(),
+            spread: job.point.spread,
+            policy: job.point.policy.clone(),
+            runtime: job.point.runtime.clone(),
+            replicate: job.replicate,
+            seed: job.seed,
+            success: r.success,
+            outcome: r.outcome.to_string(),
+            reason: r.reason.clone(),
+            collisions: r.collisions,
+            max_multiplicity_points: r.max_multiplicity_points,
+            moves: r.moves,
+            activations: r.activations,
+            epochs: r.epochs,
+            move_lower_bound: r.move_lower_bound,
+            moves_over_bound: r.move_lower_bound.map(|b| r.moves as f64 / b.max(1) as f64),
+            irregular_decisions: r.irregular_decisions,
+            stale_landings: r.stale_landings,
+            moves_by_label: r
+                .moves_by_label
+                .iter()
+                .map(|(s, n)| format!("{s}:{n}"))
+                .collect::<Vec<_>>()
+                .join(";"),
+            landmarks: r
+                .landmarks
+                .iter()
+                .map(|(s, p)| format!("{s}={},{}", p[0], p[1]))
+                .collect::<Vec<_>>()
+                .join(";"),
+            final_positions: r
+                .final_positions
+                .iter()
+                .map(|f| format!("{},{},{}", f.at[0], f.at[1], f.role))
+                .collect::<Vec<_>>()
+                .join(";"),
+            wall_ms: r.wall_ms,
+        }
+    }
+
+    pub fn point(&self) -> Point {
+        Point {
+            algorithm: self.algorithm.clone(),
+            robots: self.robots,
+            axes: self
+                .axes
+                .split(';')
+                .filter_map(|kv| {
+                    let (k, v) = kv.split_once('=')?;
+                    Some((k.to_string(), v.parse().ok()?))
+                })
+                .collect::<BTreeMap<String, i64>>(),
+            spread: self.spread,
+            policy: self.policy.clone(),
+            runtime: self.runtime.clone(),
+        }
+    }
+}
+
+/// The header line every results file starts with.
+pub fn results_header() -> String {
+    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+    // Serializing one row writes the header first; keep only that line.
+    let probe = BatchRow {
+        key: String::new(),
+        sweep: String::new(),
+        algorithm: String::new(),
+        robots: 0,
+        axes: String::new(),
+        spread: 0,
+        policy: String::new(),
+        runtime: String::new(),
+        replicate: 0,
+        seed: 0,
+        success: false,
+        outcome: String::new(),
+        reason: String::new(),
+        collisions: 0,
+        max_multiplicity_points: 0,
+        moves: 0,
+        activations: 0,
+        epochs: 0,
+        move_lower_bound: None,
+        moves_over_bound: None,
+        irregular_decisions: 0,
+        stale_landings: 0,
+        moves_by_label: String::new(),
+        landmarks: String::new(),
+        final_positions: String::new(),
+        wall_ms: 0.0,
+    };
+    let _ = w.serialize(&probe);
+    let bytes = w.into_inner().unwrap_or_default();
+    let text = String::from_utf8_lossy(&bytes);
+    text.lines().next().unwrap_or_default().to_string()
+}
+
+/// Reads a results file: it must be a regular file that starts with the results header. A last
+/// line cut short by a crash is reported as `torn_at` (the byte offset where the complete rows
+/// end) rather than as an error.
+pub fn read_rows(path: &Path) -> Result<(Vec<BatchRow>, Option<u64>), ResultsError> {
+    let format = |message: String| ResultsError::Format {
+        path: path.to_path_buf(),
+        message,
+    };
+    let bytes =
+        model::input_file::read_regular_file(path, MAX_RESULTS_BYTES).map_err(|e| match e {
+            model::input_file::InputFileError::Io(io) => ResultsError::Read {
+                path: path.to_path_buf(),
+                cause: io.to_string(),
+            },
+            other => format(other.to_string()),
+        })?;
+    parse_rows(&bytes).map_err(format)
+}
+
+/// `read_rows` on bytes already read.
+pub fn parse_rows(bytes: &[u8]) -> Result<(Vec<BatchRow>, Option<u64>), String> {
+    let header = results_header();
+    let first = bytes.split(|&b| b == b'\n').next().unwrap_or_default();
+    let first = first.strip_suffix(b"\r").unwrap_or(first);
+    if first != header.as_bytes() || bytes.len() <= header.len() {
+        return Err(
+            "this is not a results file of `launch batch` (its first line is not the results \
+             header); it is left untouched: give another --out"
+                .into(),
+        );
+    }
+    let complete = match bytes.iter().rposition(|&b| b == b'\n') {
+        Some(i) => i + 1,
+        None => 0,
+    };
+    let torn = (complete < bytes.len()).then_some(complete as u64);
+    let mut reader = csv::Reader::from_reader(&bytes[..complete]);
+    let mut rows = Vec::new();
+    for (i, row) in reader.deserialize::<BatchRow>().enumerate() {
+        // Line 1 is the header.
+        let row = row.map_err(|e| format!("line {}: not a batch result row: {e}", i + 2))?;
+        rows.push(row);
+    }
+    Ok((rows, torn))
+}

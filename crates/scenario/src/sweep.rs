@@ -1,0 +1,457 @@
+//! Sweep files for `launch batch`: every list is an axis (algorithm, robots, the algorithms' own
+//! generator axes such as `apf`, spread, policy, runtime) and the sweep is their product times
+//! seeded replicates. Expansion into jobs, each with a stable key and seed. Runs nothing.
+
+use crate::generate::{generate, GenSpec};
+use model::Policy;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Sweep files larger than this are not read.
+pub const MAX_SWEEP_BYTES: u64 = 1 << 20;
+/// The most runs one sweep may expand to.
+pub const MAX_JOBS: usize = 1_000_000;
+
+#[derive(Debug, Error)]
+pub enum SweepError {
+    #[error("cannot read {path}: {cause}")]
+    Read { path: PathBuf, cause: String },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: `{field}`: {message}")]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Runtime {
+    InProcess,
+    MultiProcess,
+}
+
+impl Runtime {
+    pub fn name(self) -> &'static str {
+        match self {
+            Runtime::InProcess => "in-process",
+            Runtime::MultiProcess => "multi-process",
+        }
+    }
+}
+
+/// The sweep's fixed keys; every other key is a list of values of a generator axis.
+#[derive(Clone, Debug, Deserialize)]
+pub struct SweepFile {
+    #[serde(default)]
+    pub base_seed: u64,
+    pub replicates: usize,
+    #[serde(default = "default_algorithm")]
+    pub algorithm: Vec<String>,
+    pub robots: Vec<usize>,
+    /// Sides of the start box; 0 picks one from the robot count.
+    #[serde(default = "default_spread")]
+    pub spread: Vec<i64>,
+    #[serde(default = "default_policy")]
+    pub policy: Vec<Policy>,
+    #[serde(default = "default_runtime")]
+    pub runtime: Vec<Runtime>,
+    /// Stop a run after this many activations (reported as a timeout).
+    #[serde(default)]
+    pub max_activations: Option<u64>,
+    /// Multi-process runs: give up after this many seconds.
+    #[serde(default = "default_wall_limit")]
+    pub wall_limit_s: u64,
+    /// The algorithms' generator axes (`apf = [2, 4]`).
+    #[serde(flatten)]
+    pub axes: BTreeMap<String, toml::Value>,
+}
+
+fn default_algorithm() -> Vec<String> {
+    vec![algorithms::DEFAULT.to_string()]
+}
+fn default_spread() -> Vec<i64> {
+    vec![0]
+}
+fn default_policy() -> Vec<Policy> {
+    vec![Policy::Async]
+}
+fn default_runtime() -> Vec<Runtime> {
+    vec![Runtime::InProcess]
+}
+fn default_wall_limit() -> u64 {
+    300
+}
+
+/// One parameter point.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Point {
+    pub algorithm: String,
+    pub robots: usize,
+    /// The generator axes this point's algorithm understands, with their values.
+    pub axes: BTreeMap<String, i64>,
+    pub spread: i64,
+    pub policy: String,
+    pub runtime: String,
+}
+
+impl Point {
+    /// The axes as `apf=2;pattern_box=3` (empty without any).
+    pub fn axes_text(&self) -> String {
+        self.axes
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(";")
+    }
+}
+
+/// One run to do.
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub point: Point,
+    pub policy: Policy,
+    pub runtime: Runtime,
+    pub replicate: usize,
+    pub seed: u64,
+    pub key: String,
+}
+
+/// The seed of a replicate: a SplitMix64 mix of the base seed with the start's parameters and
+/// the replicate number. Algorithm, policy and runtime are left out on purpose, so that every
+/// one of them meets the same seeds (paired comparisons).
+pub fn replicate_seed(
+    base: u64,
+    robots: usize,
+    axes: &[i64],
+    spread: i64,
+    replicate: usize,
+) -> u64 {
+    let mut x = base;
+    let values = std::iter::once(robots as u64)
+        .chain(axes.iter().map(|&a| a as u64))
+        .chain([spread as u64, replicate as u64]);
+    for v in values {
+        x = splitmix(x ^ splitmix(v));
+    }
+    x
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+pub struct Sweep {
+    pub file: SweepFile,
+    pub jobs: Vec<Job>,
+}
+
+impl Sweep {
+    pub fn from_path(path: &Path) -> Result<Sweep, SweepError> {
+        let text = model::input_file::read_regular_text(path, MAX_SWEEP_BYTES).map_err(|e| {
+            SweepError::Read {
+                path: path.to_path_buf(),
+                cause: e.to_string(),
+            }
+        })?;
+        Sweep::from_toml(&text, path)
+    }
+
+    pub fn from_toml(text: &str, path: &Path) -> Result<Sweep, SweepError> {
+        let file: SweepFile = toml::from_str(text).map_err(|e| SweepError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Sweep::new(file, path)
+    }
+
+    /// The generator axes of the file, as integer lists; each must belong to some algorithm.
+    fn axes(file: &SweepFile, path: &Path) -> Result<BTreeMap<String, Vec<i64>>, SweepError> {
+        let invalid = |field: &str, message: String| SweepError::Invalid {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
+        let mut axes = BTreeMap::new();
+        for (key, v) in &file.axes {
+            let known = file.algorithm.iter().any(|a| {
+                algorithms::find(a).is_some_and(|p| p.gen_axes().iter().any(|x| x.key == key))
+            });
+            if !known {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "unknown key: not a sweep key nor a generator axis of {}",
+                        file.algorithm.join(", ")
+                    ),
+                ));
+            }
+            let values: Option<Vec<i64>> = v
+                .as_array()
+                .and_then(|a| a.iter().map(|x| x.as_integer()).collect());
+            match values {
+                Some(vs) if !vs.is_empty() => {
+                    axes.insert(key.clone(), vs);
+                }
+                _ => return Err(invalid(key, "expected a non-empty list of integers".into())),
+            }
+        }
+        Ok(axes)
+    }
+
+    pub fn new(file: SweepFile, path: &Path) -> Result<Sweep, SweepError> {
+        let invalid = |field: &str, message: String| SweepError::Invalid {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
+        if file.replicates == 0 {
+            return Err(invalid("replicates", "expected at least 1".into()));
+        }
+        for (field, empty) in [
+            ("algorithm", file.algorithm.is_empty()),
+            ("robots", file.robots.is_empty()),
+            ("spread", file.spread.is_empty()),
+            ("policy", file.policy.is_empty()),
+            ("runtime", file.runtime.is_empty()),
+        ] {
+            if empty {
+                return Err(invalid(field, "expected a non-empty list".into()));
+            }
+        }
+        if let Some(a) = file
+            .algorithm
+            .iter()
+            .find(|a| algorithms::find(a).is_none())
+        {
+            return Err(invalid(
+                "algorithm",
+                format!(
+                    "`{a}` is not a registered algorithm; registered: {}",
+                    algorithms::names().join(", ")
+                ),
+            ));
+        }
+        if let Some(s) = file.spread.iter().find(|s| **s < 0) {
+            return Err(invalid(
+                "spread",
+                format!("{s}: expected 0 (automatic) or a side > 0"),
+            ));
+        }
+        if file.max_activations == Some(0) {
+            return Err(invalid("max_activations", "must be at least 1".into()));
+        }
+        let axes = Sweep::axes(&file, path)?;
+        let per_point = file.policy.len() * file.runtime.len();
+        let mut jobs = Vec::new();
+        for name in &file.algorithm {
+            let Some(plugin) = algorithms::find(name) else {
+                continue;
+            };
+            // This algorithm's axes, and every combination of their values.
+            let own: Vec<(&String, &Vec<i64>)> = axes
+                .iter()
+                .filter(|(k, _)| plugin.gen_axes().iter().any(|a| a.key == k.as_str()))
+                .collect();
+            let mut combos: Vec<Vec<i64>> = vec![Vec::new()];
+            for (_, values) in &own {
+                combos = combos
+                    .into_iter()
+                    .flat_map(|c| {
+                        values.iter().map(move |v| {
+                            let mut c = c.clone();
+                            c.push(*v);
+                            c
+                        })
+                    })
+                    .collect();
+            }
+            for &robots in &file.robots {
+                for combo in &combos {
+                    let point_axes: BTreeMap<String, i64> = own
+                        .iter()
+                        .map(|(k, _)| (*k).clone())
+                        .zip(combo.clone())
+                        .collect();
+                    for &spread in &file.spread {
+                        let projected = jobs.len() + per_point.saturating_mul(file.replicates);
+                        if projected > MAX_JOBS {
+                            return Err(invalid(
+                                "replicates",
+                                format!("the sweep expands to more than {MAX_JOBS} runs"),
+                            ));
+                        }
+                        // Every start must be one the generator can make: say which point fails.
+                        let mut probe = GenSpec::new(name, robots, 0).spread(spread);
+                        probe.request.axes = point_axes.clone();
+                        if let Err(e) = generate(&probe) {
+                            let shown = Point {
+                                algorithm: name.clone(),
+                                robots,
+                                axes: point_axes.clone(),
+                                spread,
+                                policy: String::new(),
+                                runtime: String::new(),
+                            };
+                            return Err(invalid(
+                                "robots/axes/spread",
+                                format!(
+                                    "{name} robots = {robots}{}{}, spread = {spread}: {e}",
+                                    if shown.axes.is_empty() { "" } else { ", " },
+                                    shown.axes_text().replace(';', ", ").replace('=', " = ")
+                                ),
+                            ));
+                        }
+                        for &policy in &file.policy {
+                            for &runtime in &file.runtime {
+                                let point = Point {
+                                    algorithm: name.clone(),
+                                    robots,
+                                    axes: point_axes.clone(),
+                                    spread,
+                                    policy: policy.name().to_string(),
+                                    runtime: runtime.name().into(),
+                                };
+                                for replicate in 0..file.replicates {
+                                    let seed = replicate_seed(
+                                        file.base_seed,
+                                        robots,
+                                        combo,
+                                        spread,
+                                        replicate,
+                                    );
+                                    let axes_key: String = point
+                                        .axes
+                                        .iter()
+                                        .map(|(k, v)| format!("-{k}{v}"))
+                                        .collect();
+                                    let key = format!(
+                                        "{name}-n{robots}{axes_key}-s{spread}-{}-{}-r{replicate}",
+                                        point.policy, point.runtime
+                                    );
+                                    jobs.push(Job {
+                                        point: point.clone(),
+                                        policy,
+                                        runtime,
+                                        replicate,
+                                        seed,
+                                        key,
+                                    });
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(Sweep { file, jobs })
+    }
+
+    /// The scenario of one job: its algorithm's generator at the job's seed.
+    pub fn scenario(&self, job: &Job) -> Result<crate::Scenario, crate::GenerateError> {
+        let mut spec = GenSpec::new(&job.point.algorithm, job.point.robots, job.seed)
+            .spread(job.point.spread)
+            .policy(job.policy);
+        spec.request.axes = job.point.axes.clone();
+        let mut scn = generate(&spec)?;
+        scn.max_activations = self.file.max_activations;
+        Ok(scn)
+    }
+
+    /// What makes two sweeps the same: every run's key and seed and the limits every run gets,
+    /// as 16 hex digits (FNV-1a). Each results row carries it, so rows of another sweep are
+    /// never mixed in and a file of another sweep is never resumed.
+    pub fn identity(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bytes: &[u8]| {
+            for &b in bytes {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        for j in &self.jobs {
+            eat(j.key.as_bytes());
+            eat(&j.seed.to_le_bytes());
+        }
+        eat(&self.file.max_activations.unwrap_or(0).to_le_bytes());
+        eat(&self.file.wall_limit_s.to_le_bytes());
+        format!("{h:016x}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    fn sweep(text: &str) -> Result<Sweep, SweepError> {
+        Sweep::from_toml(text, Path::new("t.toml"))
+    }
+
+    #[test]
+    fn a_sweep_is_the_product_of_its_axes_with_distinct_replicate_seeds() {
+        let s =
+            sweep("replicates = 3\nrobots = [8, 10]\napf = [2]\npolicy = [\"async\", \"ssync\"]\n")
+                .unwrap();
+        assert_eq!(s.jobs.len(), 2 * 2 * 3);
+        let keys: HashSet<&str> = s.jobs.iter().map(|j| j.key.as_str()).collect();
+        assert_eq!(keys.len(), s.jobs.len());
+        // Replicates of a start differ; policies share the starts.
+        let seeds = |policy: &str| -> Vec<u64> {
+            s.jobs
+                .iter()
+                .filter(|j| j.point.robots == 8 && j.point.policy == policy)
+                .map(|j| j.seed)
+                .collect()
+        };
+        let a = seeds("async");
+        assert_eq!(a.len(), 3);
+        assert!(a[0] != a[1] && a[1] != a[2] && a[0] != a[2]);
+        assert_eq!(a, seeds("ssync"));
+        // The seeds of the first format's sweeps are kept (robots, apf, spread, replicate).
+        assert_eq!(
+            s.jobs[0].seed,
+            replicate_seed(0, 8, &[2], 0, 0),
+            "same seed as before algorithms were plug-ins"
+        );
+    }
+
+    #[test]
+    fn bad_sweeps_name_the_field() {
+        let e = sweep("replicates = 0\nrobots = [8]\napf = [2]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("`replicates`"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [4]\napf = [2]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("robots = 4, apf = 2"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [8]\napf = [2]\ncolour = [1]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("colour"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [8]\napf = [2]\npolicy = [\"fair\"]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("fair"), "{e}");
+        let e = sweep("replicates = 1000000000\nrobots = [8]\napf = [2]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("more than"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [8]\napf = [2]\nmax_activations = 0\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("max_activations"), "{e}");
+        let e = sweep("replicates = 1\nrobots = [8]\nalgorithm = [\"nope\"]\n")
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("nope"), "{e}");
+    }
+}

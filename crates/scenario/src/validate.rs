@@ -1,0 +1,317 @@
+//! Validation of a parsed scenario file: generic checks first (ranges, distinct starts, the
+//! scheduler, delays, faults), then the algorithm's own through its plug-in (parameters, robot
+//! inputs, the model it requires, its preconditions on the start). Every error names its field.
+
+use crate::file::{coordinate_problem, Scenario, ScenarioError, ScenarioFile, MAX_ROBOTS};
+use algorithm::params::Table;
+use algorithm::{ModelOptions, Start};
+use grid::Point;
+use model::{Delay, DEFAULT_LAND, DEFAULT_LOOK};
+use std::path::Path;
+
+pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioError> {
+    let bad = |field: String, message: String| ScenarioError::Invalid {
+        path: origin.to_path_buf(),
+        field,
+        message,
+    };
+    let (name, params) = algorithm_section(&file).map_err(|(f, m)| bad(f, m))?;
+    let Some(plugin) = algorithms::find(&name) else {
+        return Err(bad(
+            "algorithm.name".into(),
+            format!(
+                "`{name}` is not a registered algorithm; registered: {} (`launch algorithms` \
+                 lists them)",
+                algorithms::names().join(", ")
+            ),
+        ));
+    };
+    let model = ModelOptions::from_table(file.model.as_ref())
+        .map_err(|e| bad(format!("model.{}", e.field), e.reason))?;
+    if let Some(why) = model.falls_short_of(&plugin.requires(), plugin.name()) {
+        return Err(bad("model".into(), why));
+    }
+    let configured = plugin
+        .configure(&params, &model)
+        .map_err(|e| bad(format!("algorithm.{}", e.field), e.reason))?;
+
+    if file.robots.is_empty() {
+        return Err(bad("robots".into(), "the scenario has no robot".into()));
+    }
+    if file.robots.len() > MAX_ROBOTS {
+        return Err(bad(
+            "robots".into(),
+            format!("{} robots; at most {MAX_ROBOTS}", file.robots.len()),
+        ));
+    }
+    let mut positions = Vec::with_capacity(file.robots.len());
+    let mut inputs = Vec::with_capacity(file.robots.len());
+    let mut seen = std::collections::HashMap::new();
+    for (i, r) in file.robots.iter().enumerate() {
+        if let Some(why) = coordinate_problem(r.at) {
+            return Err(bad(format!("robots[{i}].at"), why));
+        }
+        let p = Point::new(r.at[0], r.at[1]);
+        if let Some(j) = seen.insert(p, i) {
+            return Err(bad(
+                format!("robots[{i}].at"),
+                format!("{p} is also the start of robots[{j}]: start positions must be distinct"),
+            ));
+        }
+        positions.push(p);
+        inputs.push(
+            plugin
+                .input(&r.keys)
+                .map_err(|e| bad(format!("robots[{i}].{}", e.field), e.reason))?,
+        );
+    }
+    let start = Start {
+        positions: &positions,
+        inputs: &inputs,
+        model: &model,
+    };
+    configured
+        .problem
+        .check_start(&start)
+        .map_err(|r| bad(r.field, r.reason))?;
+
+    let ssync_probability = file.scheduler.ssync_probability.unwrap_or(0.5);
+    if !(ssync_probability > 0.0 && ssync_probability <= 1.0) {
+        return Err(bad(
+            "scheduler.ssync_probability".into(),
+            format!("{ssync_probability} is not in (0, 1]"),
+        ));
+    }
+    for (field, d) in [
+        ("scheduler.look_delay", &file.scheduler.look_delay),
+        ("scheduler.land_delay", &file.scheduler.land_delay),
+    ] {
+        if let Some(p) = d.map(Delay::from).and_then(|d| d.problem()) {
+            return Err(bad(field.into(), p));
+        }
+    }
+    let mut faults = Vec::with_capacity(file.faults.len());
+    for (i, f) in file.faults.iter().enumerate() {
+        let spec = crate::faults::validate(f, positions.len())
+            .map_err(|(field, msg)| bad(format!("faults[{i}].{field}"), msg))?;
+        faults.push(spec);
+    }
+    if file.max_activations == Some(0) {
+        return Err(bad("max_activations".into(), "must be at least 1".into()));
+    }
+    Ok(Scenario {
+        seed: file.seed,
+        policy: file.scheduler.kind,
+        ssync_probability,
+        max_activations: file.max_activations,
+        algorithm: plugin.name().to_string(),
+        params,
+        model,
+        positions,
+        inputs,
+        look_delay: file.scheduler.look_delay.map_or(DEFAULT_LOOK, Delay::from),
+        land_delay: file.scheduler.land_delay.map_or(DEFAULT_LAND, Delay::from),
+        faults,
+    })
+}
+
+/// The algorithm's name and parameters: `[algorithm]` without `name`, with the first format's
+/// `[pattern] points` moved in as `pattern`. `Err((field, message))`.
+fn algorithm_section(file: &ScenarioFile) -> Result<(String, Table), (String, String)> {
+    let mut params = file.algorithm.clone().unwrap_or_default();
+    let name = match params.remove("name") {
+        None if file.algorithm.is_some() => {
+            return Err((
+                "algorithm.name".into(),
+                "missing: which registered algorithm runs (`launch algorithms` lists them)".into(),
+            ))
+        }
+        None => algorithms::DEFAULT.to_string(),
+        Some(toml::Value::String(s)) => s,
+        Some(v) => return Err(("algorithm.name".into(), format!("{v} is not a name"))),
+    };
+    if let Some(p) = &file.pattern {
+        if params.contains_key("pattern") {
+            return Err((
+                "pattern".into(),
+                "the pattern is given twice: keep `[algorithm] pattern` and remove [pattern]"
+                    .into(),
+            ));
+        }
+        params.insert("pattern".into(), p.points.clone());
+    }
+    Ok((name, params))
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::file::{Scenario, ScenarioError};
+    use model::Policy;
+    use std::path::Path;
+
+    fn parse(s: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml(s, Path::new("t.toml"))
+    }
+
+    fn err(s: &str) -> String {
+        parse(s).unwrap_err().to_string()
+    }
+
+    /// A two-team scenario of these robots (x, y, team) and pattern, in the first format.
+    fn legacy(robots: &[(i64, i64, &str)], pattern: &[(i64, i64)], extra: &str) -> String {
+        let pts: Vec<String> = pattern.iter().map(|(x, y)| format!("[{x}, {y}]")).collect();
+        let mut s = format!(
+            "seed = 42\n{extra}\n[scheduler]\nkind = \"async\"\n[pattern]\npoints = [{}]\n",
+            pts.join(", ")
+        );
+        for (x, y, t) in robots {
+            s.push_str(&format!("[[robots]]\nat = [{x}, {y}]\nteam = \"{t}\"\n"));
+        }
+        s
+    }
+
+    const ROBOTS: [(i64, i64, &str); 5] = [
+        (0, 0, "gather"),
+        (1, 0, "gather"),
+        (3, 1, "gather"),
+        (0, 5, "apf"),
+        (4, 4, "apf"),
+    ];
+    const PATTERN: [(i64, i64); 2] = [(0, 0), (2, 0)];
+
+    #[test]
+    fn accepts_a_valid_scenario_in_both_forms() {
+        let s = parse(&legacy(&ROBOTS, &PATTERN, "")).unwrap();
+        assert_eq!(s.robots(), 5);
+        assert_eq!(s.policy, Policy::Async);
+        assert_eq!(s.algorithm, "two-teams");
+        let again = parse(&s.to_toml()).unwrap();
+        assert_eq!(again, s, "the new form round-trips");
+    }
+
+    #[test]
+    fn malformed_toml_names_the_line() {
+        let e = err("seed = 42\n[pattern\npoints = []\n");
+        assert!(e.contains("line 2"), "{e}");
+    }
+
+    #[test]
+    fn unknown_keys_are_refused_wherever_they_are() {
+        let e = err(&legacy(&ROBOTS, &PATTERN, "sed = 1"));
+        assert!(e.contains("unknown field") && e.contains("sed"), "{e}");
+        let mut robots = ROBOTS.to_vec();
+        robots[0].2 = "gatherer";
+        let e = err(&legacy(&robots, &PATTERN, ""));
+        assert!(e.contains("robots[0].team"), "{e}");
+        let e = err(&format!(
+            "{}[model]\naxis = \"compass\"\n",
+            legacy(&ROBOTS, &PATTERN, "")
+        ));
+        assert!(e.contains("model.axis"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_algorithm_and_a_model_it_cannot_run_under_are_refused() {
+        let s = parse(&legacy(&ROBOTS, &PATTERN, "")).unwrap();
+        let text = s.to_toml().replace("two-teams", "three-teams");
+        let e = err(&text);
+        assert!(
+            e.contains("algorithm.name") && e.contains("three-teams"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{}[model]\nmultiplicity = \"none\"\n",
+            legacy(&ROBOTS, &PATTERN, "")
+        ));
+        assert!(
+            e.contains("model:") && e.contains("multiplicity = \"weak\""),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{}[model]\nvisibility = 4\n",
+            legacy(&ROBOTS, &PATTERN, "")
+        ));
+        assert!(e.contains("see every robot"), "{e}");
+    }
+
+    #[test]
+    fn duplicate_starts_and_pattern_points() {
+        let mut robots = ROBOTS.to_vec();
+        robots[1] = (0, 0, "gather");
+        let e = err(&legacy(&robots, &PATTERN, ""));
+        assert!(e.contains("robots[1].at") && e.contains("distinct"), "{e}");
+        let e = err(&legacy(&ROBOTS, &[(0, 0), (0, 0)], ""));
+        assert!(e.contains("pattern[1]"), "{e}");
+    }
+
+    #[test]
+    fn team_sizes() {
+        let e = err(&legacy(&ROBOTS, &[(0, 0)], ""));
+        assert!(e.contains("APF team has 2") && e.contains("1 point"), "{e}");
+        let mut robots = ROBOTS.to_vec();
+        robots[0].2 = "apf";
+        let e = err(&legacy(&robots, &[(0, 0), (2, 0), (5, 5)], ""));
+        assert!(e.contains("at least 3") && e.contains("|T_g| > 2"), "{e}");
+    }
+
+    #[test]
+    fn symmetric_start_names_the_isometry() {
+        let sym = [
+            (0, 0, "gather"),
+            (2, 0, "gather"),
+            (0, 2, "gather"),
+            (2, 2, "apf"),
+            (1, 1, "apf"),
+        ];
+        let e = err(&legacy(&sym, &PATTERN, ""));
+        assert!(
+            e.contains("symmetric") && (e.contains("rotation") || e.contains("reflection")),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn mid_run_start_is_refused() {
+        // Spec 7.3: a T_g robot already on O[0]; the start is a dispatch state with f > 0.
+        let robots = [
+            (0, 0, "gather"),
+            (1, 0, "gather"),
+            (2, 0, "apf"),
+            (1, 3, "gather"),
+            (5, 12, "apf"),
+        ];
+        let e = err(&legacy(&robots, &[(0, 0), (1, 1)], ""));
+        assert!(e.contains("precondition 5") && e.contains("filled"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_and_bad_probability() {
+        let mut robots = ROBOTS.to_vec();
+        robots[4] = (4, 4_000_000, "apf");
+        let e = err(&legacy(&robots, &PATTERN, ""));
+        assert!(
+            e.contains("robots[4].at") && e.contains("out of range"),
+            "{e}"
+        );
+        // i64::MIN: `abs` would wrap; the check must not.
+        robots[4] = (i64::MIN, 0, "apf");
+        let e = err(&legacy(&robots, &PATTERN, ""));
+        assert!(
+            e.contains("robots[4].at") && e.contains("out of range"),
+            "{e}"
+        );
+        let e = err(&legacy(&ROBOTS, &[(0, 0), (i64::MIN, 1)], ""));
+        assert!(
+            e.contains("pattern[1]") && e.contains("out of range"),
+            "{e}"
+        );
+        let text = legacy(&ROBOTS, &PATTERN, "").replace(
+            "kind = \"async\"",
+            "kind = \"ssync\"\nssync_probability = 1.5",
+        );
+        assert!(err(&text).contains("ssync_probability"));
+        let text = legacy(&ROBOTS, &PATTERN, "").replace("kind = \"async\"", "kind = \"bogus\"");
+        assert!(err(&text).contains("bogus"));
+        assert!(err(&legacy(&ROBOTS, &PATTERN, "max_activations = 0")).contains("max_activations"));
+    }
+}

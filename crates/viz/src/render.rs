@@ -1,0 +1,239 @@
+//! Pictures of a run: a self-contained HTML player (no network, no external script) and SVG
+//! figures of one frame, both drawn from `RunFrames`. It formats; it never replays or runs.
+
+use crate::frames::RunFrames;
+use grid::Point;
+use std::collections::HashMap;
+use std::fmt::Write;
+
+const PLAYER: &str = include_str!("../assets/player.html");
+
+fn escape_html(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// The HTML player: the frames as JSON inside the page, and the script that draws them.
+pub fn render_html(frames: &RunFrames, title: &str) -> Result<String, serde_json::Error> {
+    // `</` cannot end the JSON's script element once escaped as `<\/` (still valid JSON).
+    let data = serde_json::to_string(frames)?.replace("</", "<\\/");
+    Ok(PLAYER
+        .replace("__TITLE__", &escape_html(title))
+        .replace("__DATA__", &data))
+}
+
+/// The colours lights are drawn in (colour c uses entry c mod 8), the same as the player's.
+pub const LIGHT_PALETTE: [&str; 8] = [
+    "#bbbbbb", "#e41a1c", "#4daf4a", "#984ea3", "#ff7f00", "#a6cee3", "#f781bf", "#000000",
+];
+
+/// One frame as an SVG figure: the grid, robots by role, their lights, multiplicity points,
+/// the problem's targets (once the frame is fixed), and the robots a collision hit.
+pub fn render_svg(frames: &RunFrames, frame: usize) -> String {
+    let frame = frame.min(frames.len() - 1);
+    let pos = frames.positions_at(frame);
+    let pad = 1;
+    let (min, max) = (frames.min, frames.max);
+    let w = max.x - min.x + 1 + 2 * pad;
+    let h = max.y - min.y + 1 + 2 * pad;
+    let cell: i64 = (720 / w.max(h)).clamp(4, 40);
+    let (width, height) = (w * cell, h * cell + 28);
+    let cx = |x: i64| (x - min.x + pad) * cell + cell / 2;
+    let cy = |y: i64| (h - 1 - (y - min.y + pad)) * cell + cell / 2 + 28;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
+    let label = frames.label_at(frame).unwrap_or("start");
+    let _ = writeln!(
+        s,
+        r##"<text x="6" y="18" font-family="sans-serif" font-size="14" fill="#222">move {frame} of {} · {} · {label} · {} robots · {}</text>"##,
+        frames.len() - 1,
+        escape_html(&frames.algorithm),
+        pos.len(),
+        escape_html(&frames.scheduler)
+    );
+    if cell >= 6 {
+        let _ = write!(s, r##"<g stroke="#eeeeee" stroke-width="1">"##);
+        for i in 0..=w {
+            let _ = write!(
+                s,
+                r#"<line x1="{0}" y1="28" x2="{0}" y2="{1}"/>"#,
+                i * cell,
+                height
+            );
+        }
+        for j in 0..=h {
+            let y = j * cell + 28;
+            let _ = write!(s, r#"<line x1="0" y1="{y}" x2="{width}" y2="{y}"/>"#);
+        }
+        let _ = writeln!(s, "</g>");
+    }
+    if let (Some(targets), true) = (&frames.targets, frame >= frames.targets_from) {
+        for t in targets {
+            let _ = writeln!(
+                s,
+                r##"<rect x="{}" y="{}" width="{}" height="{}" fill="none" stroke="#2ca02c" stroke-width="{}"/>"##,
+                cx(t.x) - cell * 9 / 20,
+                cy(t.y) - cell * 9 / 20,
+                cell * 9 / 10,
+                cell * 9 / 10,
+                (cell / 10).max(1)
+            );
+        }
+    }
+    let r = (cell as f64 * 0.32).max(1.5);
+    let lights = frames.lights_at(frame);
+    for ((p, style), light) in pos.iter().zip(&frames.robots).zip(&lights) {
+        let fill = escape_html(&style.fill);
+        let (x, y) = (cx(p.x) as f64, cy(p.y) as f64);
+        let _ = match style.shape {
+            0 => writeln!(s, r#"<circle cx="{x}" cy="{y}" r="{r:.1}" fill="{fill}"/>"#),
+            1 => writeln!(
+                s,
+                r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{fill}"/>"#,
+                x - r,
+                y - r,
+                2.0 * r,
+                2.0 * r
+            ),
+            _ => writeln!(
+                s,
+                r#"<polygon points="{x:.1},{:.1} {:.1},{y:.1} {x:.1},{:.1} {:.1},{y:.1}" fill="{fill}"/>"#,
+                y - r,
+                x + r,
+                y + r,
+                x - r
+            ),
+        };
+        if frames.colors > 0 {
+            let _ = writeln!(
+                s,
+                r#"<circle cx="{x}" cy="{y}" r="{:.1}" fill="none" stroke="{}" stroke-width="{:.1}"><title>light {light}</title></circle>"#,
+                r * 0.55,
+                LIGHT_PALETTE[*light as usize % 8],
+                (r * 0.4).max(1.0)
+            );
+        }
+    }
+    let mut count: HashMap<Point, u32> = HashMap::new();
+    for p in &pos {
+        *count.entry(*p).or_default() += 1;
+    }
+    let mut multiples: Vec<(Point, u32)> = count.into_iter().filter(|(_, c)| *c >= 2).collect();
+    multiples.sort_unstable_by_key(|(p, _)| (p.y, p.x));
+    let collided = frame > 0 && frames.steps[frame - 1].collision;
+    for (p, c) in multiples {
+        let at_landmark = frames.landmarks.iter().any(|m| m.at == p);
+        let color = if at_landmark || !collided {
+            "#6a3d9a"
+        } else {
+            "#d62728"
+        };
+        let _ = writeln!(
+            s,
+            r#"<circle cx="{}" cy="{}" r="{:.1}" fill="none" stroke="{color}" stroke-width="{}"><title>{c} robots</title></circle>"#,
+            cx(p.x),
+            cy(p.y),
+            cell as f64 * 0.48,
+            (cell / 8).max(2)
+        );
+    }
+    let _ = writeln!(s, "</svg>");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::run_frames;
+    use scenario::{generate, GenSpec};
+    use sim::{run_in_process, SimOptions};
+
+    fn two_teams(robots: usize, apf: i64, seed: u64) -> GenSpec {
+        GenSpec::new("two-teams", robots, seed).axis("apf", apf)
+    }
+
+    fn frames() -> RunFrames {
+        let scn = generate(&two_teams(8, 3, 4)).unwrap();
+        let r = run_in_process(
+            &scn,
+            &SimOptions {
+                record_log: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(r.report.success);
+        run_frames(&r.log.unwrap()).unwrap()
+    }
+
+    #[test]
+    fn frames_follow_the_run_to_its_final_configuration() {
+        let scn = generate(&two_teams(8, 3, 4)).unwrap();
+        let r = run_in_process(
+            &scn,
+            &SimOptions {
+                record_log: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let f = run_frames(r.log.as_ref().unwrap()).unwrap();
+        assert_eq!(
+            f.steps.len() as u64,
+            r.report.moves,
+            "one frame per applied move"
+        );
+        let last: Vec<[i64; 2]> = f
+            .positions_at(f.len() - 1)
+            .iter()
+            .map(|p| [p.x, p.y])
+            .collect();
+        let reported: Vec<[i64; 2]> = r.report.final_positions.iter().map(|x| x.at).collect();
+        assert_eq!(last, reported);
+        assert!(f.goal_reached);
+        assert_eq!(f.targets.as_ref().unwrap().len(), 3);
+        assert!(f.targets_from <= f.steps.len());
+        assert!(f.steps.iter().all(|s| s.label.is_some() && !s.collision));
+    }
+
+    #[test]
+    fn svg_is_well_formed_and_shows_every_robot() {
+        let f = frames();
+        let svg = render_svg(&f, usize::MAX);
+        let doc = roxmltree::Document::parse(&svg).expect("well-formed SVG");
+        assert_eq!(doc.root_element().tag_name().name(), "svg");
+        let robots = doc
+            .descendants()
+            .filter(|n| matches!(n.attribute("fill"), Some("#2a6fdb" | "#e08a00")))
+            .count();
+        assert_eq!(robots, 8);
+    }
+
+    #[test]
+    fn html_is_self_contained() {
+        let f = frames();
+        let html = render_html(&f, "a <test> run").unwrap();
+        assert!(html.contains("&lt;test&gt;"));
+        assert!(!html.contains("__DATA__") && !html.contains("__TITLE__"));
+        // No network: no external script, style, image or font.
+        for bad in [
+            "src=\"http",
+            "href=\"http",
+            "src='http",
+            "@import",
+            "url(http",
+        ] {
+            assert!(!html.contains(bad), "{bad}");
+        }
+        let start = html.find("application/json\">").unwrap() + "application/json\">".len();
+        let end = start + html[start..].find("</script>").unwrap();
+        let data: serde_json::Value = serde_json::from_str(&html[start..end]).unwrap();
+        assert_eq!(data["steps"].as_array().unwrap().len(), f.steps.len());
+    }
+}

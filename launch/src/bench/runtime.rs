@@ -1,0 +1,405 @@
+//! `launch bench`: the runtime sweep. For each N, zero injected delay, it runs the multi-process
+//! runtime over iceoryx2 and over Unix sockets, the floor (a raw iceoryx2 ping-pong, blocking
+//! and busy-poll) and the in-process runtime, all in one sitting, and prints one table.
+
+use crate::supervisor::run_files::RunFiles;
+use crate::supervisor::{run_multiprocess, RunOptions};
+use anyhow::Context;
+use messages::floor::FloorMode;
+use messages::Transport;
+use model::Delay;
+use scenario::{generate, GenSpec};
+use serde::Serialize;
+use sim::{run_in_process, SimOptions};
+use std::fmt::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use viz::latency::{LatencyHistograms, NsHistogram, Percentiles};
+
+pub struct BenchOptions {
+    pub sizes: Vec<usize>,
+    /// Scheduling time to accumulate per (N, transport); short runs are repeated with new seeds.
+    pub seconds: f64,
+    /// Round trips per floor mode.
+    pub floor_rounds: usize,
+    pub bin_dir: PathBuf,
+    /// The `launch` executable (it runs the floor's pong side).
+    pub launch_exe: PathBuf,
+}
+
+/// One (N, transport) point of the sweep.
+#[derive(Clone, Debug, Serialize)]
+pub struct RuntimeRow {
+    pub robots: usize,
+    pub transport: String,
+    pub runs: usize,
+    pub cycles: u64,
+    pub moves: u64,
+    pub scheduling_s: f64,
+    pub cycles_per_s: f64,
+    pub moves_per_s: f64,
+    /// End-to-end cycle latency without injected delay (which is zero here anyway).
+    pub latency: Percentiles,
+    pub stages: Vec<Percentiles>,
+    pub agent_rss_kib: u64,
+    pub agent_pss_kib: u64,
+    pub startup_ms: f64,
+    /// CPU used per second of run wall time (1.0 = one core), by role.
+    pub cpu_world: f64,
+    pub cpu_scheduler: f64,
+    pub cpu_agents: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct InProcessRow {
+    pub robots: usize,
+    pub activations: u64,
+    pub moves: u64,
+    pub wall_s: f64,
+    pub cycles_per_s: f64,
+    pub moves_per_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct FloorRow {
+    pub mode: String,
+    pub round_trip: Percentiles,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchResult {
+    /// Measured before the sweep and again after it (the VM's idle states make a blocking
+    /// wake-up bimodal: both figures are shown).
+    pub floor: Vec<FloorRow>,
+    pub floor_after: Vec<FloorRow>,
+    pub runtime: Vec<RuntimeRow>,
+    /// iceoryx2 runs with cycle tracing off: cycles/s against the traced rows.
+    pub untraced: Vec<RuntimeRow>,
+    pub in_process: Vec<InProcessRow>,
+}
+
+/// The sweep's scenario: the default algorithm with a quarter of the robots in its first
+/// generator axis (the two-team APF team), as every earlier table was measured.
+fn scenario(n: usize, seed: u64) -> anyhow::Result<scenario::Scenario> {
+    let spec = GenSpec::new(algorithms::DEFAULT, n, seed).axis("apf", (n as i64 / 4).max(1));
+    let mut scn = generate(&spec).with_context(|| format!("generating a {n}-robot scenario"))?;
+    scn.look_delay = Delay::Zero;
+    scn.land_delay = Delay::Zero;
+    Ok(scn)
+}
+
+/// Runs one floor mode: the pong side as a child process, the ping side here.
+async fn floor(opts: &BenchOptions, mode: FloorMode) -> anyhow::Result<FloorRow> {
+    let mut files = RunFiles::create(&std::env::temp_dir())?;
+    let id = files.id.clone();
+    let mut pong = tokio::process::Command::new(&opts.launch_exe)
+        .args(["floor-pong", "--run-id", &id, "--mode", mode.name()])
+        .kill_on_drop(true)
+        .spawn()
+        .with_context(|| format!("starting {} floor-pong", opts.launch_exe.display()))?;
+    let rtts = messages::floor::ping(&id, mode, opts.floor_rounds + 200);
+    let _ = tokio::time::timeout(Duration::from_secs(5), pong.wait()).await;
+    let _ = pong.start_kill();
+    files.remove();
+    let rtts = rtts.context("floor ping-pong")?;
+    let mut h = NsHistogram::new();
+    // The first 200 round trips warm caches and page in the segments.
+    for &ns in rtts.iter().skip(200) {
+        h.record(ns);
+    }
+    Ok(FloorRow {
+        mode: mode.name().into(),
+        round_trip: h.percentiles("round_trip", false),
+    })
+}
+
+async fn runtime_point(
+    opts: &BenchOptions,
+    n: usize,
+    transport: Transport,
+    trace_cycles: bool,
+) -> anyhow::Result<RuntimeRow> {
+    let mut hist = LatencyHistograms::new();
+    let (mut runs, mut cycles, mut moves, mut sched_ms) = (0usize, 0u64, 0u64, 0.0f64);
+    let (mut rss, mut pss, mut startup) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut cpu_w, mut cpu_s, mut cpu_a, mut wall_ms) = (0.0, 0.0, 0.0, 0.0);
+    let mut seed = 1;
+    while sched_ms < opts.seconds * 1e3 && runs < 50 {
+        let scn = scenario(n, seed)?;
+        seed += 1;
+        let left = (opts.seconds - sched_ms / 1e3).max(0.5);
+        let run = RunOptions {
+            // Start-up counts against the world's wall limit: allow for it.
+            wall_limit: Duration::from_secs_f64(left + 1.0 + n as f64 * 0.01),
+            stall: Duration::from_secs(5),
+            transport,
+            trace_cycles,
+            ..RunOptions::for_scenario(&scn, opts.bin_dir.clone())
+        };
+        let r = run_multiprocess(&scn, &run)
+            .await
+            .with_context(|| format!("N={n} over {}", transport.name()))?;
+        runs += 1;
+        cycles += r.report.activations;
+        moves += r.report.moves;
+        sched_ms += r.processes.scheduling_ms;
+        hist.record_all(&r.cycles);
+        rss.push(r.processes.agent_rss_kib_median);
+        pss.push(r.processes.agent_pss_kib_median);
+        startup.push(r.processes.all_connected_ms);
+        cpu_w += r.processes.cpu_ms_world_server;
+        cpu_s += r.processes.cpu_ms_scheduler;
+        cpu_a += r.processes.cpu_ms_agents_total;
+        wall_ms += r.report.wall_ms;
+    }
+    let wall_ms = f64::max(wall_ms, 1e-9);
+    let mid = |mut v: Vec<u64>| {
+        v.sort_unstable();
+        v.get(v.len() / 2).copied().unwrap_or(0)
+    };
+    startup.sort_by(|a, b| a.total_cmp(b));
+    let report = hist.report();
+    let s = sched_ms / 1e3;
+    Ok(RuntimeRow {
+        robots: n,
+        transport: transport.name().into(),
+        runs,
+        cycles,
+        moves,
+        scheduling_s: s,
+        cycles_per_s: cycles as f64 / s.max(1e-9),
+        moves_per_s: moves as f64 / s.max(1e-9),
+        latency: report.cycle_latency,
+        stages: report.stages,
+        agent_rss_kib: mid(rss),
+        agent_pss_kib: mid(pss),
+        startup_ms: startup.get(startup.len() / 2).copied().unwrap_or(0.0),
+        cpu_world: cpu_w / wall_ms,
+        cpu_scheduler: cpu_s / wall_ms,
+        cpu_agents: cpu_a / wall_ms,
+    })
+}
+
+/// The in-process runtime on the same scenario as the first multi-process run of size `n`,
+/// capped at `activations` Looks.
+fn in_process_point(n: usize, activations: u64) -> anyhow::Result<InProcessRow> {
+    let mut scn = scenario(n, 1)?;
+    scn.max_activations = Some(activations.max(1000));
+    let started = Instant::now();
+    let r = run_in_process(&scn, &SimOptions::default())?;
+    let wall_s = started.elapsed().as_secs_f64();
+    Ok(InProcessRow {
+        robots: n,
+        activations: r.report.activations,
+        moves: r.report.moves,
+        wall_s,
+        cycles_per_s: r.report.activations as f64 / wall_s.max(1e-9),
+        moves_per_s: r.report.moves as f64 / wall_s.max(1e-9),
+    })
+}
+
+pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
+    let mut result = BenchResult {
+        floor: Vec::new(),
+        floor_after: Vec::new(),
+        runtime: Vec::new(),
+        untraced: Vec::new(),
+        in_process: Vec::new(),
+    };
+    for mode in [FloorMode::Blocking, FloorMode::BusyPoll] {
+        tracing::info!(mode = mode.name(), "floor ping-pong");
+        result.floor.push(floor(opts, mode).await?);
+    }
+    for &n in &opts.sizes {
+        for t in [Transport::Iceoryx2, Transport::Uds] {
+            tracing::info!(robots = n, transport = t.name(), "runtime point");
+            result.runtime.push(runtime_point(opts, n, t, true).await?);
+        }
+        tracing::info!(robots = n, "runtime point, tracing off");
+        result
+            .untraced
+            .push(runtime_point(opts, n, Transport::Iceoryx2, false).await?);
+        let budget = result
+            .runtime
+            .iter()
+            .filter(|r| r.robots == n)
+            .map(|r| r.cycles)
+            .max()
+            .unwrap_or(10_000);
+        result.in_process.push(in_process_point(n, budget)?);
+    }
+    for mode in [FloorMode::Blocking, FloorMode::BusyPoll] {
+        result.floor_after.push(floor(opts, mode).await?);
+    }
+    Ok(result)
+}
+
+/// The one table `launch bench` prints, with the ratios.
+pub fn sweep_table(r: &BenchResult) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "floor: raw iceoryx2 ping-pong between two processes (round trip, µs)"
+    );
+    let _ = writeln!(
+        out,
+        "  {:<19} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "mode", "p50", "p90", "p99", "p99.9", "max"
+    );
+    for (when, rows) in [("before", &r.floor), ("after", &r.floor_after)] {
+        for f in rows {
+            let p = &f.round_trip;
+            let _ = writeln!(
+                out,
+                "  {:<19} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+                format!("{} ({when})", f.mode),
+                p.p50_us,
+                p.p90_us,
+                p.p99_us,
+                p.p999_us,
+                p.max_us
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        "\nruntime, zero injected delay: end-to-end cycle latency (µs, choice to published snapshot)"
+    );
+    let _ = writeln!(
+        out,
+        "  {:>5} {:<9} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>10}",
+        "N",
+        "transport",
+        "p50",
+        "p90",
+        "p99",
+        "p99.9",
+        "max",
+        "cycles/s",
+        "moves/s",
+        "RSS KiB",
+        "PSS KiB",
+        "startup ms"
+    );
+    for x in &r.runtime {
+        let p = &x.latency;
+        let _ = writeln!(
+            out,
+            "  {:>5} {:<9} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>10.0} {:>9.1} {:>9} {:>9} {:>10.1}",
+            x.robots, x.transport, p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us,
+            x.cycles_per_s, x.moves_per_s, x.agent_rss_kib, x.agent_pss_kib, x.startup_ms
+        );
+    }
+    let _ = writeln!(out, "\nCPU per second of run (1.00 = one core of the two)");
+    let _ = writeln!(
+        out,
+        "  {:>5} {:<9} {:>8} {:>10} {:>8}",
+        "N", "transport", "world", "scheduler", "agents"
+    );
+    for x in &r.runtime {
+        let _ = writeln!(
+            out,
+            "  {:>5} {:<9} {:>8.2} {:>10.2} {:>8.2}",
+            x.robots, x.transport, x.cpu_world, x.cpu_scheduler, x.cpu_agents
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nwhere the median cycle goes (p50 per stage, µs; iceoryx2)"
+    );
+    if let Some(first) = r.runtime.first() {
+        let _ = write!(out, "  {:>5}", "N");
+        for s in &first.stages {
+            let _ = write!(out, " {:>11}", short(&s.name));
+        }
+        let _ = writeln!(out);
+    }
+    for x in r.runtime.iter().filter(|x| x.transport == "iceoryx2") {
+        let _ = write!(out, "  {:>5}", x.robots);
+        for s in &x.stages {
+            let _ = write!(out, " {:>11.1}", s.p50_us);
+        }
+        let _ = writeln!(out);
+    }
+    let _ = writeln!(
+        out,
+        "\nin-process runtime, same scenarios (cycles capped at the multi-process count)"
+    );
+    let _ = writeln!(
+        out,
+        "  {:>5} {:>12} {:>12} {:>10}",
+        "N", "cycles/s", "moves/s", "wall s"
+    );
+    for x in &r.in_process {
+        let _ = writeln!(
+            out,
+            "  {:>5} {:>12.0} {:>12.1} {:>10.2}",
+            x.robots, x.cycles_per_s, x.moves_per_s, x.wall_s
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\ntracing off (iceoryx2): cycles/s untraced against traced"
+    );
+    for u in &r.untraced {
+        let traced = r
+            .runtime
+            .iter()
+            .find(|x| x.robots == u.robots && x.transport == "iceoryx2");
+        let _ = writeln!(
+            out,
+            "  N={:<5} untraced {:>8.0}  traced {:>8.0}  ratio {:>5.2}",
+            u.robots,
+            u.cycles_per_s,
+            traced.map_or(f64::NAN, |t| t.cycles_per_s),
+            traced.map_or(f64::NAN, |t| u.cycles_per_s / t.cycles_per_s)
+        );
+    }
+    let _ = writeln!(out, "\nratios (same run)");
+    // A blocking wake-up here is bimodal (an idle vCPU halts): ratios against the lower and
+    // the higher of the before/after medians are both shown.
+    let medians = |mode: &str| -> Vec<f64> {
+        r.floor
+            .iter()
+            .chain(&r.floor_after)
+            .filter(|f| f.mode == mode)
+            .map(|f| f.round_trip.p50_us)
+            .collect()
+    };
+    let lo_hi = |v: Vec<f64>| {
+        (
+            v.iter().copied().fold(f64::INFINITY, f64::min),
+            v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let (block_lo, block_hi) = lo_hi(medians("blocking"));
+    let (busy_lo, _) = lo_hi(medians("busy-poll"));
+    let _ = writeln!(
+        out,
+        "  blocking floor p50 {block_lo:.1}..{block_hi:.1} µs, busy-poll floor p50 {busy_lo:.1} µs"
+    );
+    for x in r.runtime.iter().filter(|x| x.transport == "iceoryx2") {
+        let uds = r
+            .runtime
+            .iter()
+            .find(|u| u.robots == x.robots && u.transport == "uds");
+        let inproc = r.in_process.iter().find(|i| i.robots == x.robots);
+        let _ = writeln!(
+            out,
+            "  N={:<5} runtime p50 / blocking floor p50 {:.2} (higher floor) .. {:.2} (lower)   / busy-poll floor {:.0}   uds / iceoryx2 p50 latency {:.2}   iceoryx2 / uds cycles/s {:.2}   in-process / iceoryx2 cycles/s {:.1}",
+            x.robots,
+            x.latency.p50_us / block_hi,
+            x.latency.p50_us / block_lo,
+            x.latency.p50_us / busy_lo,
+            uds.map_or(f64::NAN, |u| u.latency.p50_us / x.latency.p50_us),
+            uds.map_or(f64::NAN, |u| x.cycles_per_s / u.cycles_per_s),
+            inproc.map_or(f64::NAN, |i| i.cycles_per_s / x.cycles_per_s),
+        );
+    }
+    out
+}
+
+fn short(name: &str) -> String {
+    let s = name.replace("_transport", "_tx");
+    s.chars().take(11).collect()
+}

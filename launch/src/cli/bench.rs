@@ -1,0 +1,70 @@
+//! `launch bench`: the runtime sweep (iceoryx2, the Unix-socket peer, the floor, in-process)
+//! or, with `--algorithm`, every registered algorithm's compute and campaign figures.
+
+use super::{bin_dir, failed, tokio_runtime, CliResult, InputError};
+use launch::bench::runtime::{runtime_sweep, sweep_table, BenchOptions};
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Add N = 1000 to the sweep.
+    #[arg(long)]
+    with_1000: bool,
+    /// Robot counts to sweep instead of 8, 64, 256.
+    #[arg(long, value_delimiter = ',')]
+    sizes: Option<Vec<usize>>,
+    /// Scheduling seconds to accumulate per point.
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+    /// Round trips per floor mode.
+    #[arg(long, default_value_t = 5000)]
+    floor_rounds: usize,
+    /// Print the result as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Instead: the algorithms' figures (compute per Look, in-process campaign, moves against
+    /// the lower bound) over this many random instances each.
+    #[arg(long)]
+    algorithm: Option<usize>,
+}
+
+#[derive(clap::Args)]
+pub struct PongArgs {
+    #[arg(long)]
+    run_id: String,
+    #[arg(long)]
+    mode: messages::floor::FloorMode,
+}
+
+pub fn run(a: Args) -> CliResult {
+    if let Some(instances) = a.algorithm {
+        println!("{}", launch::bench::algorithm_table(instances));
+        return Ok(ExitCode::SUCCESS);
+    }
+    let exe = std::env::current_exe()
+        .map_err(|e| InputError(anyhow::anyhow!("locating the launch executable: {e}")))?;
+    let mut sizes = a.sizes.unwrap_or_else(|| vec![8, 64, 256]);
+    if a.with_1000 {
+        sizes.push(1000);
+    }
+    let opts = BenchOptions {
+        sizes,
+        seconds: a.seconds,
+        floor_rounds: a.floor_rounds,
+        bin_dir: bin_dir()?,
+        launch_exe: exe,
+    };
+    match tokio_runtime()?.block_on(runtime_sweep(&opts)) {
+        Ok(r) if a.json => super::print_json(&r),
+        Ok(r) => print!("{}", sweep_table(&r)),
+        Err(e) => return failed(e),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn pong(a: PongArgs) -> CliResult {
+    if let Err(e) = messages::floor::pong(&a.run_id, a.mode) {
+        return failed(format!("floor pong: {e}"));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,87 @@
+//! `launch gen`: a random valid scenario of a registered algorithm, as TOML on standard output.
+
+use super::CliResult;
+use algorithm::StartShape;
+use model::Policy;
+use scenario::{generate, GenSpec};
+use std::io::Write;
+use std::process::ExitCode;
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Shape {
+    Box,
+    Tall,
+    Line,
+    LinePlusOne,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum PolicyArg {
+    Fsync,
+    Ssync,
+    Async,
+    AsyncAdversarial,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The registered algorithm (`launch algorithms` lists them).
+    #[arg(long, default_value = algorithms::DEFAULT)]
+    algorithm: String,
+    #[arg(long)]
+    robots: usize,
+    /// One of the algorithm's generator axes, `key=value` (repeatable), e.g. `apf=4`.
+    #[arg(long = "param", value_parser = parse_axis)]
+    params: Vec<(String, i64)>,
+    /// The two-team algorithm's APF team size: shorthand for `--param apf=K`.
+    #[arg(long)]
+    apf: Option<i64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Side of the start box (0: chosen from the robot count).
+    #[arg(long, default_value_t = 0)]
+    spread: i64,
+    #[arg(long, value_enum, default_value_t = Shape::Box)]
+    shape: Shape,
+    #[arg(long, value_enum, default_value = "async")]
+    scheduler: PolicyArg,
+}
+
+fn parse_axis(s: &str) -> Result<(String, i64), String> {
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?} is not key=value"))?;
+    let v = v
+        .parse()
+        .map_err(|_| format!("{s:?}: the value must be an integer"))?;
+    Ok((k.to_string(), v))
+}
+
+pub fn run(a: Args) -> CliResult {
+    let policy = match a.scheduler {
+        PolicyArg::Fsync => Policy::Fsync,
+        PolicyArg::Ssync => Policy::Ssync,
+        PolicyArg::Async => Policy::Async,
+        PolicyArg::AsyncAdversarial => Policy::AsyncAdversarial,
+    };
+    let shape = match a.shape {
+        Shape::Box => StartShape::Box,
+        Shape::Tall => StartShape::Tall,
+        Shape::Line => StartShape::Line,
+        Shape::LinePlusOne => StartShape::LinePlusOne,
+    };
+    let mut spec = GenSpec::new(&a.algorithm, a.robots, a.seed)
+        .spread(a.spread)
+        .shape(shape)
+        .policy(policy);
+    if let Some(k) = a.apf {
+        spec = spec.axis("apf", k);
+    }
+    for (k, v) in a.params {
+        spec = spec.axis(&k, v);
+    }
+    let scn = generate(&spec)?;
+    // A closed pipe is not worth a panic.
+    let _ = std::io::stdout().lock().write_all(scn.to_toml().as_bytes());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,551 @@
+//! The multi-process runtime's supervisor: creates the run's files and iceoryx2 services, starts
+//! the world-server, the scheduler and one robot-agent per robot as OS processes, runs the
+//! fault injector until the world-server ends the run, stops everything, removes the run's
+//! shared memory and builds the report. It decides no rule and no outcome of the model.
+
+pub mod injector;
+pub mod processes;
+pub mod run_files;
+
+use anyhow::{bail, Context};
+use injector::{FaultRecord, Injector};
+use messages::link::IceoryxInjector;
+use messages::uds::UdsInjector;
+use messages::{Bus, Domain, InjectorLink, Role, Transport};
+use model::{Delay, FinalRobot, Outcome, Report, RunLog};
+use processes::{children_cpu_ms, median_u64, raise_fd_limit, AgentSampler, Children, Launch};
+use run_files::{clean_stale_runs, write_private_file, RunFiles};
+use scenario::Scenario;
+use scheduler::setup::{SchedulerSetup, SchedulerSummary};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use tracing::{info, warn};
+use world_server::setup::{WorldSetup, WorldSummary};
+
+/// The agents' niceness unless told otherwise (see `RunOptions::agent_nice`).
+pub const DEFAULT_AGENT_NICE: i32 = 10;
+/// The supervisor gives up this long after the wall limit (the world-server ends the run at
+/// the limit itself; this is the last resort).
+pub const WALL_LIMIT_GRACE: Duration = Duration::from_secs(30);
+/// Agents leave by themselves on the final snapshot; whoever has not after this is killed.
+pub const AGENT_EXIT_GRACE: Duration = Duration::from_secs(2);
+/// The scheduler is given this long to see the end.
+pub const SCHEDULER_EXIT_GRACE: Duration = Duration::from_secs(10);
+/// How often /proc is sampled for agent memory and descriptors.
+pub const SAMPLE_EVERY: Duration = Duration::from_millis(500);
+/// How often the injector looks at the notes with faults (and without).
+pub const FAULT_TICK: Duration = Duration::from_millis(1);
+pub const IDLE_TICK: Duration = Duration::from_millis(10);
+
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Folder holding the `world-server`, `scheduler` and `robot-agent` executables.
+    pub bin_dir: PathBuf,
+    pub look_delay: Delay,
+    pub land_delay: Delay,
+    /// Give up (and report a timeout) after this long.
+    pub wall_limit: Duration,
+    /// Report a run as stuck after this long without any accepted message.
+    pub stall: Duration,
+    pub transport: Transport,
+    /// Record a `CycleRecord` for every cycle (for `--trace` and `--latency`).
+    pub trace_cycles: bool,
+    /// Draw the grid live in the terminal (standard error).
+    pub watch: bool,
+    /// Show a progress line on standard error (only when it is a terminal).
+    pub progress: bool,
+    /// Niceness added to the agent processes (0: none). The world-server and the scheduler are
+    /// the pipeline's serial stages; on a busy machine they should not queue behind runnable
+    /// agents (on 2 cores, 10 gave +20 % cycles/s at N = 256 and a lower median at N = 8).
+    pub agent_nice: i32,
+}
+
+impl RunOptions {
+    /// The options a scenario's own delays give, with the defaults for everything else.
+    pub fn for_scenario(scn: &Scenario, bin_dir: PathBuf) -> RunOptions {
+        RunOptions {
+            bin_dir,
+            look_delay: scn.look_delay,
+            land_delay: scn.land_delay,
+            wall_limit: Duration::from_secs(300),
+            stall: Duration::from_secs(3),
+            transport: Transport::Iceoryx2,
+            trace_cycles: false,
+            watch: false,
+            progress: false,
+            agent_nice: DEFAULT_AGENT_NICE,
+        }
+    }
+}
+
+/// Per-role process figures.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ProcessFigures {
+    /// The run's id: its shared memory is `/dev/shm/r<id>_*` and `/dev/shm/robots-run-<id>*`.
+    pub run_id: String,
+    pub world_server_pid: u32,
+    pub scheduler_pid: u32,
+    pub agent_pids: Vec<u32>,
+    pub cpu_ms_world_server: f64,
+    pub cpu_ms_scheduler: f64,
+    pub cpu_ms_agents_total: f64,
+    pub agent_rss_kib_median: u64,
+    pub agent_pss_kib_median: u64,
+    pub agent_fds_median: u64,
+    pub shared_memory_kib: u64,
+    pub all_connected_ms: f64,
+    /// From all agents connected to the end of the run: the time the swarm was scheduled.
+    pub scheduling_ms: f64,
+}
+
+/// What the world-server refused or was made to do by faults.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Integrity {
+    /// Moves refused: repeated cycles, unknown slots, not a single step, or forged.
+    pub refused_moves: u64,
+    /// Moves or hellos from a process that does not own the slot it names.
+    pub forged_moves: u64,
+    /// Moves lost by fault injection (the robot did a null move).
+    pub dropped_moves: u64,
+    /// Transient faults applied (teleports and swaps).
+    pub teleports: u64,
+}
+
+pub struct MultiResult {
+    pub report: Report,
+    pub integrity: Integrity,
+    /// Every fault injected, in order.
+    pub faults: Vec<FaultRecord>,
+    pub processes: ProcessFigures,
+    pub log: RunLog,
+    /// Every cycle that reached the world-server, when `trace_cycles` was asked for.
+    pub cycles: Vec<model::cycle_trace::CycleRecord>,
+}
+
+/// Bytes of the run's shared memory in `/dev/shm`.
+fn domain_bytes(domain: &Domain) -> u64 {
+    let Ok(dir) = std::fs::read_dir(run_files::SHM_DIR) else {
+        return 0;
+    };
+    dir.flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&domain.prefix))
+        .map(|e| e.metadata().map(|m| m.len()).unwrap_or(0))
+        .sum()
+}
+
+/// Runs a scenario as separate processes. The run's files (setup, journal, summaries) live in
+/// a private work folder of its own, removed at the end with the run's shared memory.
+pub async fn run_multiprocess(scn: &Scenario, opts: &RunOptions) -> anyhow::Result<MultiResult> {
+    for name in ["world-server", "scheduler", "robot-agent"] {
+        let p = opts.bin_dir.join(name);
+        if !p.is_file() {
+            bail!(
+                "{} is missing: the process binaries live beside `launch`; build them all with \
+                 `cargo build --release --workspace`",
+                p.display()
+            );
+        }
+    }
+    if opts.transport == Transport::Uds && !scn.faults.is_empty() {
+        bail!(
+            "fault injection needs the iceoryx2 transport: the Unix-socket peer exists for \
+             comparison and does not reconnect restarted processes (drop --transport uds or \
+             the faults)"
+        );
+    }
+    let started = Instant::now();
+    let start_ns = messages::monotonic_ns();
+    raise_fd_limit();
+    let temp = std::env::temp_dir();
+    let cleaned = clean_stale_runs(&temp);
+    if cleaned > 0 {
+        info!(
+            cleaned,
+            "removed shared memory of earlier runs whose launcher died"
+        );
+    }
+    let mut files = RunFiles::create(&temp)?;
+    let result = supervise(scn, opts, &mut files, started, start_ns).await;
+    files.remove();
+    result
+}
+
+/// Writes every process's setup file into the work folder.
+fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::Result<Launch> {
+    let work = files.work.clone();
+    let id = files.id.clone();
+    let selection = algorithms::Selection::new(&scn.algorithm, &scn.params, scn.model);
+    let world_setup = WorldSetup {
+        run_id: id.clone(),
+        algorithm: selection.clone(),
+        positions: scn.positions.clone(),
+        inputs: scn.inputs.clone(),
+        max_activations: scn.activation_budget(),
+        stall_ms: opts.stall.as_millis() as u64,
+        wall_limit_ms: opts.wall_limit.as_millis() as u64,
+        journal: work.join("journal.bin"),
+        recover: false,
+        transport: opts.transport,
+        trace: opts.trace_cycles.then(|| work.join("cycles.bin")),
+    };
+    let scheduler_setup = SchedulerSetup {
+        run_id: id.clone(),
+        robots: scn.robots(),
+        policy: scn.policy,
+        seed: scn.seed,
+        ssync_probability: scn.ssync_probability,
+        look_delay: opts.look_delay,
+        land_delay: opts.land_delay,
+        model: scn.model,
+        resume: false,
+        seq_base: 0,
+        transport: opts.transport,
+    };
+    let agent_setup = robot_agent::AgentSetup {
+        run_id: id,
+        robots: scn.robots(),
+        algorithm: selection,
+        transport: opts.transport,
+    };
+    let launch = Launch {
+        bin_dir: opts.bin_dir.clone(),
+        world_json: work.join("world-setup.json"),
+        world_out: work.join("world-summary.json"),
+        scheduler_json: work.join("scheduler-setup.json"),
+        scheduler_out: work.join("schedule.bin"),
+        agent_json: work.join("agent-setup.json"),
+        inputs: scn.inputs.clone(),
+        agent_nice: opts.agent_nice,
+        work,
+        world_setup,
+        scheduler_setup,
+    };
+    write_private_file(
+        &launch.world_json,
+        &serde_json::to_vec(&launch.world_setup)?,
+    )?;
+    write_private_file(
+        &launch.scheduler_json,
+        &serde_json::to_vec(&launch.scheduler_setup)?,
+    )?;
+    write_private_file(&launch.agent_json, &serde_json::to_vec(&agent_setup)?)?;
+    Ok(launch)
+}
+
+/// How the supervision loop ended.
+enum Ended {
+    World,
+    Interrupted,
+    TimedOut,
+}
+
+async fn supervise(
+    scn: &Scenario,
+    opts: &RunOptions,
+    files: &mut RunFiles,
+    started: Instant,
+    start_ns: u64,
+) -> anyhow::Result<MultiResult> {
+    let n = scn.robots();
+    let children_before_ms = children_cpu_ms();
+    let domain = files.domain().clone();
+    // Under iceoryx2 the launcher creates every service with limits sized for N and holds them
+    // for the run; the Unix-socket servers create their own sockets in the run's folder.
+    let bus = match opts.transport {
+        Transport::Iceoryx2 => Some(Bus::new(&domain, Role::Launcher, n)?),
+        Transport::Uds => None,
+    };
+    let services = match &bus {
+        Some(b) => Some(b.create_services()?),
+        None => None,
+    };
+    files.restrict_shared_memory();
+    let launch = write_setups(scn, opts, files)?;
+    // The injector subscribes before any process starts, so that it cannot miss the world's
+    // "all connected" note (with fast start-ups it could, and then no fault ever fired).
+    let follow_notes = !scn.faults.is_empty() || opts.watch || opts.progress;
+    let mut link: Box<dyn InjectorLink + '_> = match &bus {
+        Some(bus) => Box::new(IceoryxInjector {
+            ports: bus.injector_ports(follow_notes)?,
+            bus,
+        }),
+        None => Box::new(UdsInjector::new(domain.root(), follow_notes)),
+    };
+    let mut children = Children::start(launch)?;
+    let mut figures = ProcessFigures {
+        run_id: files.id.clone(),
+        world_server_pid: children.world_pid(),
+        scheduler_pid: children.scheduler_pid(),
+        agent_pids: children.agent_pids.clone(),
+        ..Default::default()
+    };
+    info!(robots = n, run = %files.id, "processes started");
+    let mut injector = Injector::new(
+        scenario::faults::FaultPlan::new(scn.faults.clone(), scn.seed),
+        scn.positions.clone(),
+        follow_notes,
+    );
+    let mut sampler = AgentSampler::new(n);
+    let ended = watch_run(
+        scn,
+        opts,
+        &mut *link,
+        &mut children,
+        &mut injector,
+        &mut sampler,
+        &domain,
+    )
+    .await?;
+    sampler.sample(&children.agent_pids, domain_bytes(&domain));
+    figures.agent_rss_kib_median = median_u64(&sampler.rss);
+    figures.agent_pss_kib_median = median_u64(&sampler.pss);
+    figures.agent_fds_median = median_u64(&sampler.fds);
+    figures.shared_memory_kib = sampler.shared_kib;
+    figures.agent_pids = children.agent_pids.clone();
+    if matches!(ended, Ended::World) {
+        children.stop(AGENT_EXIT_GRACE);
+    } else {
+        children.kill_all();
+    }
+    // Every process of the run has been waited for: their CPU is in our children's rusage.
+    let children_ms = children_cpu_ms() - children_before_ms;
+    let launch_paths = (
+        children.launch.world_out.clone(),
+        children.launch.scheduler_out.clone(),
+        children.launch.world_setup.journal.clone(),
+        children.launch.world_setup.trace.clone(),
+    );
+    drop(children);
+    let faults = std::mem::take(&mut injector.records);
+    drop(link);
+    drop(services);
+    drop(bus);
+    if matches!(ended, Ended::Interrupted) {
+        bail!(
+            "interrupted (SIGINT or SIGTERM); every process was stopped and the run's shared memory removed"
+        );
+    }
+    collect(
+        scn,
+        opts,
+        files,
+        ended,
+        started,
+        start_ns,
+        children_ms,
+        figures,
+        faults,
+        launch_paths,
+    )
+}
+
+/// Follows the run until the world-server ends it (or a signal or the last-resort deadline):
+/// the injector's ticks, /proc samples, the live view and the progress line.
+async fn watch_run(
+    scn: &Scenario,
+    opts: &RunOptions,
+    link: &mut dyn InjectorLink,
+    children: &mut Children,
+    injector: &mut Injector,
+    sampler: &mut AgentSampler,
+    domain: &Domain,
+) -> anyhow::Result<Ended> {
+    let deadline = tokio::time::sleep(opts.wall_limit + WALL_LIMIT_GRACE);
+    tokio::pin!(deadline);
+    // Both streams exist for the whole run, so a signal that arrives while the loop is busy
+    // elsewhere is still seen.
+    let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .context("installing the SIGTERM handler")?;
+    let mut interrupt = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())
+        .context("installing the SIGINT handler")?;
+    let mut sample = tokio::time::interval(SAMPLE_EVERY);
+    let mut tick = tokio::time::interval(if scn.faults.is_empty() {
+        IDLE_TICK
+    } else {
+        FAULT_TICK
+    });
+    let styles: Vec<algorithm::Style> = match scn.prepare() {
+        Ok(p) => scn
+            .inputs
+            .iter()
+            .map(|i| p.configured.problem.style(*i))
+            .collect(),
+        Err(_) => Vec::new(),
+    };
+    let mut view = opts.watch.then(|| viz::watch::TerminalView::new(10));
+    let title = format!(
+        "{} robots, multi-process over {}",
+        scn.robots(),
+        opts.transport.name()
+    );
+    let bar = if opts.progress && !opts.watch {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.enable_steady_tick(Duration::from_millis(200));
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let ended = loop {
+        tokio::select! {
+            _ = interrupt.recv() => break Ended::Interrupted,
+            _ = terminate.recv() => break Ended::Interrupted,
+            _ = &mut deadline => break Ended::TimedOut,
+            _ = sample.tick() => sampler.sample(&children.agent_pids, domain_bytes(domain)),
+            _ = tick.tick() => {
+                if !injector.world_down && children.world_exited().is_some() {
+                    break Ended::World;
+                }
+                injector.step(link, children)?;
+                if let Some(v) = view.as_mut() {
+                    v.draw(
+                        &viz::watch::ViewState {
+                            positions: &injector.positions,
+                            styles: &styles,
+                            moves: injector.moves,
+                            activations: injector.activations,
+                            epochs: injector.epochs.count(),
+                            label: None,
+                            collisions: None,
+                            title: &title,
+                        },
+                        false,
+                    );
+                }
+                bar.set_message(format!(
+                    "{} moves, {} activations, {} epochs",
+                    injector.moves,
+                    injector.activations,
+                    injector.epochs.count()
+                ));
+            }
+        }
+    };
+    bar.finish_and_clear();
+    Ok(ended)
+}
+
+/// Reads the summaries and the journal the processes left, and builds the report.
+#[allow(clippy::too_many_arguments)]
+fn collect(
+    scn: &Scenario,
+    opts: &RunOptions,
+    files: &mut RunFiles,
+    ended: Ended,
+    started: Instant,
+    start_ns: u64,
+    children_ms: f64,
+    mut figures: ProcessFigures,
+    faults: Vec<FaultRecord>,
+    (world_out, sched_out, journal_path, trace_path): (PathBuf, PathBuf, PathBuf, Option<PathBuf>),
+) -> anyhow::Result<MultiResult> {
+    let wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    let summary: Option<WorldSummary> = std::fs::read(&world_out)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let sched_summary: Option<SchedulerSummary> = std::fs::read(&sched_out).ok().and_then(|b| {
+        bincode::serde::decode_from_slice(&b, bincode::config::standard())
+            .ok()
+            .map(|(s, _)| s)
+    });
+    // A journal damaged in the middle is never cut: the run stops, and its folder (journal and
+    // the world-server's copy) stays for the user.
+    let journal = model::journal::read_journal(&journal_path);
+    if let Err(e @ model::journal::JournalError::Corrupt { .. }) = &journal {
+        files.keep_work_folder();
+        bail!("{e}; the run's files are kept in {}", files.work.display());
+    }
+    let Some(summary) = summary else {
+        if matches!(ended, Ended::TimedOut) {
+            bail!("the run did not finish within {:?}", opts.wall_limit);
+        }
+        bail!("the world-server ended without a summary");
+    };
+    let journal =
+        journal.with_context(|| format!("reading the journal {}", journal_path.display()))?;
+    let sched_summary = sched_summary.unwrap_or(SchedulerSummary {
+        activations_sent: 0,
+        injected_look_delay_us: 0,
+        injected_land_delay_us: 0,
+        cpu_ms: 0.0,
+    });
+    figures.cpu_ms_world_server = summary.cpu_ms;
+    // The agents' CPU: all the run's children less the world-server and the scheduler (their
+    // own accounts; processes restarted by faults count with the agents).
+    figures.cpu_ms_agents_total = (children_ms - summary.cpu_ms - sched_summary.cpu_ms).max(0.0);
+    figures.cpu_ms_scheduler = sched_summary.cpu_ms;
+    figures.all_connected_ms = summary.all_connected_ns.saturating_sub(start_ns) as f64 / 1e6;
+    figures.scheduling_ms =
+        summary.finished_ns.saturating_sub(summary.all_connected_ns) as f64 / 1e6;
+    let report = report_of(scn, &summary, wall_ms)?;
+    if summary.refused_moves > 0 {
+        warn!(
+            refused = summary.refused_moves,
+            "the world-server refused moves"
+        );
+    }
+    let cycles = match (opts.trace_cycles, trace_path) {
+        (true, Some(p)) => model::cycle_trace::read_trace(&p)
+            .with_context(|| format!("reading the cycle trace {}", p.display()))?,
+        _ => Vec::new(),
+    };
+    Ok(MultiResult {
+        cycles,
+        report,
+        processes: figures,
+        faults,
+        integrity: Integrity {
+            refused_moves: summary.refused_moves,
+            forged_moves: summary.forged_moves,
+            dropped_moves: summary.dropped_moves,
+            teleports: summary.teleports,
+        },
+        log: RunLog {
+            scenario: scn.to_toml(),
+            runtime: "multi-process".into(),
+            events: journal.events,
+        },
+    })
+}
+
+/// The run's report from the world-server's summary.
+fn report_of(scn: &Scenario, s: &WorldSummary, wall_ms: f64) -> anyhow::Result<Report> {
+    let prepared = scn.prepare()?;
+    let problem = &*prepared.configured.problem;
+    let outcome = Outcome::from_name(&s.outcome).unwrap_or(Outcome::Stuck);
+    let (outcome, reason) = model::with_collisions(outcome, s.reason.clone(), s.collisions);
+    let lights = scn.model.colors > 0;
+    Ok(Report {
+        success: outcome == Outcome::Success,
+        outcome,
+        reason,
+        algorithm: scn.algorithm.clone(),
+        runtime: "multi-process".into(),
+        scheduler: scn.policy.name().to_string(),
+        seed: scn.seed,
+        robots: scn.robots(),
+        collisions: s.collisions,
+        max_multiplicity_points: s.max_multiplicity_points,
+        moves: s.moves,
+        activations: s.activations,
+        epochs: s.epochs,
+        move_lower_bound: problem.move_lower_bound(&scn.start()),
+        irregular_decisions: s.irregular_decisions,
+        stale_landings: s.stale_landings,
+        max_enabled: None,
+        moves_by_label: s.moves_by_label.clone(),
+        landmarks: s.landmarks.clone(),
+        wall_ms,
+        final_positions: s
+            .positions
+            .iter()
+            .zip(&scn.inputs)
+            .zip(s.lights.iter().chain(std::iter::repeat(&0)))
+            .map(|((p, i), l)| FinalRobot {
+                at: [p.x, p.y],
+                role: problem.style(*i).role.to_string(),
+                light: lights.then_some(*l),
+            })
+            .collect(),
+    })
+}

@@ -1,0 +1,258 @@
+//! One robot's state between activations (its ports' view: the newest snapshot, whether it has
+//! been activated yet) and its one handler, a wake-up: take the newest snapshot and activation,
+//! Look-Compute with the algorithm API's `activate`, send the move. Keeps no algorithm state.
+
+use algorithm::{activate, Input, ModelOptions, Occupied, Robogram};
+use algorithms::Selection;
+use grid::{Iso, Point};
+use messages::*;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use tracing::{debug, info};
+
+/// What every agent of a run is started with (one JSON file the launcher writes); each agent's
+/// slot and private input come on its command line.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AgentSetup {
+    pub run_id: String,
+    pub robots: usize,
+    pub algorithm: Selection,
+    #[serde(default)]
+    pub transport: Transport,
+}
+
+/// What a wake-up led to.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Wake {
+    Idle,
+    /// A move was computed and sent.
+    Moved,
+    /// The final snapshot arrived: the run is over.
+    Finished,
+}
+
+pub struct Agent {
+    slot: u32,
+    input: Input,
+    pid: u32,
+    robogram: Arc<dyn Robogram>,
+    model: ModelOptions,
+    cells: Vec<Cell>,
+    header: SnapshotHeader,
+    have_snapshot: bool,
+    activated_once: bool,
+}
+
+impl Agent {
+    pub fn new(setup: &AgentSetup, slot: u32, input: Input) -> anyhow::Result<Agent> {
+        let (_, configured) = setup
+            .algorithm
+            .configure()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(Agent {
+            slot,
+            input,
+            pid: std::process::id(),
+            robogram: configured.robogram,
+            model: setup.algorithm.model,
+            cells: Vec::new(),
+            header: SnapshotHeader::default(),
+            have_snapshot: false,
+            activated_once: false,
+        })
+    }
+
+    fn hello(&self) -> MoveMsg {
+        MoveMsg {
+            slot: self.slot,
+            pid: self.pid,
+            kind: MOVE_KIND_HELLO,
+            light: NO_LIGHT,
+            ..Default::default()
+        }
+    }
+
+    /// Introduces the agent to the world-server.
+    pub fn greet(&self, link: &mut dyn AgentLink) -> anyhow::Result<()> {
+        link.send_move(self.hello())?;
+        debug!(slot = self.slot, "connected");
+        Ok(())
+    }
+
+    /// One wake-up: the newest snapshot and activation, and a move if activated.
+    pub fn on_wake(&mut self, link: &mut dyn AgentLink) -> anyhow::Result<Wake> {
+        let received_ns = monotonic_ns();
+        if let Some(h) = link.latest_snapshot(&mut self.cells)? {
+            self.header = h;
+            self.have_snapshot = true;
+        }
+        if self.have_snapshot && self.header.finished == 1 {
+            info!(slot = self.slot, "run over; exiting");
+            return Ok(Wake::Finished);
+        }
+        let activation = link.latest_activation()?;
+        if activation.is_some() {
+            self.activated_once = true;
+        } else if !self.activated_once {
+            // A hello sent before the world-server subscribed is lost: repeat it until
+            // activated.
+            link.send_move(self.hello())?;
+        }
+        let (Some(act), true) = (activation, self.have_snapshot) else {
+            if activation.is_some() {
+                debug!(
+                    slot = self.slot,
+                    "activated before the first snapshot arrived"
+                );
+            }
+            return Ok(Wake::Idle);
+        };
+        // Look: the newest snapshot (re-read so that the Look is as fresh as possible).
+        if let Some(h) = link.latest_snapshot(&mut self.cells)? {
+            self.header = h;
+        }
+        let occ = (self.header.occupied as usize).min(self.cells.len());
+        let Some(me) = self.cells.get(occ + self.slot as usize).copied() else {
+            debug!(
+                slot = self.slot,
+                cells = self.cells.len(),
+                occ,
+                "snapshot lacks this robot's slot"
+            );
+            return Ok(Wake::Idle);
+        };
+        let view: Vec<Occupied> = self.cells[..occ]
+            .iter()
+            .map(|c| Occupied {
+                at: Point::new(c.x, c.y),
+                count: c.count,
+                lights: c.lights,
+            })
+            .collect();
+        let frame = Iso::from_index(act.frame).unwrap_or(Iso::IDENTITY);
+        let compute_start_ns = monotonic_ns();
+        let my_light = me.lights.min(u8::MAX as u32) as u8;
+        let Some(a) = activate(
+            &*self.robogram,
+            &view,
+            Point::new(me.x, me.y),
+            my_light,
+            frame,
+            &self.model,
+            self.input,
+        ) else {
+            return Ok(Wake::Idle);
+        };
+        let compute_end_ns = monotonic_ns();
+        debug!(slot = self.slot, seq = act.seq, version = self.header.version, mv = %a.world_move, label = a.decision.label.0, "computed");
+        link.send_move(MoveMsg {
+            slot: self.slot,
+            pid: self.pid,
+            kind: MOVE_KIND_MOVE,
+            dir: a.world_move.code(),
+            frame: act.frame,
+            label: a.decision.label.0,
+            light: a.decision.light.unwrap_or(NO_LIGHT),
+            _pad: [0; 3],
+            seq: act.seq,
+            seen_version: self.header.version,
+            activation_decided_ns: act.decided_ns,
+            look_delay_us: act.look_delay_us as u64,
+            activation_sent_ns: act.sent_ns,
+            activation_received_ns: received_ns,
+            snapshot_published_ns: self.header.published_ns,
+            compute_start_ns,
+            compute_end_ns,
+            sent_ns: monotonic_ns(),
+        })?;
+        Ok(Wake::Moved)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use algorithm::params::{points_value, Table};
+    use messages::memory::MemoryHub;
+
+    fn setup() -> AgentSetup {
+        let mut params = Table::new();
+        params.insert(
+            "pattern".into(),
+            points_value(&[Point::new(0, 0), Point::new(2, 0)]),
+        );
+        AgentSetup {
+            run_id: "t".into(),
+            robots: 2,
+            algorithm: Selection::new("two-teams", &params, ModelOptions::default()),
+            transport: Transport::Iceoryx2,
+        }
+    }
+
+    #[test]
+    fn an_agent_hellos_until_activated_then_answers_with_its_cycle_and_exits_at_the_end() {
+        let hub = MemoryHub::new(1);
+        let mut link = hub.agent(0, 5);
+        let mut a = Agent::new(&setup(), 0, Input(0)).unwrap();
+        a.greet(&mut link).unwrap();
+        assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Idle);
+        let hellos = hub
+            .0
+            .borrow()
+            .moves
+            .iter()
+            .filter(|m| m.0.kind == MOVE_KIND_HELLO)
+            .count();
+        assert_eq!(hellos, 2, "a hello is repeated while not activated");
+        // A snapshot of one robot at (3, 4), then an activation.
+        let mut world = hub.world();
+        let cells = [
+            Cell {
+                x: 3,
+                y: 4,
+                count: 1,
+                lights: 0,
+            },
+            Cell {
+                x: 3,
+                y: 4,
+                count: 0,
+                lights: 0,
+            },
+        ];
+        let header = SnapshotHeader {
+            version: 7,
+            occupied: 1,
+            robots: 1,
+            ..Default::default()
+        };
+        world.publish_snapshot(header, &cells).unwrap();
+        let mut sched = hub.scheduler();
+        sched
+            .activate(
+                0,
+                Activation {
+                    seq: 9,
+                    frame: 2,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+        assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Moved);
+        let (m, port) = *hub.0.borrow().moves.back().unwrap();
+        assert_eq!(
+            (m.kind, m.seq, m.seen_version, m.frame, port),
+            (MOVE_KIND_MOVE, 9, 7, 2, 5)
+        );
+        world
+            .publish_snapshot(
+                SnapshotHeader {
+                    finished: 1,
+                    ..header
+                },
+                &cells,
+            )
+            .unwrap();
+        assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Finished);
+    }
+}
