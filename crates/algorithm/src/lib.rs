@@ -3,6 +3,7 @@
 //! the problem's side the tools ask it (goal, collisions, preconditions, generator, pictures).
 //! It does no I/O and knows nothing of processes, time, transports or any one algorithm.
 
+pub mod bounds;
 mod decision;
 pub mod gen;
 mod look;

@@ -13,7 +13,7 @@ mod robogram;
 mod routes;
 mod team;
 
-pub use bounds::{apf_bound, gather_bound, move_lower_bound};
+pub use bounds::move_lower_bound;
 pub use dispatch::{analyze_dispatch, DispatchState};
 pub use frames::{lp1_frame, Lp1};
 pub use generate::generate;
