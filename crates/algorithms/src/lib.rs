@@ -14,7 +14,7 @@ macro_rules! registry {
     };
 }
 
-registry!(two_teams);
+registry!(two_teams, compass_gathering);
 
 /// The algorithm a scenario without an `[algorithm]` table runs (every scenario written before
 /// algorithms were plug-ins).
