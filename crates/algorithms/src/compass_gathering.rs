@@ -10,6 +10,10 @@
 //! only r moves r. Every step shortens one robot's distance to m; the run ends with every robot
 //! at m after exactly Σ |r − m|₁ moves. It needs the compass (a rotated frame would change which
 //! robot is smallest) and full visibility; it needs no multiplicity detection.
+//!
+//! With `status_lights = true` (and `[model] colors` of at least 4) each robot's light shows
+//! the leg it is on (1 vertical, 2 horizontal, 3 arrived): the walk ignores the lights, which
+//! only show the luminous model at work in pictures, journals and replays.
 
 use algorithm::gen::{box_problem, default_spread, shape_box, start_positions};
 use algorithm::params::{self, ParamError, ParamInfo, Table};
@@ -37,15 +41,26 @@ const VERTICAL: Label = Label(0);
 const HORIZONTAL: Label = Label(1);
 const ARRIVED: Label = Label(2);
 
+/// The colours of the status lights, by label (index = label code).
+const STATUS_COLORS: [u8; 3] = [1, 2, 3];
+
+const PARAMS: [ParamInfo; 1] = [ParamInfo {
+    key: "status_lights",
+    help: "true: each robot's light shows its leg (needs [model] colors >= 4)",
+    required: false,
+}];
+
 /// The robot's brain: a pure function of its Look (a translation of the world, thanks to the
 /// compass).
-struct Walk;
+struct Walk {
+    status_lights: bool,
+}
 
 impl Robogram for Walk {
     fn decide(&self, look: &Look, _input: Input) -> Decision {
         // The Look is sorted by (x, y): its first cell is the smallest robot, relative to me.
         let m = look.cells()[0].at;
-        if m == Point::ORIGIN {
+        let d = if m == Point::ORIGIN {
             Decision::stay(ARRIVED)
         } else if m.y < 0 {
             Decision::step(Move::DOWN, VERTICAL)
@@ -54,6 +69,11 @@ impl Robogram for Walk {
         } else {
             // Same row: m is to the left (it is smaller and not me).
             Decision::step(Move::LEFT, HORIZONTAL)
+        };
+        if self.status_lights {
+            d.with_light(STATUS_COLORS[d.label.0 as usize])
+        } else {
+            d
         }
     }
 }
@@ -114,7 +134,7 @@ impl Plugin for CompassGathering {
     }
 
     fn params(&self) -> &'static [ParamInfo] {
-        &[]
+        &PARAMS
     }
 
     fn labels(&self) -> &'static [LabelInfo] {
@@ -135,10 +155,25 @@ impl Plugin for CompassGathering {
         Ok(Input(0))
     }
 
-    fn configure(&self, params: &Table, _model: &ModelOptions) -> Result<Configured, ParamError> {
-        params::refuse_unknown(params, &[])?;
+    fn configure(&self, params: &Table, model: &ModelOptions) -> Result<Configured, ParamError> {
+        params::refuse_unknown(params, &PARAMS)?;
+        let status_lights = match params.get("status_lights") {
+            None => false,
+            Some(v) => v.as_bool().ok_or_else(|| {
+                ParamError::new("status_lights", format!("{v} is not true or false"))
+            })?,
+        };
+        if status_lights && model.colors < 4 {
+            return Err(ParamError::new(
+                "status_lights",
+                format!(
+                    "status lights need 4 colours, the model has {}: set [model] colors = 4",
+                    model.colors
+                ),
+            ));
+        }
         Ok(Configured {
-            robogram: Arc::new(Walk),
+            robogram: Arc::new(Walk { status_lights }),
             problem: Arc::new(Gathering),
         })
     }
@@ -202,7 +237,11 @@ mod tests {
 
     fn step_of(points: &[Point], me: Point) -> Move {
         let look = observe(&snapshot(points), me, 0, Iso::IDENTITY, &compass()).unwrap();
-        Walk.decide(&look, Input(0)).mv
+        Walk {
+            status_lights: false,
+        }
+        .decide(&look, Input(0))
+        .mv
     }
 
     fn robots() -> impl Strategy<Value = Vec<Point>> {
@@ -258,6 +297,24 @@ mod tests {
         assert!(step_of(&pts, Point::ORIGIN).is_stay());
         let below = [Point::new(0, 5), Point::new(0, 0)];
         assert_eq!(step_of(&below, Point::new(0, 5)), Move::DOWN);
+    }
+
+    #[test]
+    fn status_lights_need_four_colours_and_show_the_leg() {
+        let mut t = Table::new();
+        t.insert("status_lights".into(), true.into());
+        let e = PLUGIN.configure(&t, &compass()).err().unwrap();
+        assert_eq!(e.field, "status_lights");
+        let lit = ModelOptions {
+            colors: 4,
+            ..compass()
+        };
+        let c = PLUGIN.configure(&t, &lit).unwrap();
+        let pts = [Point::new(0, 0), Point::new(3, 2)];
+        let look = observe(&snapshot(&pts), Point::new(3, 2), 0, Iso::IDENTITY, &lit).unwrap();
+        assert_eq!(c.robogram.decide(&look, Input(0)).light, Some(1));
+        t.insert("status_lights".into(), 1.into());
+        assert!(PLUGIN.configure(&t, &lit).is_err());
     }
 
     #[test]
