@@ -51,8 +51,8 @@ impl<'a> RunOutput<'a> {
         let i = self.integrity;
         let _ = writeln!(
             s,
-            "integrity: {} moves refused ({} forged), {} dropped, {} transient faults",
-            i.refused_moves, i.forged_moves, i.dropped_moves, i.teleports
+            "integrity: {} moves refused ({} forged), {} forged control messages, {} forged landings, {} dropped, {} transient faults",
+            i.refused_moves, i.forged_moves, i.forged_control, i.forged_landings, i.dropped_moves, i.teleports
         );
         let p = self.processes;
         let _ = writeln!(

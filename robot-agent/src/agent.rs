@@ -41,10 +41,18 @@ pub struct Agent {
     header: SnapshotHeader,
     have_snapshot: bool,
     activated_once: bool,
+    /// The proof of this agent's slot carried by every message (`auth::binding_tag`).
+    proof: [u8; 16],
 }
 
 impl Agent {
-    pub fn new(setup: &AgentSetup, slot: u32, input: Input) -> anyhow::Result<Agent> {
+    /// `proof`: `auth::binding_tag` of the agent's key for its slot and its link's binding.
+    pub fn new(
+        setup: &AgentSetup,
+        slot: u32,
+        input: Input,
+        proof: [u8; 16],
+    ) -> anyhow::Result<Agent> {
         let (_, configured) = setup
             .algorithm
             .configure()
@@ -59,6 +67,7 @@ impl Agent {
             header: SnapshotHeader::default(),
             have_snapshot: false,
             activated_once: false,
+            proof,
         })
     }
 
@@ -68,6 +77,7 @@ impl Agent {
             pid: self.pid,
             kind: MOVE_KIND_HELLO,
             light: NO_LIGHT,
+            tag: self.proof,
             ..Default::default()
         }
     }
@@ -164,6 +174,7 @@ impl Agent {
             compute_start_ns,
             compute_end_ns,
             sent_ns: monotonic_ns(),
+            tag: self.proof,
         })?;
         Ok(Wake::Moved)
     }
@@ -193,7 +204,7 @@ mod tests {
     fn an_agent_hellos_until_activated_then_answers_with_its_cycle_and_exits_at_the_end() {
         let hub = MemoryHub::new(1);
         let mut link = hub.agent(0, 5);
-        let mut a = Agent::new(&setup(), 0, Input(0)).unwrap();
+        let mut a = Agent::new(&setup(), 0, Input(0), [1; 16]).unwrap();
         a.greet(&mut link).unwrap();
         assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Idle);
         let hellos = hub
@@ -244,6 +255,7 @@ mod tests {
             (m.kind, m.seq, m.seen_version, m.frame, port),
             (MOVE_KIND_MOVE, 9, 7, 2, 5)
         );
+        assert_eq!(m.tag, [1; 16], "every message carries the proof");
         world
             .publish_snapshot(
                 SnapshotHeader {

@@ -3,6 +3,7 @@
 
 use crate::agent::{Agent, AgentSetup, Wake};
 use algorithm::Input;
+use messages::auth::{binding_tag, Key, AGENT_KEY_ENV};
 use messages::uds::UdsAgent;
 use messages::*;
 use std::time::Duration;
@@ -11,8 +12,12 @@ use std::time::Duration;
 /// activation itself waits in its subscriber.
 pub const WAIT: Duration = Duration::from_millis(100);
 
+/// The agent's key comes from the environment (`auth::AGENT_KEY_ENV`), never from the command
+/// line; every message it sends proves its slot with it.
 pub fn serve(setup: &AgentSetup, slot: u32, input: Input) -> anyhow::Result<()> {
-    let mut agent = Agent::new(setup, slot, input)?;
+    let key = Key::from_env(AGENT_KEY_ENV).ok_or_else(|| {
+        anyhow::anyhow!("no agent key in {AGENT_KEY_ENV}: agents are started by `launch run`")
+    })?;
     let domain = Domain::for_run(&setup.run_id);
     // The node must outlive its ports: declared first, dropped last.
     let bus;
@@ -21,9 +26,14 @@ pub fn serve(setup: &AgentSetup, slot: u32, input: Input) -> anyhow::Result<()> 
             bus = Bus::new(&domain, Role::Agent(slot), setup.robots)?;
             Box::new(bus.agent_ports(slot)?)
         }
-        Transport::Uds => Box::new(UdsAgent::connect(domain.root(), slot)?),
+        Transport::Uds => {
+            let proof = binding_tag(&key, slot, 0);
+            Box::new(UdsAgent::connect(domain.root(), slot, proof)?)
+        }
     };
     let link = &mut *link;
+    let proof = binding_tag(&key, slot, link.binding());
+    let mut agent = Agent::new(setup, slot, input, proof)?;
     agent.greet(link)?;
     loop {
         link.wait(WAIT)?;

@@ -14,7 +14,14 @@ pub const CONNECT_TIMEOUT_NS: u64 = 150_000_000_000;
 /// How long one wait lasts while the agents connect.
 const CONNECT_WAIT: Duration = Duration::from_millis(50);
 
+/// The run key comes from the environment (`auth::RUN_KEY_ENV`), never from the command line.
 pub fn serve(setup: SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
+    let key = messages::auth::Key::from_env(messages::auth::RUN_KEY_ENV).ok_or_else(|| {
+        anyhow::anyhow!(
+            "no run key in {}: the scheduler is started by `launch run`",
+            messages::auth::RUN_KEY_ENV
+        )
+    })?;
     let n = setup.robots;
     let domain = Domain::for_run(&setup.run_id);
     // The node must outlive its ports: declared first, dropped last.
@@ -24,9 +31,9 @@ pub fn serve(setup: SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
             bus = Bus::new(&domain, Role::Scheduler, n)?;
             Box::new(bus.scheduler_ports()?)
         }
-        Transport::Uds => Box::new(UdsScheduler::connect(domain.root())?),
+        Transport::Uds => Box::new(UdsScheduler::connect(domain.root(), key.clone())?),
     };
-    run(setup, &mut *link)
+    run(setup, &key, &mut *link)
 }
 
 /// Takes in every note waiting; `true` when the world has finished the run.
@@ -42,9 +49,10 @@ fn take_notes(s: &mut Scheduler, link: &mut dyn SchedulerLink) -> anyhow::Result
 /// The loop over any link.
 pub fn run(
     setup: SchedulerSetup,
+    key: &messages::auth::Key,
     link: &mut dyn SchedulerLink,
 ) -> anyhow::Result<SchedulerSummary> {
-    let mut s = Scheduler::new(setup);
+    let mut s = Scheduler::new(setup, key);
     let deadline = monotonic_ns() + CONNECT_TIMEOUT_NS;
     while !s.is_connected() {
         link.wait(CONNECT_WAIT)?;

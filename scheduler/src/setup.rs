@@ -23,6 +23,10 @@ pub struct SchedulerSetup {
     pub resume: bool,
     #[serde(default)]
     pub seq_base: u64,
+    /// Control messages with counters up to this were sent before (a restarted scheduler
+    /// refuses copies of them).
+    #[serde(default)]
+    pub control_floor: u64,
     #[serde(default)]
     pub transport: Transport,
 }

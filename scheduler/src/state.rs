@@ -5,6 +5,7 @@
 
 use crate::setup::{SchedulerSetup, SchedulerSummary};
 use grid::Move;
+use messages::auth::{land_tag, Key, Verifier};
 use messages::*;
 use model::{Demon, RobotPhase, Step};
 use std::cmp::Reverse;
@@ -67,6 +68,10 @@ pub struct Scheduler {
     received_seq: Vec<u64>,
     applied_seq: Vec<u64>,
     connected: bool,
+    /// Control messages must verify; landing orders are signed with `land_key` and a counter.
+    control: Verifier,
+    land_key: Key,
+    land_counter: u64,
     look_us: u64,
     land_us: u64,
     sent: u64,
@@ -74,9 +79,12 @@ pub struct Scheduler {
 }
 
 impl Scheduler {
-    pub fn new(setup: SchedulerSetup) -> Scheduler {
+    pub fn new(setup: SchedulerSetup, key: &Key) -> Scheduler {
         let n = setup.robots;
         Scheduler {
+            control: Verifier::new(key.control(), setup.control_floor),
+            land_key: key.land(),
+            land_counter: setup.seq_base,
             n,
             demon: Demon::new(
                 setup.policy,
@@ -258,19 +266,27 @@ impl Scheduler {
                 }
             })
             .collect();
-        let header = LandHeader {
+        self.land_counter += 1;
+        let mut header = LandHeader {
             sent_ns: monotonic_ns(),
             injected_delay_us: delay_us,
             due_ns,
             scheduler_pid: self.pid,
             _pad: 0,
+            counter: self.land_counter,
+            tag: [0; 16],
         };
+        header.tag = land_tag(&self.land_key, &header, &entries);
         link.land(header, &entries)?;
-        // A duplicated delivery: the world must apply the cycle once.
+        // A duplicated delivery: a second order for the same cycles (its own counter, so that
+        // it is not taken for a forged copy); the world must apply the cycle once.
         let twice = robots
             .iter()
             .any(|&r| std::mem::take(&mut self.duplicate_next[r as usize]));
         if twice {
+            self.land_counter += 1;
+            header.counter = self.land_counter;
+            header.tag = land_tag(&self.land_key, &header, &entries);
             link.land(header, &entries)?;
         }
         for &r in robots {
@@ -280,9 +296,17 @@ impl Scheduler {
         Ok(())
     }
 
-    /// A fault injected by the launcher.
+    /// A fault injected by the launcher (refused unless it verifies).
     pub fn on_control(&mut self, c: ControlMsg) {
         let r = c.slot as usize;
+        if !self.control.control(&c) {
+            tracing::warn!(
+                kind = c.kind,
+                slot = r,
+                "a control message that does not verify was refused"
+            );
+            return;
+        }
         if r >= self.n {
             return;
         }

@@ -5,6 +5,7 @@
 use crate::setup::SchedulerSetup;
 use crate::state::{Scheduler, RESEND_NS};
 use algorithm::ModelOptions;
+use messages::auth::{sign_control, Key};
 use messages::memory::MemoryHub;
 use messages::*;
 use model::{Delay, Policy};
@@ -21,8 +22,23 @@ fn setup(robots: usize, policy: Policy) -> SchedulerSetup {
         model: ModelOptions::default(),
         resume: false,
         seq_base: 0,
+        control_floor: 0,
         transport: Transport::Iceoryx2,
     }
+}
+
+fn key() -> Key {
+    Key([3; 32])
+}
+
+/// A control message signed with the run's key.
+fn control(kind: u8, slot: u32, counter: u64) -> ControlMsg {
+    let c = ControlMsg {
+        kind,
+        slot,
+        ..Default::default()
+    };
+    sign_control(&key().control(), c, counter)
 }
 
 fn all_connected() -> WorldNote {
@@ -56,7 +72,7 @@ fn applied(slot: u32, seq: u64) -> WorldNote {
 fn nothing_is_scheduled_before_every_agent_connected() {
     let hub = MemoryHub::new(3);
     let mut link = hub.scheduler();
-    let mut s = Scheduler::new(setup(3, Policy::Async));
+    let mut s = Scheduler::new(setup(3, Policy::Async), &key());
     s.decide(monotonic_ns());
     s.fire_due(&mut link, monotonic_ns()).unwrap();
     assert!(hub.0.borrow().activation_log.is_empty());
@@ -73,7 +89,7 @@ fn nothing_is_scheduled_before_every_agent_connected() {
 fn an_unanswered_activation_is_sent_again_with_the_same_cycle_id() {
     let hub = MemoryHub::new(1);
     let mut link = hub.scheduler();
-    let mut s = Scheduler::new(setup(1, Policy::Async));
+    let mut s = Scheduler::new(setup(1, Policy::Async), &key());
     s.on_note(all_connected(), monotonic_ns());
     s.decide(monotonic_ns());
     s.fire_due(&mut link, monotonic_ns()).unwrap();
@@ -98,7 +114,7 @@ fn an_unanswered_activation_is_sent_again_with_the_same_cycle_id() {
 fn a_received_step_lands_and_drop_and_duplicate_faults_are_carried_out() {
     let hub = MemoryHub::new(1);
     let mut link = hub.scheduler();
-    let mut s = Scheduler::new(setup(1, Policy::Async));
+    let mut s = Scheduler::new(setup(1, Policy::Async), &key());
     s.on_note(all_connected(), monotonic_ns());
     let cycle = |s: &mut Scheduler, link: &mut messages::memory::MemoryScheduler, seq: u64| {
         s.decide(monotonic_ns());
@@ -113,11 +129,13 @@ fn a_received_step_lands_and_drop_and_duplicate_faults_are_carried_out() {
     assert_eq!((lands[0].1[0].seq, lands[0].1[0].flags), (1, 0));
     s.on_note(applied(0, 1), monotonic_ns());
     // The next landing is lost, the one after is delivered twice.
+    // An unsigned fault changes nothing; the signed one is carried out.
     s.on_control(ControlMsg {
-        kind: CONTROL_DROP_NEXT,
+        kind: CONTROL_DUPLICATE_NEXT,
         slot: 0,
         ..Default::default()
     });
+    s.on_control(control(CONTROL_DROP_NEXT, 0, 1));
     cycle(&mut s, &mut link, 2);
     let lands: Vec<_> = hub.0.borrow_mut().lands.drain(..).collect();
     assert_eq!(lands[0].1[0].flags, LAND_DROP);
@@ -130,11 +148,7 @@ fn a_received_step_lands_and_drop_and_duplicate_faults_are_carried_out() {
         },
         monotonic_ns(),
     );
-    s.on_control(ControlMsg {
-        kind: CONTROL_DUPLICATE_NEXT,
-        slot: 0,
-        ..Default::default()
-    });
+    s.on_control(control(CONTROL_DUPLICATE_NEXT, 0, 2));
     cycle(&mut s, &mut link, 3);
     let lands: Vec<_> = hub.0.borrow_mut().lands.drain(..).collect();
     assert_eq!(lands.len(), 2, "delivered twice");
@@ -145,13 +159,9 @@ fn a_received_step_lands_and_drop_and_duplicate_faults_are_carried_out() {
 fn a_crashed_robot_is_never_activated_again_and_the_finish_note_ends_the_loop() {
     let hub = MemoryHub::new(2);
     let mut link = hub.scheduler();
-    let mut s = Scheduler::new(setup(2, Policy::Fsync));
+    let mut s = Scheduler::new(setup(2, Policy::Fsync), &key());
     s.on_note(all_connected(), monotonic_ns());
-    s.on_control(ControlMsg {
-        kind: CONTROL_CRASHED,
-        slot: 1,
-        ..Default::default()
-    });
+    s.on_control(control(CONTROL_CRASHED, 1, 1));
     s.decide(monotonic_ns());
     s.fire_due(&mut link, monotonic_ns()).unwrap();
     let log = hub.0.borrow().activation_log.clone();

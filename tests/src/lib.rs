@@ -206,6 +206,11 @@ pub fn wait_until(mut cond: impl FnMut() -> bool, what: &str) {
 
 pub use tempfile_path::TempFile;
 
+/// Whether the tests run in CI (`CI=true`, which `.ci/run` sets): there, a test may never skip.
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
+}
+
 /// `launch ARGS...`, its output (whatever the exit status).
 pub fn launch<I, S>(args: I) -> std::process::Output
 where
@@ -232,4 +237,98 @@ where
         String::from_utf8_lossy(&out.stderr)
     );
     out
+}
+
+/// A byte mutator for the file-format fuzz targets: flips, insertions, deletions, truncation,
+/// duplicated spans and numbers replaced by extremes, driven by proptest's seeded choices.
+pub mod fuzz {
+    /// One mutation step, chosen by the numbers a proptest strategy draws.
+    #[derive(Clone, Debug)]
+    pub enum Edit {
+        Flip {
+            at: usize,
+            bit: u8,
+        },
+        Insert {
+            at: usize,
+            byte: u8,
+        },
+        Delete {
+            at: usize,
+            len: usize,
+        },
+        Truncate {
+            at: usize,
+        },
+        Duplicate {
+            at: usize,
+            len: usize,
+        },
+        /// Replace the digit run at (or after) `at` with an extreme number.
+        Extreme {
+            at: usize,
+            which: u8,
+        },
+    }
+
+    const EXTREMES: [&str; 8] = [
+        "-9223372036854775808",
+        "9223372036854775807",
+        "18446744073709551615",
+        "0",
+        "-1",
+        "1e308",
+        "4294967296",
+        "999999999999",
+    ];
+
+    fn pos(at: usize, len: usize) -> usize {
+        if len == 0 {
+            0
+        } else {
+            at % len
+        }
+    }
+
+    pub fn apply(bytes: &[u8], edits: &[Edit]) -> Vec<u8> {
+        let mut b = bytes.to_vec();
+        for e in edits {
+            let n = b.len();
+            match *e {
+                Edit::Flip { at, bit } if n > 0 => b[pos(at, n)] ^= 1 << (bit % 8),
+                Edit::Insert { at, byte } => b.insert(pos(at, n + 1), byte),
+                Edit::Delete { at, len } if n > 0 => {
+                    let s = pos(at, n);
+                    let end = (s + len % 64).min(n);
+                    b.drain(s..end);
+                }
+                Edit::Truncate { at } => b.truncate(pos(at, n + 1)),
+                Edit::Duplicate { at, len } if n > 0 => {
+                    let s = pos(at, n);
+                    let end = (s + len % 256).min(n);
+                    let span = b[s..end].to_vec();
+                    b.splice(s..s, span);
+                }
+                Edit::Extreme { at, which } if n > 0 => {
+                    let s = pos(at, n);
+                    if let Some(d) = b[s..].iter().position(|c| c.is_ascii_digit()) {
+                        let start = s + d;
+                        let len = b[start..].iter().take_while(|c| c.is_ascii_digit()).count();
+                        let x = EXTREMES[which as usize % EXTREMES.len()].as_bytes();
+                        b.splice(start..start + len, x.iter().copied());
+                    }
+                }
+                _ => {}
+            }
+        }
+        b
+    }
+
+    /// How many cases each fuzz target runs (`FUZZ_CASES` raises it).
+    pub fn cases() -> u32 {
+        std::env::var("FUZZ_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(256)
+    }
 }

@@ -240,12 +240,29 @@ fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
     );
     assert!(code == 0 || code == 1, "{v}");
     // The algorithm is not self-stabilising: after a transient fault any outcome is possible,
-    // collisions included. What must hold: a clear outcome, and the faults with the
-    // configuration each left behind.
-    assert!(
-        ["success", "stuck", "timeout", "collision"].contains(&v["outcome"].as_str().unwrap()),
+    // collisions included. What must hold: the outcome is the one the recorded run reached.
+    // Replaying its log in-process gives its final configuration, which must be the reported
+    // one, and the goal and collisions there decide the outcome.
+    let run_log = model::runlog::read_run_log(&log.0).unwrap();
+    let frames = viz::frames::run_frames(&run_log).unwrap();
+    let last = frames.positions_at(frames.len() - 1);
+    let reported: Vec<[i64; 2]> = v["final"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| [f["at"][0].as_i64().unwrap(), f["at"][1].as_i64().unwrap()])
+        .collect();
+    assert_eq!(
+        last.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+        reported,
         "{v}"
     );
+    let collided = frames.steps.iter().any(|s| s.collision);
+    let outcome = v["outcome"].as_str().unwrap();
+    assert_eq!(outcome == "collision", collided, "{v}");
+    if outcome == "success" {
+        assert!(frames.goal_reached, "{v}");
+    }
     assert_eq!(v["integrity"]["teleports"], 2, "{v}");
     let faults = v["faults"].as_array().unwrap();
     assert_eq!(faults.len(), 2, "{v}");
@@ -255,19 +272,19 @@ fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
     replay_agrees(&log.0);
 }
 
-#[test]
-fn a_forged_move_from_a_foreign_process_is_refused() {
+/// Starts a slowed 8-robot run over `transport` and waits until its processes run; returns
+/// the launcher and the run's id (from its marker).
+fn start_slow_run(transport: &str) -> (std::process::Child, String) {
     let slow = uniform(8000, 12000);
     let scn = scenario_with(8, 3, 2, slow, "");
     let child = Command::new(bin_dir().join("launch"))
         .arg("run")
         .arg(&scn.0)
-        .arg("--json")
+        .args(["--json", "--transport", transport])
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     let launcher = child.id();
-    // Find the run's id from its marker, then join its domain as an intruder.
     let mut id = None;
     wait_until(
         || {
@@ -289,36 +306,94 @@ fn a_forged_move_from_a_foreign_process_is_refused() {
         "the run to start",
     );
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let domain = messages::Domain::for_run(&id.unwrap());
+    // Keep the scenario file alive until the launcher has read it.
+    drop(scn);
+    (child, id.unwrap())
+}
+
+fn finished_report(child: std::process::Child) -> serde_json::Value {
+    let out = child.wait_with_output().unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// A forged control message for slot 3, as an intruder without the run key would write it.
+fn forged_restart() -> messages::ControlMsg {
+    messages::ControlMsg {
+        kind: messages::CONTROL_RESTARTED,
+        slot: 3,
+        counter: 1_000,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn a_hijack_attempt_over_iceoryx2_is_refused_and_reported_and_the_run_succeeds() {
+    let (child, id) = start_slow_run("iceoryx2");
+    let domain = messages::Domain::for_run(&id);
     let bus = messages::Bus::new(&domain, messages::Role::Agent(9999), 8).unwrap();
+    // An idle reader on the moves service: it subscribes and never reads.
+    let idle = bus.moves_subscriber().unwrap();
     let ports = bus.agent_ports(7).unwrap();
+    let control = bus.injector_ports(false).unwrap();
     for seq in 0..20u64 {
+        // "Slot 3 restarted", then a hello and moves for slot 3 from our own port.
+        messages::transport::send(&control.control, forged_restart()).unwrap();
+        messages::transport::notify(&control.world).unwrap();
+        messages::transport::notify(&control.scheduler).unwrap();
+        let hello = messages::MoveMsg {
+            slot: 3,
+            kind: messages::MOVE_KIND_HELLO,
+            tag: [seq as u8; 16],
+            ..Default::default()
+        };
+        messages::transport::send(&ports.moves, hello).unwrap();
         let forged = messages::MoveMsg {
-            slot: 0,
+            slot: 3,
             kind: messages::MOVE_KIND_MOVE,
             dir: 1,
             seq: 1_000_000 + seq,
             ..Default::default()
         };
         messages::transport::send(&ports.moves, forged).unwrap();
-        let hello = messages::MoveMsg {
-            slot: 1,
-            kind: messages::MOVE_KIND_HELLO,
-            ..Default::default()
-        };
-        messages::transport::send(&ports.moves, hello).unwrap();
         messages::transport::notify(&ports.world).unwrap();
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    drop(ports);
+    let v = finished_report(child);
+    drop((idle, ports, control));
     drop(bus);
-    let out = child.wait_with_output().unwrap();
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["outcome"], "success", "{v}");
-    assert!(
-        v["integrity"]["forged_moves"].as_u64().unwrap() >= 20,
-        "{v}"
-    );
+    let i = &v["integrity"];
+    assert!(i["forged_moves"].as_u64().unwrap() >= 20, "{v}");
+    assert!(i["forged_control"].as_u64().unwrap() >= 1, "{v}");
+}
+
+#[test]
+fn a_hijack_attempt_over_unix_sockets_is_refused_and_the_run_succeeds() {
+    let (child, id) = start_slow_run("uds");
+    let domain = messages::Domain::for_run(&id);
+    // An intruder introduces itself as the agent of slot 3 (without the slot's proof) to the
+    // world-server and the scheduler, and sends control frames and moves.
+    let mut intruder = messages::uds::UdsAgent::connect(domain.root(), 3, [0; 16]).unwrap();
+    let mut injector = messages::uds::UdsInjector::new(domain.root(), false);
+    use messages::{AgentLink, InjectorLink};
+    for seq in 0..20u64 {
+        injector.control(forged_restart()).unwrap();
+        let forged = messages::MoveMsg {
+            slot: 3,
+            kind: messages::MOVE_KIND_MOVE,
+            dir: 1,
+            seq: 1_000_000 + seq,
+            ..Default::default()
+        };
+        intruder.send_move(forged).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let v = finished_report(child);
+    drop(intruder);
+    assert_eq!(v["outcome"], "success", "{v}");
+    let i = &v["integrity"];
+    assert!(i["forged_moves"].as_u64().unwrap() >= 20, "{v}");
+    assert!(i["forged_control"].as_u64().unwrap() >= 1, "{v}");
 }
 
 #[test]

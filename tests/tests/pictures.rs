@@ -1,6 +1,7 @@
 //! Pictures of runs, checked for real: the HTML player in a headless browser (Debian's
 //! chromium) loads without console errors and its step control advances the frame; SVG output
-//! is well-formed. Skips, saying so, only where no browser is installed.
+//! is well-formed. Skips, saying so, only on a developer's machine without a browser; in CI
+//! (`CI=true`) a missing browser fails.
 
 use std::ffi::OsStr;
 use std::path::PathBuf;
@@ -62,6 +63,11 @@ fn rendered(robots: usize, apf: usize, seed: u64) -> (TempFile, TempFile, TempFi
 fn html_player_loads_in_a_headless_browser_and_steps() {
     let (_log, html, _svg) = rendered(10, 3, 6);
     let Some(chromium) = browser() else {
+        // In CI the check must run: a missing browser is a failure there.
+        assert!(
+            !in_ci(),
+            "no headless browser found in CI: .ci/run installs Debian's chromium"
+        );
         eprintln!(
             "SKIPPED: no headless browser found (install Debian's chromium: \
              apt-get install chromium); .ci/run installs it"

@@ -11,8 +11,15 @@ use std::time::Duration;
 /// How long one wait for messages lasts before the verdict is looked at again.
 pub const WAIT: Duration = Duration::from_millis(20);
 
-/// Runs the world-server until the run is over; returns its summary.
+/// Runs the world-server until the run is over; returns its summary. The run key comes from
+/// the environment (`auth::RUN_KEY_ENV`), never from the command line.
 pub fn serve(setup: WorldSetup) -> anyhow::Result<WorldSummary> {
+    let key = messages::auth::Key::from_env(messages::auth::RUN_KEY_ENV).ok_or_else(|| {
+        anyhow::anyhow!(
+            "no run key in {}: the world-server is started by `launch run`",
+            messages::auth::RUN_KEY_ENV
+        )
+    })?;
     let n = setup.positions.len();
     let domain = Domain::for_run(&setup.run_id);
     // The node must outlive its ports: it is declared first so that it is dropped last.
@@ -24,12 +31,16 @@ pub fn serve(setup: WorldSetup) -> anyhow::Result<WorldSummary> {
         }
         Transport::Uds => Box::new(UdsWorld::bind(domain.root())?),
     };
-    run(setup, &mut *link)
+    run(setup, key, &mut *link)
 }
 
 /// The loop over any link.
-pub fn run(setup: WorldSetup, link: &mut dyn WorldLink) -> anyhow::Result<WorldSummary> {
-    let mut world = WorldServer::start(setup, link)?;
+pub fn run(
+    setup: WorldSetup,
+    key: messages::auth::Key,
+    link: &mut dyn WorldLink,
+) -> anyhow::Result<WorldSummary> {
+    let mut world = WorldServer::start(setup, key, link)?;
     let (outcome, reason) = loop {
         link.wait(WAIT)?;
         world.drain(link)?;

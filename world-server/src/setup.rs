@@ -30,6 +30,14 @@ pub struct WorldSetup {
     /// Write one `CycleRecord` per cycle that reaches the world to this file.
     #[serde(default)]
     pub trace: Option<PathBuf>,
+    /// Each slot's current incarnation (how many times its agent was restarted): its agent's
+    /// key depends on it. Empty: all 0.
+    #[serde(default)]
+    pub incarnations: Vec<u32>,
+    /// Control messages with counters up to this were sent before (a restarted world-server
+    /// refuses copies of them).
+    #[serde(default)]
+    pub control_floor: u64,
 }
 
 /// What the world-server reports at the end.
@@ -45,6 +53,9 @@ pub struct WorldSummary {
     pub refused_moves: u64,
     /// Moves or hellos from a process that does not own the slot it names.
     pub forged_moves: u64,
+    /// Control messages and landing orders whose tag or counter did not verify.
+    pub forged_control: u64,
+    pub forged_landings: u64,
     pub dropped_moves: u64,
     pub teleports: u64,
     pub moves_by_label: BTreeMap<String, u64>,

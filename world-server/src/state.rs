@@ -5,6 +5,7 @@
 use crate::setup::{WorldSetup, WorldSummary};
 use algorithm::LabelInfo;
 use grid::{Move, Point};
+use messages::auth::{verify_binding, Key, Verifier};
 use messages::*;
 use model::cycle_trace::{CycleRecord, TraceWriter, OUTCOME_DROPPED, OUTCOME_NULL, OUTCOME_STEP};
 use model::journal::{read_journal, rebuild, JournalWriter};
@@ -46,6 +47,12 @@ pub struct WorldServer {
     epochs: Epochs,
     /// Which publisher port speaks for each slot (bound at its hello).
     owner: Vec<Option<u128>>,
+    /// The run key (each agent's key derives from it), each slot's incarnation, and the
+    /// verifiers of control messages and landings.
+    key: Key,
+    incarnation: Vec<u32>,
+    control: Verifier,
+    landings: Verifier,
     activations: u64,
     refused: u64,
     forged: u64,
@@ -73,7 +80,11 @@ fn note(link: &mut dyn WorldLink, n: WorldNote) -> anyhow::Result<()> {
 impl WorldServer {
     /// A fresh world, or (after a crash) the world rebuilt from the journal; publishes the
     /// first snapshot. A journal damaged in the middle is an error (and is never cut).
-    pub fn start(setup: WorldSetup, link: &mut dyn WorldLink) -> anyhow::Result<WorldServer> {
+    pub fn start(
+        setup: WorldSetup,
+        key: Key,
+        link: &mut dyn WorldLink,
+    ) -> anyhow::Result<WorldServer> {
         let started_ns = monotonic_ns();
         let (plugin, configured) = setup
             .algorithm
@@ -110,6 +121,12 @@ impl WorldServer {
             quiescence: Quiescence::new(n),
             epochs: Epochs::new(n),
             owner: vec![None; n],
+            incarnation: (0..n)
+                .map(|s| setup.incarnations.get(s).copied().unwrap_or(0))
+                .collect(),
+            control: Verifier::new(key.control(), setup.control_floor),
+            landings: Verifier::new(key.land(), 0),
+            key,
             activations: 0,
             refused: 0,
             forged: 0,
@@ -219,6 +236,13 @@ impl WorldServer {
     /// A fault injected by the launcher: a crash, a restart, a transient displacement.
     pub fn on_control(&mut self, link: &mut dyn WorldLink, c: ControlMsg) -> anyhow::Result<()> {
         let slot = c.slot as usize;
+        if !self.control.control(&c) {
+            warn!(
+                kind = c.kind,
+                slot, "a control message that does not verify was refused"
+            );
+            return Ok(());
+        }
         if slot >= self.n {
             return Ok(());
         }
@@ -235,6 +259,7 @@ impl WorldServer {
                     "robot restarted: its next hello names its new publisher"
                 );
                 self.owner[slot] = None;
+                self.incarnation[slot] = c.other;
                 self.received[slot] = None;
                 self.quiescence.forget(c.slot);
             }
@@ -287,6 +312,14 @@ impl WorldServer {
         Ok(())
     }
 
+    /// Whether `m` proves it comes from the agent the launcher started for its slot (in the
+    /// slot's current incarnation), sending from `publisher`.
+    fn proves_slot(&self, link: &dyn WorldLink, m: &MoveMsg, publisher: u128) -> bool {
+        let slot = m.slot as usize;
+        let key = self.key.agent(m.slot, self.incarnation[slot]);
+        verify_binding(&key, m.slot, link.binding_of(publisher), &m.tag)
+    }
+
     /// A move or a hello from an agent, with the identity of the port that sent it.
     pub fn on_move(
         &mut self,
@@ -304,7 +337,10 @@ impl WorldServer {
         if m.kind == MOVE_KIND_HELLO {
             return self.on_hello(link, m, publisher);
         }
-        if self.setup.recover && self.owner[slot].is_none() {
+        // After a restart of the world-server, a slot is bound again by the first message that
+        // proves it (agents keep sending moves, not hellos).
+        if self.setup.recover && self.owner[slot].is_none() && self.proves_slot(link, &m, publisher)
+        {
             self.owner[slot] = Some(publisher);
         }
         if self.owner[slot] != Some(publisher) {
@@ -413,6 +449,14 @@ impl WorldServer {
     ) -> anyhow::Result<()> {
         let slot = m.slot as usize;
         match self.owner[slot] {
+            None if !self.proves_slot(link, &m, publisher) => {
+                self.forged += 1;
+                warn!(
+                    slot,
+                    "a hello without a valid proof of its slot was refused"
+                );
+                return Ok(());
+            }
             None => {
                 self.owner[slot] = Some(publisher);
                 if self.connected[slot] {
@@ -569,6 +613,10 @@ impl WorldServer {
         entries: &[LandEntry],
     ) -> anyhow::Result<()> {
         let land_received_ns = monotonic_ns();
+        if !self.landings.land(&land, entries) {
+            warn!("a landing order that does not verify was refused");
+            return Ok(());
+        }
         let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(entries.len());
         let mut cycles: Vec<(Slot, u64, Move)> = Vec::with_capacity(entries.len());
         let mut traced: Vec<CycleRecord> = Vec::new();
@@ -803,6 +851,8 @@ impl WorldServer {
             epochs: self.epochs.count(),
             refused_moves: self.refused,
             forged_moves: self.forged,
+            forged_control: self.control.refused,
+            forged_landings: self.landings.refused,
             dropped_moves: self.dropped,
             teleports: self.teleports,
             moves_by_label: self.moves_by_label,

@@ -7,10 +7,26 @@ use algorithm::params::{points_value, Table};
 use algorithm::{Input, ModelOptions};
 use algorithms::Selection;
 use grid::{Move, Point};
+use messages::auth::{binding_tag, land_tag, sign_control, Key};
 use messages::memory::MemoryHub;
 use messages::*;
 
 const AGENT_PORT: u128 = 1000;
+
+/// The one run key of these tests.
+fn key() -> Key {
+    Key([9; 32])
+}
+
+/// A move or hello of `slot` with its proof for `port` (incarnation `inc`).
+fn proven(mut m: MoveMsg, port: u128, inc: u32) -> MoveMsg {
+    m.tag = binding_tag(&key().agent(m.slot, inc), m.slot, port);
+    m
+}
+
+fn control(c: ControlMsg, counter: u64) -> ControlMsg {
+    sign_control(&key().control(), c, counter)
+}
 
 fn setup(name: &str) -> WorldSetup {
     let mut params = Table::new();
@@ -37,6 +53,8 @@ fn setup(name: &str) -> WorldSetup {
         recover: false,
         transport: Transport::Iceoryx2,
         trace: None,
+        incarnations: Vec::new(),
+        control_floor: 0,
     }
 }
 
@@ -60,16 +78,19 @@ fn step(slot: u32, seq: u64, mv: Move, seen: u64) -> MoveMsg {
     }
 }
 
-fn land(slot: u32, seq: u64) -> (LandHeader, Vec<LandEntry>) {
-    (
-        LandHeader::default(),
-        vec![LandEntry {
-            slot,
-            flags: 0,
-            seq,
-            note_seen_ns: 0,
-        }],
-    )
+fn land(slot: u32, seq: u64, counter: u64) -> (LandHeader, Vec<LandEntry>) {
+    let entries = vec![LandEntry {
+        slot,
+        flags: 0,
+        seq,
+        note_seen_ns: 0,
+    }];
+    let mut h = LandHeader {
+        counter,
+        ..Default::default()
+    };
+    h.tag = land_tag(&key().land(), &h, &entries);
+    (h, entries)
 }
 
 /// A world with every agent connected (slot i on port AGENT_PORT + i).
@@ -96,9 +117,10 @@ fn connected_with(setup: WorldSetup) -> Connected {
     let journal = Journal(setup.journal.clone());
     let hub = MemoryHub::new(5);
     let mut link = hub.world();
-    let mut w = WorldServer::start(setup, &mut link).unwrap();
+    let mut w = WorldServer::start(setup, key(), &mut link).unwrap();
     for s in 0..5 {
-        w.on_move(&mut link, hello(s), AGENT_PORT + s as u128)
+        let port = AGENT_PORT + s as u128;
+        w.on_move(&mut link, proven(hello(s), port, 0), port)
             .unwrap();
     }
     assert!(w.all_connected());
@@ -130,10 +152,12 @@ fn a_move_lands_once_and_a_repeat_is_acknowledged_but_not_counted() {
     w.on_move(&mut link, m, AGENT_PORT + 1).unwrap();
     let notes = hub.take_notes();
     assert_eq!(notes.iter().filter(|n| n.kind == NOTE_RECEIVED).count(), 2);
-    let (h, e) = land(1, 1);
+    let (h, e) = land(1, 1, 1);
     w.on_land(&mut link, h, &e).unwrap();
     assert_eq!(w.world().positions()[1], Point::new(0, 0));
-    // Landing it again is refused, and says so.
+    // Landing it again (a new order, or a copy of the old one) is refused, and says so.
+    let (h2, e2) = land(1, 1, 2);
+    w.on_land(&mut link, h2, &e2).unwrap();
     w.on_land(&mut link, h, &e).unwrap();
     let notes = hub.take_notes();
     assert_eq!(notes[0].kind, NOTE_APPLIED);
@@ -143,22 +167,27 @@ fn a_move_lands_once_and_a_repeat_is_acknowledged_but_not_counted() {
     assert!(hub.take_notes().is_empty());
     let s = w.finish(&mut link, "x".into(), "y".into()).unwrap();
     assert_eq!((s.moves, s.activations, s.refused_moves), (1, 1, 3));
+    assert_eq!(s.forged_landings, 1, "the copy of an old order");
 }
 
 #[test]
 fn a_restart_lets_the_new_process_bind_the_slot() {
     let (mut w, hub, mut link, _j) = connected("restart");
-    w.on_control(
-        &mut link,
-        ControlMsg {
-            kind: CONTROL_RESTARTED,
-            slot: 3,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let restarted = ControlMsg {
+        kind: CONTROL_RESTARTED,
+        slot: 3,
+        other: 1,
+        ..Default::default()
+    };
+    // An unsigned control message changes nothing.
+    w.on_control(&mut link, restarted).unwrap();
+    w.on_control(&mut link, control(restarted, 1)).unwrap();
     let new_port = 77;
-    w.on_move(&mut link, hello(3), new_port).unwrap();
+    // The new process proves incarnation 1; a proof of incarnation 0 no longer binds.
+    w.on_move(&mut link, proven(hello(3), new_port, 0), new_port)
+        .unwrap();
+    w.on_move(&mut link, proven(hello(3), new_port, 1), new_port)
+        .unwrap();
     w.on_move(&mut link, step(3, 1, Move::UP, 0), new_port)
         .unwrap();
     assert!(hub.take_notes().iter().any(|n| n.kind == NOTE_RECEIVED));
@@ -166,7 +195,7 @@ fn a_restart_lets_the_new_process_bind_the_slot() {
     w.on_move(&mut link, step(3, 2, Move::UP, 0), AGENT_PORT + 3)
         .unwrap();
     let s = w.finish(&mut link, "x".into(), "y".into()).unwrap();
-    assert_eq!(s.forged_moves, 1);
+    assert_eq!((s.forged_moves, s.forged_control), (2, 1));
 }
 
 #[test]
@@ -199,7 +228,7 @@ fn a_restarted_world_recovers_from_its_journal_and_refuses_a_damaged_one() {
     let (mut w, _hub, mut link, _j) = connected_with(first.clone());
     w.on_move(&mut link, step(1, 1, Move::LEFT, 0), AGENT_PORT + 1)
         .unwrap();
-    let (h, e) = land(1, 1);
+    let (h, e) = land(1, 1, 1);
     w.on_land(&mut link, h, &e).unwrap();
     w.on_move(&mut link, step(2, 1, Move::UP, 1), AGENT_PORT + 2)
         .unwrap();
@@ -212,7 +241,7 @@ fn a_restarted_world_recovers_from_its_journal_and_refuses_a_damaged_one() {
     };
     let hub = MemoryHub::new(5);
     let mut link = hub.world();
-    let w2 = WorldServer::start(again.clone(), &mut link).unwrap();
+    let mut w2 = WorldServer::start(again.clone(), key(), &mut link).unwrap();
     assert_eq!(
         w2.world().positions()[1],
         Point::new(0, 0),
@@ -220,12 +249,18 @@ fn a_restarted_world_recovers_from_its_journal_and_refuses_a_damaged_one() {
     );
     assert_eq!(w2.world().moves(), 1, "and applied once");
     assert!(w2.all_connected());
-    drop(w2);
+    // Slots are bound again only by messages that prove them.
+    w2.on_move(&mut link, step(3, 1, Move::UP, 1), 555).unwrap();
+    let port = AGENT_PORT + 3;
+    w2.on_move(&mut link, proven(step(3, 1, Move::UP, 1), port, 0), port)
+        .unwrap();
+    let s = w2.finish(&mut link, "x".into(), "y".into()).unwrap();
+    assert_eq!((s.forged_moves, s.activations), (1, 3));
     // Damage a record in the middle: recovery stops with a message and the file stays as it was.
     let mut bytes = std::fs::read(&journal).unwrap();
     bytes[10] ^= 0x20;
     std::fs::write(&journal, &bytes).unwrap();
-    let e = WorldServer::start(again, &mut link).err().unwrap();
+    let e = WorldServer::start(again, key(), &mut link).err().unwrap();
     assert!(e.to_string().contains("damaged in the middle"), "{e}");
     assert_eq!(std::fs::read(&journal).unwrap(), bytes);
     let copy = journal.with_extension("bin.damaged");

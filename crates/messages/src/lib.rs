@@ -2,6 +2,7 @@
 //! the one place where service names, limits and the run's iceoryx2 domain are declared.
 //! Nothing else in the project names an iceoryx2 type; this crate knows nothing of the rules.
 
+pub mod auth;
 pub mod clock;
 pub mod floor;
 pub mod link;

@@ -50,6 +50,11 @@ pub trait WorldLink {
     fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError>;
     /// The next move or hello, with the identity of the port (or connection) that sent it.
     fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError>;
+    /// What an agent's binding proof names for this sender: the port's identity where every
+    /// subscriber sees the same one (shared memory), 0 where the connection itself is private.
+    fn binding_of(&self, sender: u128) -> u128 {
+        sender
+    }
     /// The next landing order; its entries replace the contents of `entries`.
     fn next_land(&mut self, entries: &mut Vec<LandEntry>) -> Result<Option<LandHeader>, BusError>;
     fn publish_snapshot(&mut self, header: SnapshotHeader, cells: &[Cell]) -> Result<(), BusError>;
@@ -83,6 +88,8 @@ pub trait AgentLink {
     fn latest_activation(&mut self) -> Result<Option<Activation>, BusError>;
     /// Sends a move (or hello) to the world-server and wakes it.
     fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError>;
+    /// What this agent's binding proof names (see `WorldLink::binding_of`).
+    fn binding(&self) -> u128;
 }
 
 /// The launcher's fault injector: control out; the world's notes and snapshots in.
@@ -208,6 +215,9 @@ impl AgentLink for AgentPorts {
     fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError> {
         send(&self.moves, m)?;
         notify(&self.world)
+    }
+    fn binding(&self) -> u128 {
+        self.moves.id().value()
     }
 }
 

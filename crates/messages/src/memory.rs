@@ -189,6 +189,9 @@ impl AgentLink for MemoryAgent {
         q.world_wakes += 1;
         Ok(())
     }
+    fn binding(&self) -> u128 {
+        self.port
+    }
 }
 
 impl InjectorLink for MemoryInjector {

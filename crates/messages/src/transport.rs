@@ -16,6 +16,9 @@ use thiserror::Error;
 
 pub type Svc = ipc::Service;
 
+/// How long opening a service waits for another process that is still creating it.
+pub const SERVICE_CREATION_TIMEOUT: Duration = Duration::from_secs(5);
+
 #[derive(Debug, Error)]
 #[error("{what}: {detail}")]
 pub struct BusError {
@@ -64,7 +67,7 @@ impl Domain {
         cfg.global.node.cleanup_dead_nodes_on_creation = false;
         cfg.global.node.cleanup_dead_nodes_on_destruction = false;
         cfg.global.service.cleanup_dead_nodes_on_open = false;
-        cfg.global.creation_timeout = Duration::from_secs(5);
+        cfg.global.creation_timeout = SERVICE_CREATION_TIMEOUT;
         Ok(cfg)
     }
 
@@ -232,7 +235,10 @@ impl Bus {
                 .max_subscribers(2)
                 .max_nodes(self.max_nodes())
                 .subscriber_max_buffer_size(16)
-                .enable_safe_overflow(false)
+                // A subscriber that never reads (a foreign or dead process) must not block any
+                // agent: with safe overflow the oldest of a full queue is overwritten. A move lost
+                // that way costs a re-sent activation, never the run.
+                .enable_safe_overflow(true)
                 .create()
                 .map_err(err("creating the moves service"))
         } else {
@@ -330,7 +336,8 @@ impl Bus {
     ) -> Result<EventFactory, BusError> {
         let b = self.node.service_builder(&service_name(name)?).event();
         if create {
-            let notifiers = if many_notifiers { self.robots + 4 } else { 2 };
+            // Room for a restarted process whose dead predecessor is not cleaned up yet.
+            let notifiers = if many_notifiers { self.robots + 4 } else { 4 };
             b.max_notifiers(notifiers)
                 .max_listeners(2)
                 .max_nodes(if many_notifiers { self.max_nodes() } else { 16 })
@@ -466,6 +473,15 @@ impl Bus {
             activate,
             wake,
         })
+    }
+
+    /// A subscriber of the moves service, for tools that watch the agents' moves (it must be
+    /// read; one that is not never blocks an agent, whose oldest unread moves it loses).
+    pub fn moves_subscriber(&self) -> Result<Subscriber<Svc, MoveMsg, ()>, BusError> {
+        self.pubsub_moves(false)?
+            .subscriber_builder()
+            .create()
+            .map_err(err("moves subscriber"))
     }
 
     pub fn agent_ports(&self, slot: u32) -> Result<AgentPorts, BusError> {

@@ -1,13 +1,14 @@
 //! Payload types. Fixed layout, plain integers; a direction is a `grid::Move` code (0 stay,
 //! 1 up, 2 down, 3 left, 4 right) and a frame an isometry index (0..8).
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Header of the world snapshot. The payload is a `[Cell]`: first the `occupied` vertices with
 /// their counts (the anonymous view), then one entry per robot slot giving where that robot
 /// stands, so each agent can find the origin of its own Look (counts are 0 there).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::SnapshotHeader")]
 pub struct SnapshotHeader {
     pub version: u64,
@@ -23,7 +24,7 @@ pub struct SnapshotHeader {
 /// for colour c); or, in the per-slot part of a snapshot, where one robot stands (`count` 0)
 /// and the colour its light shows (`lights` is then the colour itself, not a bit set).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::Cell")]
 pub struct Cell {
     pub x: i64,
@@ -34,7 +35,7 @@ pub struct Cell {
 
 /// Scheduler → one agent: Look now, in this frame, as cycle `seq`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::Activation")]
 pub struct Activation {
     pub seq: u64,
@@ -56,7 +57,7 @@ pub const NO_LIGHT: u8 = 0xff;
 /// Agent → world: the move computed in cycle (`slot`, `seq`) from snapshot `seen_version`, with
 /// the cycle's timestamps; or a hello when the agent has connected.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::MoveMsg")]
 pub struct MoveMsg {
     pub slot: u32,
@@ -80,11 +81,14 @@ pub struct MoveMsg {
     pub compute_start_ns: u64,
     pub compute_end_ns: u64,
     pub sent_ns: u64,
+    /// Proof that the agent holds its slot's key: `auth::binding_tag` (HMAC-SHA256 truncated),
+    /// checked when the world binds the slot to the sending port.
+    pub tag: [u8; 16],
 }
 
 /// Header of a landing order; the payload is a `[LandEntry]` applied as one batch.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::LandHeader")]
 pub struct LandHeader {
     pub sent_ns: u64,
@@ -96,10 +100,14 @@ pub struct LandHeader {
     /// The scheduler process that ordered it (its track in a trace).
     pub scheduler_pid: u32,
     pub _pad: u32,
+    /// Strictly increasing per scheduler process (a restarted one starts higher).
+    pub counter: u64,
+    /// `auth::land_tag` over this header (tag zeroed) and the entries.
+    pub tag: [u8; 16],
 }
 
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::LandEntry")]
 pub struct LandEntry {
     pub slot: u32,
@@ -123,7 +131,7 @@ pub const NOTE_DROPPED: u8 = 7;
 
 /// World → scheduler: what happened to a cycle, or to the run.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::WorldNote")]
 pub struct WorldNote {
     pub kind: u8,
@@ -151,18 +159,22 @@ pub const CONTROL_DUPLICATE_NEXT: u8 = 6;
 
 /// Launcher (fault injector) → world and scheduler: a fault that was injected.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::ControlMsg")]
 pub struct ControlMsg {
     pub kind: u8,
     pub _pad: [u8; 3],
     pub slot: u32,
-    /// SWAP: the other robot.
+    /// SWAP: the other robot. RESTARTED: the slot's new incarnation.
     pub other: u32,
     pub _pad2: u32,
     /// TELEPORT: the destination.
     pub x: i64,
     pub y: i64,
+    /// Strictly increasing over the run (the launcher counts).
+    pub counter: u64,
+    /// `auth::control_tag` over this message with the tag zeroed.
+    pub tag: [u8; 16],
 }
 
 /// `LandEntry::flags`: the move is lost (the robot did a null move).

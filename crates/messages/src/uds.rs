@@ -2,6 +2,7 @@
 //! stream sockets in the run's folder. A frame is a tag, a length and the message's plain bytes.
 //! It exists to be measured against (`launch bench`); it carries no fault control for restarts.
 
+use crate::auth::{self, Key};
 use crate::link::{AgentLink, InjectorLink, SchedulerLink, WorldLink};
 use crate::transport::BusError;
 use crate::types::*;
@@ -78,6 +79,13 @@ const ROLE_INJECTOR: u8 = 3;
 
 /// Frames larger than this are refused (a snapshot of 4 million robots).
 const MAX_FRAME: usize = 64 << 20;
+/// How long a process waits for the socket it connects to to appear.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(30);
+/// The pause between two connection attempts.
+const CONNECT_RETRY: Duration = Duration::from_millis(5);
+/// The injector gives up a frame its peer has not taken in this long.
+const WRITE_TIMEOUT: Duration = Duration::from_secs(1);
+const WRITE_RETRY: Duration = Duration::from_micros(100);
 
 pub fn world_socket(root: &Path) -> PathBuf {
     root.join("world.sock")
@@ -98,14 +106,26 @@ fn frame(tag: u8, parts: &[&[u8]]) -> Vec<u8> {
     buf
 }
 
-fn ident(role: u8, slot: u32, flag: u8) -> Vec<u8> {
+/// A connection's introduction: role, a flag, the slot, and (agents) the slot's binding proof.
+fn ident(role: u8, slot: u32, flag: u8, tag: [u8; 16]) -> Vec<u8> {
     let mut b = vec![role, flag, 0, 0];
     b.extend_from_slice(&slot.to_le_bytes());
+    b.extend_from_slice(&tag);
     frame(TAG_IDENT, &[&b])
 }
 
-fn parse_ident(b: &[u8]) -> Option<(u8, u32, u8)> {
-    (b.len() >= 8).then(|| (b[0], u32::from_le_bytes([b[4], b[5], b[6], b[7]]), b[1]))
+fn parse_ident(b: &[u8]) -> Option<(u8, u32, u8, [u8; 16])> {
+    if b.len() < 24 {
+        return None;
+    }
+    let mut tag = [0u8; 16];
+    tag.copy_from_slice(&b[8..24]);
+    Some((
+        b[0],
+        u32::from_le_bytes([b[4], b[5], b[6], b[7]]),
+        b[1],
+        tag,
+    ))
 }
 
 fn io_err(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> BusError {
@@ -195,14 +215,14 @@ impl Hub {
 
     /// Connects to `path` (waiting up to 30 s for it to appear) and introduces itself.
     fn connect(&mut self, path: &Path, hello: Vec<u8>) -> Result<u64, BusError> {
-        let deadline = Instant::now() + Duration::from_secs(30);
+        let deadline = Instant::now() + CONNECT_TIMEOUT;
         let stream = loop {
             match self.rt.block_on(UnixStream::connect(path)) {
                 Ok(s) => break s,
                 Err(e) if Instant::now() > deadline => {
                     return Err(io_err(format!("connecting to {}", path.display()))(e))
                 }
-                Err(_) => std::thread::sleep(Duration::from_millis(5)),
+                Err(_) => std::thread::sleep(CONNECT_RETRY),
             }
         };
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
@@ -308,8 +328,8 @@ impl UdsWorld {
                     self.notes_to.retain(|&c| c != id);
                 }
                 Event::Frame(id, TAG_IDENT, b) => match parse_ident(&b) {
-                    Some((ROLE_SCHEDULER, _, _)) => self.notes_to.push(id),
-                    Some((role @ (ROLE_AGENT | ROLE_INJECTOR), _, flag)) => {
+                    Some((ROLE_SCHEDULER, _, _, _)) => self.notes_to.push(id),
+                    Some((role @ (ROLE_AGENT | ROLE_INJECTOR), _, flag, _)) => {
                         self.snapshot_to.push(id);
                         if role == ROLE_INJECTOR && flag == 1 {
                             self.notes_to.push(id);
@@ -353,6 +373,10 @@ impl WorldLink for UdsWorld {
     fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError> {
         Ok(self.controls.pop_front())
     }
+    /// A connection is private to its two ends: the proof names no port.
+    fn binding_of(&self, _sender: u128) -> u128 {
+        0
+    }
     fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError> {
         Ok(self.moves.pop_front())
     }
@@ -389,6 +413,9 @@ pub struct UdsScheduler {
     events: Vec<Event>,
     world: u64,
     agents: HashMap<u32, u64>,
+    run_key: Key,
+    /// Agent introductions refused (a bad proof, or a slot already held).
+    pub refused_agents: u64,
     /// Activations for agents that have not introduced themselves yet.
     waiting: HashMap<u32, Vec<u8>>,
     notes: VecDeque<WorldNote>,
@@ -396,11 +423,16 @@ pub struct UdsScheduler {
 }
 
 impl UdsScheduler {
-    pub fn connect(root: &Path) -> Result<UdsScheduler, BusError> {
+    /// Connects to the world-server and listens for agents; an agent is given its slot only
+    /// if its binding proof verifies with `run_key`, and only while no live connection holds
+    /// the slot.
+    pub fn connect(root: &Path, run_key: Key) -> Result<UdsScheduler, BusError> {
         let mut hub = Hub::new()?;
         hub.listen(&scheduler_socket(root))?;
-        let world = hub.connect(&world_socket(root), ident(ROLE_SCHEDULER, 0, 0))?;
+        let world = hub.connect(&world_socket(root), ident(ROLE_SCHEDULER, 0, 0, [0; 16]))?;
         Ok(UdsScheduler {
+            run_key,
+            refused_agents: 0,
             hub,
             events: Vec::new(),
             world,
@@ -419,7 +451,15 @@ impl UdsScheduler {
                     self.agents.retain(|_, c| *c != id);
                 }
                 Event::Frame(id, TAG_IDENT, b) => {
-                    if let Some((ROLE_AGENT, slot, _)) = parse_ident(&b) {
+                    if let Some((ROLE_AGENT, slot, _, tag)) = parse_ident(&b) {
+                        // The socket sees no restart: incarnation 0 is the only one.
+                        let proof =
+                            auth::verify_binding(&self.run_key.agent(slot, 0), slot, 0, &tag);
+                        if !proof || self.agents.contains_key(&slot) {
+                            self.refused_agents += 1;
+                            tracing::warn!(slot, "an agent introduction was refused");
+                            continue;
+                        }
                         self.agents.insert(slot, id);
                         if let Some(f) = self.waiting.remove(&slot) {
                             self.hub.send(id, &f);
@@ -494,12 +534,13 @@ pub struct UdsAgent {
 }
 
 impl UdsAgent {
-    pub fn connect(root: &Path, slot: u32) -> Result<UdsAgent, BusError> {
+    /// `proof`: the slot's binding proof (`auth::binding_tag` with binding 0).
+    pub fn connect(root: &Path, slot: u32, proof: [u8; 16]) -> Result<UdsAgent, BusError> {
         let mut hub = Hub::new()?;
         // The scheduler first: by the time the world counts this agent, the scheduler can
         // reach it.
-        hub.connect(&scheduler_socket(root), ident(ROLE_AGENT, slot, 0))?;
-        let world = hub.connect(&world_socket(root), ident(ROLE_AGENT, slot, 0))?;
+        hub.connect(&scheduler_socket(root), ident(ROLE_AGENT, slot, 0, proof))?;
+        let world = hub.connect(&world_socket(root), ident(ROLE_AGENT, slot, 0, proof))?;
         Ok(UdsAgent {
             hub,
             events: Vec::new(),
@@ -544,6 +585,9 @@ impl AgentLink for UdsAgent {
     fn latest_activation(&mut self) -> Result<Option<Activation>, BusError> {
         Ok(self.activation.take())
     }
+    fn binding(&self) -> u128 {
+        0
+    }
     fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError> {
         let f = frame(TAG_MOVE, &[bytes_of(&[m])]);
         // The world-server closes its socket when the run ends; the final snapshot says so.
@@ -573,14 +617,17 @@ impl StdConn {
         Some(c)
     }
 
+    /// Writes the whole frame, or gives up after `WRITE_TIMEOUT` (a peer that does not read
+    /// must not stall the injector).
     fn write(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        let deadline = Instant::now() + WRITE_TIMEOUT;
         let mut rest = bytes;
         while !rest.is_empty() {
             match self.stream.write(rest) {
                 Ok(0) => return Err(ErrorKind::WriteZero.into()),
                 Ok(k) => rest = &rest[k..],
-                Err(e) if e.kind() == ErrorKind::WouldBlock => {
-                    std::thread::sleep(Duration::from_micros(100))
+                Err(e) if e.kind() == ErrorKind::WouldBlock && Instant::now() < deadline => {
+                    std::thread::sleep(WRITE_RETRY)
                 }
                 Err(e) => return Err(e),
             }
@@ -640,12 +687,14 @@ impl UdsInjector {
         if self.world.is_none() {
             self.world = StdConn::connect(
                 &world_socket(&self.root),
-                &ident(ROLE_INJECTOR, 0, self.follow_notes as u8),
+                &ident(ROLE_INJECTOR, 0, self.follow_notes as u8, [0; 16]),
             );
         }
         if self.scheduler.is_none() {
-            self.scheduler =
-                StdConn::connect(&scheduler_socket(&self.root), &ident(ROLE_INJECTOR, 0, 0));
+            self.scheduler = StdConn::connect(
+                &scheduler_socket(&self.root),
+                &ident(ROLE_INJECTOR, 0, 0, [0; 16]),
+            );
         }
         if let Some(w) = &mut self.world {
             for (tag, b) in w.frames() {
@@ -744,10 +793,12 @@ mod tests {
         let root = std::env::temp_dir().join(format!("uds-link-test-{}", std::process::id()));
         let mut world = UdsWorld::bind(&root).unwrap();
         let root2 = root.clone();
+        let key = Key::random();
+        let (key2, proof) = (key.clone(), auth::binding_tag(&key.agent(0, 0), 0, 0));
         // The scheduler and the agent connect from their own threads (as their own processes
         // would), so that the world can accept them.
         let sched = std::thread::spawn(move || {
-            let mut s = UdsScheduler::connect(&root2).unwrap();
+            let mut s = UdsScheduler::connect(&root2, key2).unwrap();
             let deadline = Instant::now() + Duration::from_secs(10);
             // Wait for the agent, activate it, then wait for the world's note.
             loop {
@@ -775,7 +826,9 @@ mod tests {
         let root3 = root.clone();
         let agent = std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(50));
-            let mut a = UdsAgent::connect(&root3, 0).unwrap();
+            // A forger first: its introduction for slot 0 carries no valid proof.
+            let _forger = UdsAgent::connect(&root3, 0, [7; 16]).unwrap();
+            let mut a = UdsAgent::connect(&root3, 0, proof).unwrap();
             let deadline = Instant::now() + Duration::from_secs(10);
             loop {
                 a.wait(Duration::from_millis(10)).unwrap();

@@ -9,4 +9,7 @@ pub use inprocess::{
     final_robots, label_name, landmarks, run_in_process, run_in_process_observed, SimOptions,
     SimProgress, SimResult,
 };
+#[cfg(test)]
+mod tests;
+
 pub use replay::{log_scenario, replay, replay_observed, ReplayError, ReplayStep, ReplaySummary};

@@ -216,6 +216,32 @@ fn success_chart(path: &Path, rows: &[BatchRow]) -> Result<(), PlotError> {
 }
 
 /// The empirical CDF of every stage in a Chrome trace written by `launch run --trace`.
+/// The durations (µs) of every complete span of a Chrome trace, by span name; spans whose
+/// duration is not a finite number are left out.
+pub fn trace_stages(text: &str) -> Result<BTreeMap<String, Vec<f64>>, String> {
+    let doc: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
+    let events = doc["traceEvents"]
+        .as_array()
+        .ok_or_else(|| "not a Chrome trace: no `traceEvents` array".to_string())?;
+    let mut by_stage: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for ev in events.iter().filter(|e| e["ph"] == "X") {
+        let (Some(name), Some(dur)) = (ev["name"].as_str(), ev["dur"].as_f64()) else {
+            continue;
+        };
+        if dur.is_finite() {
+            by_stage
+                .entry(name.to_string())
+                .or_default()
+                .push(dur.clamp(0.01, 1e12));
+        }
+    }
+    if by_stage.is_empty() {
+        return Err("the trace has no cycle spans".into());
+    }
+    Ok(by_stage)
+}
+
 fn latency_cdf(trace: &Path, out: &Path) -> Result<(), PlotError> {
     let input = |message: String| PlotError::Input {
         path: trace.to_path_buf(),
@@ -223,24 +249,7 @@ fn latency_cdf(trace: &Path, out: &Path) -> Result<(), PlotError> {
     };
     let text = model::input_file::read_regular_text(trace, MAX_TRACE_BYTES)
         .map_err(|e| input(e.to_string()))?;
-    let doc: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| input(format!("not JSON: {e}")))?;
-    let events = doc["traceEvents"]
-        .as_array()
-        .ok_or_else(|| input("not a Chrome trace: no `traceEvents` array".into()))?;
-    let mut by_stage: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    for ev in events.iter().filter(|e| e["ph"] == "X") {
-        let (Some(name), Some(dur)) = (ev["name"].as_str(), ev["dur"].as_f64()) else {
-            continue;
-        };
-        by_stage
-            .entry(name.to_string())
-            .or_default()
-            .push(dur.max(0.01));
-    }
-    if by_stage.is_empty() {
-        return Err(input("the trace has no cycle spans".into()));
-    }
+    let by_stage = trace_stages(&text).map_err(input)?;
     let mut series = Series::new();
     for (name, mut v) in by_stage {
         v.sort_by(|a, b| a.total_cmp(b));

@@ -4,6 +4,7 @@
 //! the `Processes` trait so that unit tests drive it without any.
 
 use grid::{Move, Point};
+use messages::auth::{sign_control, Key};
 use messages::{ControlMsg, InjectorLink, WorldNote};
 use model::Epochs;
 use scenario::faults::{FaultKind, FaultPlan, Firing};
@@ -14,18 +15,22 @@ use tracing::{debug, info, warn};
 /// What the injector may do to the run's processes.
 pub trait Processes {
     fn agent_pid(&self, slot: usize) -> u32;
+    /// How many times the agent of `slot` was restarted (its key depends on it).
+    fn incarnation(&self, slot: usize) -> u32;
     /// SIGKILL, waited for; the pid it had.
     fn kill_agent(&mut self, slot: usize) -> u32;
+    /// Starts the agent's next incarnation; its pid.
     fn restart_agent(&mut self, slot: usize) -> anyhow::Result<u32>;
     fn pause_agent(&mut self, slot: usize);
     fn resume_agent(&mut self, slot: usize);
     /// The agent's exit status, if it has ended.
     fn agent_exited(&mut self, slot: usize) -> Option<String>;
     fn kill_scheduler(&mut self) -> u32;
-    fn restart_scheduler(&mut self, restart: u64) -> anyhow::Result<u32>;
+    /// `control_floor`: the highest control counter sent so far (copies are refused).
+    fn restart_scheduler(&mut self, restart: u64, control_floor: u64) -> anyhow::Result<u32>;
     fn scheduler_exited(&mut self) -> Option<String>;
     fn kill_world(&mut self) -> u32;
-    fn restart_world(&mut self) -> anyhow::Result<u32>;
+    fn restart_world(&mut self, control_floor: u64) -> anyhow::Result<u32>;
 }
 
 /// One injected fault, as the report lists it.
@@ -74,10 +79,18 @@ pub struct Injector {
     scheduler_restarts: u64,
     pending: Vec<Firing>,
     scratch: Vec<messages::Cell>,
+    /// Every control message is signed with this key and a counter one above the last.
+    control_key: Key,
+    counter: u64,
 }
 
 impl Injector {
-    pub fn new(plan: FaultPlan, positions: Vec<Point>, follows_notes: bool) -> Injector {
+    pub fn new(
+        plan: FaultPlan,
+        positions: Vec<Point>,
+        follows_notes: bool,
+        run_key: &Key,
+    ) -> Injector {
         let n = positions.len();
         Injector {
             plan,
@@ -95,7 +108,16 @@ impl Injector {
             scheduler_restarts: 0,
             pending: Vec::new(),
             scratch: Vec::new(),
+            control_key: run_key.control(),
+            counter: 0,
         }
+    }
+
+    /// Signs and sends one control message.
+    fn send(&mut self, link: &mut dyn InjectorLink, c: ControlMsg) -> anyhow::Result<()> {
+        self.counter += 1;
+        link.control(sign_control(&self.control_key, c, self.counter))?;
+        Ok(())
     }
 
     fn elapsed_ms(&self) -> f64 {
@@ -217,11 +239,14 @@ impl Injector {
             if let Some(status) = procs.agent_exited(slot) {
                 warn!(slot, %status, "an agent exited by itself; treating it as crash-stopped");
                 self.alive[slot] = false;
-                link.control(ControlMsg {
-                    kind: messages::CONTROL_CRASHED,
-                    slot: slot as u32,
-                    ..Default::default()
-                })?;
+                self.send(
+                    link,
+                    ControlMsg {
+                        kind: messages::CONTROL_CRASHED,
+                        slot: slot as u32,
+                        ..Default::default()
+                    },
+                )?;
                 let effect = format!(
                     "pid {} ended ({status}); the robot stays as an obstacle",
                     procs.agent_pid(slot)
@@ -243,7 +268,7 @@ impl Injector {
                 warn!(%status, "the scheduler exited by itself; restarting it");
                 link.remove_dead()?;
                 self.scheduler_restarts += 1;
-                let pid = procs.restart_scheduler(self.scheduler_restarts)?;
+                let pid = procs.restart_scheduler(self.scheduler_restarts, self.counter)?;
                 self.record(
                     "unexpected-exit",
                     None,
@@ -255,9 +280,13 @@ impl Injector {
         Ok(())
     }
 
-    fn control(link: &mut dyn InjectorLink, kind: u8, c: ControlMsg) -> anyhow::Result<()> {
-        link.control(ControlMsg { kind, ..c })?;
-        Ok(())
+    fn control(
+        &mut self,
+        link: &mut dyn InjectorLink,
+        kind: u8,
+        c: ControlMsg,
+    ) -> anyhow::Result<()> {
+        self.send(link, ControlMsg { kind, ..c })
     }
 
     /// Executes one fault now.
@@ -298,7 +327,7 @@ impl Injector {
             FaultKind::CrashStop => {
                 let pid = procs.kill_agent(slot);
                 self.alive[slot] = false;
-                Self::control(link, messages::CONTROL_CRASHED, on)?;
+                self.control(link, messages::CONTROL_CRASHED, on)?;
                 format!("SIGKILL to pid {pid}; the robot stays on its vertex as an obstacle")
             }
             FaultKind::CrashRestart => {
@@ -322,22 +351,22 @@ impl Injector {
                     y: to.y,
                     ..on
                 };
-                Self::control(link, messages::CONTROL_TELEPORT, c)?;
+                self.control(link, messages::CONTROL_TELEPORT, c)?;
                 format!("robot moved to {to} without a step")
             }
             FaultKind::Swap => {
                 let Some(other) = f.other else {
                     return Ok(());
                 };
-                Self::control(link, messages::CONTROL_SWAP, ControlMsg { other, ..on })?;
+                self.control(link, messages::CONTROL_SWAP, ControlMsg { other, ..on })?;
                 format!("positions of robots {} and {other} swapped", f.slot)
             }
             FaultKind::DropMove => {
-                Self::control(link, messages::CONTROL_DROP_NEXT, on)?;
+                self.control(link, messages::CONTROL_DROP_NEXT, on)?;
                 "its next computed move is lost (a null move)".to_string()
             }
             FaultKind::DuplicateMove => {
-                Self::control(link, messages::CONTROL_DUPLICATE_NEXT, on)?;
+                self.control(link, messages::CONTROL_DUPLICATE_NEXT, on)?;
                 "its next move is delivered twice".to_string()
             }
         };
@@ -364,12 +393,15 @@ impl Injector {
                     // The killed agent's node still holds its ports: free them first.
                     let cleaned = link.remove_dead()?;
                     debug!(cleaned, "removed dead nodes before a restart");
-                    // Tell the world to expect a new process for this slot, then start it.
-                    link.control(ControlMsg {
+                    // Tell the world and the scheduler to expect the slot's next incarnation
+                    // (its key), then start it.
+                    let restarted = ControlMsg {
                         kind: messages::CONTROL_RESTARTED,
                         slot: slot as u32,
+                        other: procs.incarnation(slot) + 1,
                         ..Default::default()
-                    })?;
+                    };
+                    self.send(link, restarted)?;
                     (
                         record,
                         format!("restarted as pid {}", procs.restart_agent(slot)?),
@@ -377,14 +409,14 @@ impl Injector {
                 }
                 Later::RestartWorld { record } => {
                     link.remove_dead()?;
-                    let pid = procs.restart_world()?;
+                    let pid = procs.restart_world(self.counter)?;
                     self.world_down = false;
                     (record, format!("restarted as pid {pid}"))
                 }
                 Later::RestartScheduler { record } => {
                     link.remove_dead()?;
                     self.scheduler_restarts += 1;
-                    let pid = procs.restart_scheduler(self.scheduler_restarts)?;
+                    let pid = procs.restart_scheduler(self.scheduler_restarts, self.counter)?;
                     (record, format!("restarted as pid {pid}"))
                 }
                 Later::Resume { slot, record } => {
@@ -418,6 +450,9 @@ mod tests {
         fn agent_pid(&self, slot: usize) -> u32 {
             100 + slot as u32
         }
+        fn incarnation(&self, _slot: usize) -> u32 {
+            0
+        }
         fn kill_agent(&mut self, slot: usize) -> u32 {
             self.log.push(format!("kill {slot}"));
             self.agent_pid(slot)
@@ -439,7 +474,7 @@ mod tests {
             self.log.push("kill scheduler".into());
             7
         }
-        fn restart_scheduler(&mut self, _: u64) -> anyhow::Result<u32> {
+        fn restart_scheduler(&mut self, _: u64, _: u64) -> anyhow::Result<u32> {
             self.log.push("restart scheduler".into());
             Ok(8)
         }
@@ -450,7 +485,7 @@ mod tests {
             self.log.push("kill world".into());
             5
         }
-        fn restart_world(&mut self) -> anyhow::Result<u32> {
+        fn restart_world(&mut self, _: u64) -> anyhow::Result<u32> {
             self.log.push("restart world".into());
             Ok(6)
         }
@@ -489,6 +524,7 @@ mod tests {
             ),
             positions,
             true,
+            &Key([1; 32]),
         );
         inj.step(&mut link, &mut procs).unwrap();
         assert!(
@@ -520,7 +556,13 @@ mod tests {
         inj.step(&mut link, &mut procs).unwrap();
         assert_eq!(procs.log, ["kill 1", "restart 1"]);
         let c = hub.0.borrow_mut().controls_to_world.pop_front().unwrap();
-        assert_eq!((c.kind, c.slot), (messages::CONTROL_RESTARTED, 1));
+        assert_eq!(
+            (c.kind, c.slot, c.other),
+            (messages::CONTROL_RESTARTED, 1, 1)
+        );
+        // Every control message is signed, with increasing counters.
+        let mut v = messages::auth::Verifier::new(Key([1; 32]).control(), 1);
+        assert!(v.control(&c));
         assert!(
             inj.records[1].effect.contains("restarted as pid 201"),
             "{:?}",
@@ -536,7 +578,12 @@ mod tests {
             exited: vec![1],
             ..Default::default()
         };
-        let mut inj = Injector::new(plan(&[], 2), vec![Point::new(0, 0); 2], false);
+        let mut inj = Injector::new(
+            plan(&[], 2),
+            vec![Point::new(0, 0); 2],
+            false,
+            &Key([1; 32]),
+        );
         inj.step(&mut link, &mut procs).unwrap();
         inj.step(&mut link, &mut procs).unwrap();
         assert_eq!(inj.records.len(), 1, "reported once");

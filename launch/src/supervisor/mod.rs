@@ -106,6 +106,10 @@ pub struct Integrity {
     pub refused_moves: u64,
     /// Moves or hellos from a process that does not own the slot it names.
     pub forged_moves: u64,
+    /// Control messages and landing orders that did not verify (not from the launcher or the
+    /// scheduler, or copies), refused by the world-server.
+    pub forged_control: u64,
+    pub forged_landings: u64,
     /// Moves lost by fault injection (the robot did a null move).
     pub dropped_moves: u64,
     /// Transient faults applied (teleports and swaps).
@@ -188,6 +192,8 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         recover: false,
         transport: opts.transport,
         trace: opts.trace_cycles.then(|| work.join("cycles.bin")),
+        incarnations: Vec::new(),
+        control_floor: 0,
     };
     let scheduler_setup = SchedulerSetup {
         run_id: id.clone(),
@@ -200,6 +206,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         model: scn.model,
         resume: false,
         seq_base: 0,
+        control_floor: 0,
         transport: opts.transport,
     };
     let agent_setup = robot_agent::AgentSetup {
@@ -216,6 +223,8 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         scheduler_out: work.join("schedule.bin"),
         agent_json: work.join("agent-setup.json"),
         inputs: scn.inputs.clone(),
+        incarnations: vec![0; scn.robots()],
+        run_key: messages::auth::Key::random(),
         agent_nice: opts.agent_nice,
         work,
         world_setup,
@@ -285,6 +294,7 @@ async fn supervise(
         scenario::faults::FaultPlan::new(scn.faults.clone(), scn.seed),
         scn.positions.clone(),
         follow_notes,
+        &children.launch.run_key,
     );
     let mut sampler = AgentSampler::new(n);
     let ended = watch_run(
@@ -497,6 +507,8 @@ fn collect(
         integrity: Integrity {
             refused_moves: summary.refused_moves,
             forged_moves: summary.forged_moves,
+            forged_control: summary.forged_control,
+            forged_landings: summary.forged_landings,
             dropped_moves: summary.dropped_moves,
             teleports: summary.teleports,
         },

@@ -22,6 +22,11 @@ pub struct Launch {
     pub agent_json: PathBuf,
     /// Each robot's private input.
     pub inputs: Vec<algorithm::Input>,
+    /// How many times each slot's agent was restarted (its key depends on it).
+    pub incarnations: Vec<u32>,
+    /// The run's key: the world-server and the scheduler get it, each agent its own slot key,
+    /// all through the environment (never on a command line).
+    pub run_key: messages::auth::Key,
     pub agent_nice: i32,
 }
 
@@ -76,6 +81,7 @@ impl Launch {
     pub fn spawn_world(&self, setup: &Path) -> anyhow::Result<Child> {
         spawn(
             Command::new(self.bin("world-server"))
+                .env(messages::auth::RUN_KEY_ENV, self.run_key.to_hex())
                 .arg("--setup")
                 .arg(setup)
                 .arg("--summary")
@@ -88,6 +94,7 @@ impl Launch {
     pub fn spawn_scheduler(&self, setup: &Path) -> anyhow::Result<Child> {
         spawn(
             Command::new(self.bin("scheduler"))
+                .env(messages::auth::RUN_KEY_ENV, self.run_key.to_hex())
                 .arg("--setup")
                 .arg(setup)
                 .arg("--summary")
@@ -99,8 +106,11 @@ impl Launch {
 
     pub fn spawn_agent(&self, slot: usize) -> anyhow::Result<Child> {
         let input = self.inputs.get(slot).copied().unwrap_or_default();
+        let incarnation = self.incarnations.get(slot).copied().unwrap_or(0);
+        let key = self.run_key.agent(slot as u32, incarnation);
         spawn(
             Command::new(self.bin("robot-agent"))
+                .env(messages::auth::AGENT_KEY_ENV, key.to_hex())
                 .arg("--setup")
                 .arg(&self.agent_json)
                 .arg("--slot")
@@ -196,7 +206,14 @@ impl Processes for Children {
         pid
     }
 
+    fn incarnation(&self, slot: usize) -> u32 {
+        self.launch.incarnations.get(slot).copied().unwrap_or(0)
+    }
+
     fn restart_agent(&mut self, slot: usize) -> anyhow::Result<u32> {
+        if let Some(i) = self.launch.incarnations.get_mut(slot) {
+            *i += 1;
+        }
         let a = self.launch.spawn_agent(slot)?;
         let pid = a.id();
         if let Some(old) = self.agents.get_mut(slot) {
@@ -224,10 +241,11 @@ impl Processes for Children {
         pid
     }
 
-    fn restart_scheduler(&mut self, restart: u64) -> anyhow::Result<u32> {
+    fn restart_scheduler(&mut self, restart: u64, control_floor: u64) -> anyhow::Result<u32> {
         let resumed = scheduler::setup::SchedulerSetup {
             resume: true,
             seq_base: restart << 40,
+            control_floor,
             ..self.launch.scheduler_setup.clone()
         };
         let p = self
@@ -249,10 +267,12 @@ impl Processes for Children {
         pid
     }
 
-    fn restart_world(&mut self) -> anyhow::Result<u32> {
+    fn restart_world(&mut self, control_floor: u64) -> anyhow::Result<u32> {
         self.world_restarts += 1;
         let again = world_server::setup::WorldSetup {
             recover: true,
+            incarnations: self.launch.incarnations.clone(),
+            control_floor,
             ..self.launch.world_setup.clone()
         };
         let p = self
