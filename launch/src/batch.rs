@@ -2,8 +2,9 @@
 //! time), appending one results row as each finishes, so that a stopped sweep resumes without
 //! redoing rows; summaries per parameter point. The formats are `scenario::sweep`/`results`.
 
+use crate::resumable::{open_resumable, ResumeError};
 use crate::supervisor::{run_multiprocess, RunOptions};
-use scenario::results::{read_rows, BatchRow, ResultsError};
+use scenario::results::{read_rows, results_header, BatchRow, ResultsError};
 use scenario::sweep::{Job, Point, Runtime, Sweep};
 use serde::Serialize;
 use std::collections::{BTreeMap, HashSet};
@@ -20,30 +21,35 @@ pub enum BatchError {
     Results(#[from] ResultsError),
     #[error("{path}: {message}")]
     Refused { path: PathBuf, message: String },
-    #[error("writing {path}: {cause}")]
-    Write {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
+    #[error(transparent)]
+    Write(ResumeError),
 }
 
-/// Checks that an existing results file belongs to `sweep` before anything is appended to it.
-fn check_resumable(path: &Path, sweep: &Sweep) -> Result<(Vec<BatchRow>, Option<u64>), BatchError> {
-    let results = |message: String| BatchError::Refused {
-        path: path.to_path_buf(),
-        message,
-    };
-    let (rows, torn) = read_rows(path)?;
+impl From<ResumeError> for BatchError {
+    fn from(e: ResumeError) -> Self {
+        match e {
+            // A file that is not this command's results is the user's input.
+            ResumeError::Results(r) => BatchError::Results(r),
+            other => BatchError::Write(other),
+        }
+    }
+}
+
+/// Refuses rows of another sweep before anything is appended to the results file.
+fn check_identity(path: &Path, rows: &[BatchRow], sweep: &Sweep) -> Result<(), BatchError> {
     let id = sweep.identity();
     if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.sweep != id) {
-        return Err(results(format!(
-            "line {}: a row of another sweep ({}, this sweep is {id}); the file is left \
-             untouched: give another --out",
-            i + 2,
-            r.sweep
-        )));
+        return Err(BatchError::Refused {
+            path: path.to_path_buf(),
+            message: format!(
+                "line {}: a row of another sweep ({}, this sweep is {id}); the file is left \
+                 untouched: give another --out",
+                i + 2,
+                r.sweep
+            ),
+        });
     }
-    Ok((rows, torn))
+    Ok(())
 }
 
 /// Where a batch stands: rows written this time, rows found from before, and whether it was
@@ -93,61 +99,15 @@ pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, Bat
     let out = &opts.out;
     let identity = sweep.identity();
     let identity = identity.as_str();
-    let write_err = |cause| BatchError::Write {
-        path: out.clone(),
-        cause,
-    };
-    let existing = match std::fs::symlink_metadata(out) {
-        Ok(m) if m.is_file() && m.len() == 0 => false,
-        Ok(_) => true,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
-        Err(cause) => {
-            return Err(BatchError::Write {
-                path: out.clone(),
-                cause,
-            })
-        }
-    };
-    let (done, torn) = if existing {
-        check_resumable(out, sweep)?
-    } else {
-        (Vec::new(), None)
-    };
-    if let Some(at) = torn {
-        // A row cut short by a crash: drop it (it will be run again).
-        let f = std::fs::OpenOptions::new()
-            .write(true)
-            .open(out)
-            .map_err(write_err)?;
-        f.set_len(at).map_err(write_err)?;
-    }
+    let (done, mut appender) = open_resumable::<BatchRow>(out, &results_header(), "launch batch")?;
+    check_identity(out, &done, sweep)?;
     let done_keys: HashSet<String> = done.iter().map(|r| r.key.clone()).collect();
-    let fresh = !existing;
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(out)
-        .map_err(write_err)?;
-    let mut writer = csv::WriterBuilder::new()
-        .has_headers(fresh)
-        .from_writer(file);
     let todo: Vec<&Job> = sweep
         .jobs
         .iter()
         .filter(|j| !done_keys.contains(&j.key))
         .collect();
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(todo.len() as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} runs, eta {eta} {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
+    let bar = progress_bar(opts.progress, todo.len(), "runs");
     let mut outcome = BatchOutcome {
         written: 0,
         resumed: done_keys.len(),
@@ -160,11 +120,7 @@ pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, Bat
      -> Result<(), BatchError> {
         match result {
             (_, Ok(row)) => {
-                // One row at a time, flushed: a crash loses at most the row being written.
-                writer
-                    .serialize(&row)
-                    .map_err(|e| write_err(std::io::Error::other(e)))?;
-                writer.flush().map_err(write_err)?;
+                appender.append(&row)?;
                 bar.set_message(format!("last: {} {}", row.key, row.outcome));
                 outcome.written += 1;
             }
@@ -229,6 +185,23 @@ pub fn run_batch(sweep: &Sweep, opts: &BatchOptions) -> Result<BatchOutcome, Bat
     bar.finish_and_clear();
     outcome.stopped = outcome.resumed + outcome.written + outcome.failures.len() < outcome.total;
     Ok(outcome)
+}
+
+/// A progress bar over `len` items (hidden unless `shown`).
+pub fn progress_bar(shown: bool, len: usize, items: &str) -> indicatif::ProgressBar {
+    let bar = if shown {
+        indicatif::ProgressBar::new(len as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {items}, eta {{eta}} {{msg}}"
+        ))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
 }
 
 /// Summary of one parameter point over its replicates.

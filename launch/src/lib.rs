@@ -4,5 +4,7 @@
 
 pub mod batch;
 pub mod bench;
+pub mod explore;
 pub mod output;
+pub mod resumable;
 pub mod supervisor;

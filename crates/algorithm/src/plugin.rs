@@ -64,6 +64,13 @@ pub trait Referee: Send + Sync {
     fn landmarks(&self) -> Vec<Landmark> {
         Vec::new()
     }
+    /// What the referee remembers beyond the positions (vertices the run's history fixed, such
+    /// as a gathering vertex): explorers store it with each state, and `restore` puts it back.
+    /// Its judgements must depend on nothing else but the positions and the inputs.
+    fn memory(&self) -> Vec<Point> {
+        Vec::new()
+    }
+    fn restore(&mut self, _memory: &[Point]) {}
     fn box_clone(&self) -> Box<dyn Referee>;
 }
 
@@ -135,6 +142,11 @@ pub trait Problem: Send + Sync {
     /// configuration; explorers and campaigns check it.
     fn claims_unique_mover(&self) -> bool {
         false
+    }
+    /// The most vertices holding several robots at once that the algorithm claims in any
+    /// reachable configuration, if it claims a bound; explorers and campaigns check it.
+    fn multiplicity_bound(&self) -> Option<usize> {
+        None
     }
 }
 

@@ -42,14 +42,31 @@ pub enum RunLogError {
 }
 
 pub fn write_run_log(path: &Path, log: &RunLog) -> Result<(), RunLogError> {
+    crate::input_file::write_atomically(path, &encode_run_log(log)?).map_err(|cause| {
+        RunLogError::Write {
+            path: path.to_path_buf(),
+            cause,
+        }
+    })
+}
+
+/// `write_run_log` to a name that must not exist yet (it is never replaced).
+pub fn write_new_run_log(path: &Path, log: &RunLog) -> Result<(), RunLogError> {
+    crate::input_file::write_new_atomically(path, &encode_run_log(log)?).map_err(|cause| {
+        RunLogError::Write {
+            path: path.to_path_buf(),
+            cause,
+        }
+    })
+}
+
+/// The file's bytes: the magic, then the log in bincode.
+pub fn encode_run_log(log: &RunLog) -> Result<Vec<u8>, RunLogError> {
     let body = bincode::serde::encode_to_vec(log, bincode::config::standard())
         .map_err(|e| RunLogError::Encode(e.to_string()))?;
     let mut bytes = RUN_LOG_MAGIC.to_vec();
     bytes.extend_from_slice(&body);
-    crate::input_file::write_atomically(path, &bytes).map_err(|cause| RunLogError::Write {
-        path: path.to_path_buf(),
-        cause,
-    })
+    Ok(bytes)
 }
 
 /// Decodes with a limit on what the decoder may allocate: a few dozen times the input's size

@@ -65,6 +65,38 @@ pub enum Step {
     Idle,
 }
 
+/// Where a runtime's steps come from: a seeded demon, or a fixed script (an explorer's
+/// counterexample, a recorded schedule).
+pub trait StepSource {
+    fn next_step(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step;
+}
+
+impl StepSource for Demon {
+    fn next_step(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step {
+        self.next(phases, cycles_done)
+    }
+}
+
+/// A fixed sequence of steps; `Idle` once it is used up.
+#[derive(Clone, Debug, Default)]
+pub struct Script {
+    steps: std::collections::VecDeque<Step>,
+}
+
+impl Script {
+    pub fn new(steps: impl IntoIterator<Item = Step>) -> Script {
+        Script {
+            steps: steps.into_iter().collect(),
+        }
+    }
+}
+
+impl StepSource for Script {
+    fn next_step(&mut self, _: &[RobotPhase], _: &[u64]) -> Step {
+        self.steps.pop_front().unwrap_or(Step::Idle)
+    }
+}
+
 /// A seeded scheduler. It keeps the adversary's own bookkeeping (robots keep none).
 #[derive(Clone, Debug)]
 pub struct Demon {

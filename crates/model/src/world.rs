@@ -151,6 +151,39 @@ impl World {
         self.referee.landmarks()
     }
 
+    /// What the referee remembers beyond the positions (see `Referee::memory`).
+    pub fn referee_memory(&self) -> Vec<Point> {
+        self.referee.memory()
+    }
+
+    /// A world in the middle of a run, as an explorer stored it: these positions, lights and
+    /// referee memory, version 0 and no counters. Collisions already in it are not counted.
+    pub fn resume(
+        positions: Vec<Point>,
+        inputs: Vec<Input>,
+        lights: &[u8],
+        referee: Box<dyn Referee>,
+        memory: &[Point],
+    ) -> World {
+        let with_lights = !lights.is_empty();
+        let mut w = World::new(positions, inputs, referee, with_lights);
+        for (slot, &c) in lights.iter().enumerate() {
+            if let Some(l) = w.lights.get_mut(slot) {
+                *l = c;
+            }
+        }
+        w.referee.restore(memory);
+        w.collisions = 0;
+        w.max_multiplicity_points = w.multiplicity_points;
+        w.fingerprint = w.compute_fingerprint();
+        w
+    }
+
+    /// Vertices holding several robots now.
+    pub fn multiplicity_points(&self) -> usize {
+        self.multiplicity_points
+    }
+
     /// Occupied vertices with their robot counts and lights shown, sorted by vertex.
     pub fn occupied(&self) -> Vec<Occupied> {
         let mut v: Vec<Occupied> = self

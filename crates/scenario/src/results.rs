@@ -4,6 +4,7 @@
 
 use crate::sweep::{Job, Point};
 use model::Report;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -124,8 +125,6 @@ impl BatchRow {
 
 /// The header line every results file starts with.
 pub fn results_header() -> String {
-    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
-    // Serializing one row writes the header first; keep only that line.
     let probe = BatchRow {
         key: String::new(),
         sweep: String::new(),
@@ -154,7 +153,14 @@ pub fn results_header() -> String {
         final_positions: String::new(),
         wall_ms: 0.0,
     };
-    let _ = w.serialize(&probe);
+    header_of(&probe)
+}
+
+/// The CSV header line of rows of type `T` (serialising one row writes the header first; only
+/// that line is kept).
+pub fn header_of<T: Serialize>(probe: &T) -> String {
+    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+    let _ = w.serialize(probe);
     let bytes = w.into_inner().unwrap_or_default();
     let text = String::from_utf8_lossy(&bytes);
     text.lines().next().unwrap_or_default().to_string()
@@ -164,6 +170,20 @@ pub fn results_header() -> String {
 /// line cut short by a crash is reported as `torn_at` (the byte offset where the complete rows
 /// end) rather than as an error.
 pub fn read_rows(path: &Path) -> Result<(Vec<BatchRow>, Option<u64>), ResultsError> {
+    read_csv(path, &results_header(), "launch batch")
+}
+
+/// `read_rows` on bytes already read.
+pub fn parse_rows(bytes: &[u8]) -> Result<(Vec<BatchRow>, Option<u64>), String> {
+    parse_csv(bytes, &results_header(), "launch batch")
+}
+
+/// Reads a CSV file of rows `T` written by the command `what` under `header` (see `parse_csv`).
+pub fn read_csv<T: DeserializeOwned>(
+    path: &Path,
+    header: &str,
+    what: &str,
+) -> Result<(Vec<T>, Option<u64>), ResultsError> {
     let format = |message: String| ResultsError::Format {
         path: path.to_path_buf(),
         message,
@@ -176,20 +196,23 @@ pub fn read_rows(path: &Path) -> Result<(Vec<BatchRow>, Option<u64>), ResultsErr
             },
             other => format(other.to_string()),
         })?;
-    parse_rows(&bytes).map_err(format)
+    parse_csv(&bytes, header, what).map_err(format)
 }
 
-/// `read_rows` on bytes already read.
-pub fn parse_rows(bytes: &[u8]) -> Result<(Vec<BatchRow>, Option<u64>), String> {
-    let header = results_header();
+/// Parses CSV rows `T` that must start with `header`; a last line without its newline (a row
+/// cut short by a crash) is not parsed and its offset is returned.
+pub fn parse_csv<T: DeserializeOwned>(
+    bytes: &[u8],
+    header: &str,
+    what: &str,
+) -> Result<(Vec<T>, Option<u64>), String> {
     let first = bytes.split(|&b| b == b'\n').next().unwrap_or_default();
     let first = first.strip_suffix(b"\r").unwrap_or(first);
     if first != header.as_bytes() || bytes.len() <= header.len() {
-        return Err(
-            "this is not a results file of `launch batch` (its first line is not the results \
+        return Err(format!(
+            "this is not a results file of `{what}` (its first line is not the results \
              header); it is left untouched: give another --out"
-                .into(),
-        );
+        ));
     }
     let complete = match bytes.iter().rposition(|&b| b == b'\n') {
         Some(i) => i + 1,
@@ -198,10 +221,23 @@ pub fn parse_rows(bytes: &[u8]) -> Result<(Vec<BatchRow>, Option<u64>), String> 
     let torn = (complete < bytes.len()).then_some(complete as u64);
     let mut reader = csv::Reader::from_reader(&bytes[..complete]);
     let mut rows = Vec::new();
-    for (i, row) in reader.deserialize::<BatchRow>().enumerate() {
+    for (i, row) in reader.deserialize::<T>().enumerate() {
         // Line 1 is the header.
-        let row = row.map_err(|e| format!("line {}: not a batch result row: {e}", i + 2))?;
+        let row = row.map_err(|e| format!("line {}: not a row of `{what}`: {e}", i + 2))?;
         rows.push(row);
     }
     Ok((rows, torn))
+}
+
+/// A stable 64-bit identity (FNV-1a) of byte chunks, as 16 hex digits: results files name the
+/// sweep or family their rows belong to, so that a resume never mixes two.
+pub fn stable_identity(chunks: &[&[u8]]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for chunk in chunks {
+        for &b in *chunk {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
 }

@@ -369,20 +369,14 @@ impl Sweep {
     /// as 16 hex digits (FNV-1a). Each results row carries it, so rows of another sweep are
     /// never mixed in and a file of another sweep is never resumed.
     pub fn identity(&self) -> String {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bytes: &[u8]| {
-            for &b in bytes {
-                h ^= b as u64;
-                h = h.wrapping_mul(0x0100_0000_01b3);
-            }
-        };
+        let mut bytes = Vec::new();
         for j in &self.jobs {
-            eat(j.key.as_bytes());
-            eat(&j.seed.to_le_bytes());
+            bytes.extend_from_slice(j.key.as_bytes());
+            bytes.extend_from_slice(&j.seed.to_le_bytes());
         }
-        eat(&self.file.max_activations.unwrap_or(0).to_le_bytes());
-        eat(&self.file.wall_limit_s.to_le_bytes());
-        format!("{h:016x}")
+        bytes.extend_from_slice(&self.file.max_activations.unwrap_or(0).to_le_bytes());
+        bytes.extend_from_slice(&self.file.wall_limit_s.to_le_bytes());
+        crate::results::stable_identity(&[&bytes])
     }
 }
 

@@ -6,7 +6,7 @@ use algorithm::{activate, Label, Plugin, Problem, Robogram};
 use grid::{Iso, Move};
 use model::{
     with_collisions, Cycle, Demon, Epochs, FinalRobot, Outcome, Quiescence, Report, RobotPhase,
-    RunLog, ScheduleEvent, Slot, Step, World,
+    RunLog, ScheduleEvent, Slot, Step, StepSource, World,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -82,18 +82,30 @@ pub fn run_in_process_observed(
     opts: &SimOptions,
     observe: &mut dyn FnMut(&SimProgress),
 ) -> Result<SimResult, ScenarioError> {
-    let started = Instant::now();
-    let prepared = scn.prepare()?;
-    let robogram = &*prepared.configured.robogram;
-    let labels = prepared.plugin.labels();
-    let n = scn.robots();
-    let mut world = scn.world(&prepared);
     let mut demon = Demon::new(
         scn.policy,
         scn.seed,
         scn.ssync_probability,
         scn.model.frames(),
     );
+    run_steps(scn, opts, &mut demon, "in-process", observe)
+}
+
+/// Runs `scn` with the steps `source` gives (a demon, or a script such as an explorer's
+/// counterexample), recording the run log under `runtime`.
+pub fn run_steps(
+    scn: &Scenario,
+    opts: &SimOptions,
+    source: &mut dyn StepSource,
+    runtime: &str,
+    observe: &mut dyn FnMut(&SimProgress),
+) -> Result<SimResult, ScenarioError> {
+    let started = Instant::now();
+    let prepared = scn.prepare()?;
+    let robogram = &*prepared.configured.robogram;
+    let labels = prepared.plugin.labels();
+    let n = scn.robots();
+    let mut world = scn.world(&prepared);
     let mut checker = ChaCha8Rng::seed_from_u64(scn.seed ^ 0x5eed_c0de);
     let mut phases = vec![RobotPhase::Idle; n];
     let mut pending: Vec<Option<Pending>> = (0..n).map(|_| None).collect();
@@ -128,7 +140,7 @@ pub fn run_in_process_observed(
                 format!("activation budget of {budget} spent"),
             );
         }
-        let step = demon.next(&phases, &cycles_done);
+        let step = source.next_step(&phases, &cycles_done);
         let mut looks: Vec<(Slot, Iso)> = Vec::new();
         let mut lands = Vec::new();
         match step {
@@ -258,7 +270,7 @@ pub fn run_in_process_observed(
         outcome,
         reason,
         algorithm: scn.algorithm.clone(),
-        runtime: "in-process".into(),
+        runtime: runtime.into(),
         scheduler: scn.policy.name().to_string(),
         seed: scn.seed,
         robots: n,
@@ -280,7 +292,7 @@ pub fn run_in_process_observed(
         report,
         log: opts.record_log.then(|| RunLog {
             scenario: scn.to_toml(),
-            runtime: "in-process".into(),
+            runtime: runtime.into(),
             events,
         }),
     })

@@ -6,8 +6,8 @@ mod inprocess;
 mod replay;
 
 pub use inprocess::{
-    final_robots, label_name, landmarks, run_in_process, run_in_process_observed, SimOptions,
-    SimProgress, SimResult,
+    final_robots, label_name, landmarks, run_in_process, run_in_process_observed, run_steps,
+    SimOptions, SimProgress, SimResult,
 };
 #[cfg(test)]
 mod tests;

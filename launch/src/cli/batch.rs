@@ -1,13 +1,11 @@
 //! `launch batch`: a sweep into a results file (resumable), then a summary per point. Ctrl-C
 //! and SIGTERM start no new run and keep the finished rows.
 
-use super::{bin_dir, failed, stderr_is_terminal, CliResult, InputError};
+use super::{bin_dir, failed, stderr_is_terminal, stop_flag, CliResult, InputError};
 use launch::batch::{rows_of, run_batch, summarize, summary_table, BatchError, BatchOptions};
 use scenario::sweep::Sweep;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -21,34 +19,6 @@ pub struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
-}
-
-static STOP: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-
-extern "C" fn on_stop_signal(_: libc::c_int) {
-    // Only an atomic store: async-signal-safe.
-    if let Some(flag) = STOP.get() {
-        flag.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-/// A flag that SIGINT and SIGTERM set. The handler is installed without `SA_RESTART`, so that
-/// a blocked system call is interrupted rather than restarted and a signal always works.
-fn stop_flag() -> Arc<AtomicBool> {
-    let flag = STOP
-        .get_or_init(|| Arc::new(AtomicBool::new(false)))
-        .clone();
-    // SAFETY: a zeroed sigaction with our handler and an empty mask; the handler only stores
-    // to an atomic.
-    unsafe {
-        let mut sa: libc::sigaction = std::mem::zeroed();
-        sa.sa_sigaction = on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-        libc::sigemptyset(&mut sa.sa_mask);
-        sa.sa_flags = 0;
-        libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
-        libc::sigaction(libc::SIGTERM, &sa, std::ptr::null_mut());
-    }
-    flag
 }
 
 pub fn run(a: Args) -> CliResult {

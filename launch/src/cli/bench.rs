@@ -26,6 +26,16 @@ pub struct Args {
     /// the lower bound) over this many random instances each.
     #[arg(long)]
     algorithm: Option<usize>,
+    /// Instead: the explorer's throughput and memory (every start of small families, the
+    /// largest single instances, the reduction on and off, stateright as a reference).
+    #[arg(long)]
+    explore: bool,
+    /// With --explore: small work only (a check that the benchmark runs).
+    #[arg(long)]
+    quick: bool,
+    /// With --explore: threads for the sweeps (default: every core).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(clap::Args)]
@@ -37,6 +47,22 @@ pub struct PongArgs {
 }
 
 pub fn run(a: Args) -> CliResult {
+    if a.explore {
+        let threads = a
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        return match launch::bench::explore::explore_bench(a.quick, threads) {
+            Ok(b) if a.json => {
+                super::print_json(&b);
+                Ok(ExitCode::SUCCESS)
+            }
+            Ok(b) => {
+                print!("{}", launch::bench::explore::explore_table(&b));
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(e) => failed(e),
+        };
+    }
     if let Some(instances) = a.algorithm {
         println!("{}", launch::bench::algorithm_table(instances));
         return Ok(ExitCode::SUCCESS);

@@ -47,7 +47,7 @@ pub struct Args {
     scheduler: PolicyArg,
 }
 
-fn parse_axis(s: &str) -> Result<(String, i64), String> {
+pub(crate) fn parse_axis(s: &str) -> Result<(String, i64), String> {
     let (k, v) = s
         .split_once('=')
         .ok_or_else(|| format!("{s:?} is not key=value"))?;

@@ -19,7 +19,7 @@ pub use frames::{lp1_frame, Lp1};
 pub use generate::generate;
 pub use pattern::{PatternError, PatternPlan};
 pub use problem::{mid_run_reason, TwoTeamsProblem};
-pub use robogram::{decide, Decision, Stage, TwoTeams, LABELS};
+pub use robogram::{decide, decide_with, Decision, Defect, Stage, TwoTeams, LABELS};
 pub use team::Team;
 
 use algorithm::params::{self, ParamError, ParamInfo, Table};
@@ -36,11 +36,19 @@ pub struct TwoTeamsPlugin;
 
 pub static PLUGIN: TwoTeamsPlugin = TwoTeamsPlugin;
 
-const PARAMS: [ParamInfo; 1] = [ParamInfo {
-    key: "pattern",
-    help: "the APF team's pattern, [[x, y], ...] (one point per APF robot)",
-    required: true,
-}];
+const PARAMS: [ParamInfo; 2] = [
+    ParamInfo {
+        key: "pattern",
+        help: "the APF team's pattern, [[x, y], ...] (one point per APF robot)",
+        required: true,
+    },
+    ParamInfo {
+        key: "planted_defect",
+        help: "for checking the checkers only: \"several-line-movers\" or \"paper-stage5\" puts \
+               back one of the paper's errors",
+        required: false,
+    },
+];
 
 const ROBOT_KEYS: [ParamInfo; 1] = [ParamInfo {
     key: "team",
@@ -119,8 +127,11 @@ impl Plugin for TwoTeamsPlugin {
         }
         let plan =
             PatternPlan::new(&pattern).map_err(|e| ParamError::new("pattern", e.to_string()))?;
+        let names: Vec<&str> = Defect::ALL.iter().map(|d| d.name()).collect();
+        let defect = params::choice(params, "planted_defect", &names)?
+            .and_then(|n| Defect::ALL.into_iter().find(|d| d.name() == n));
         Ok(Configured {
-            robogram: Arc::new(TwoTeams::new(plan.clone())),
+            robogram: Arc::new(TwoTeams::with_defect(plan.clone(), defect)),
             problem: Arc::new(TwoTeamsProblem::new(pattern, plan)),
         })
     }

@@ -1,7 +1,7 @@
 //! Stages 1–4 in the λ frame (spec 4.2): the tail climbs (1), the head goes to the origin (2),
 //! the tail clears the line's width (3), the line forms on the x-axis one robot at a time (4).
 
-use super::robogram::Stage;
+use super::robogram::{Defect, Stage};
 use super::pattern::PatternPlan;
 use grid::{Move, Point, SortedCells};
 
@@ -11,6 +11,7 @@ pub(crate) fn preline_action(
     me: Point,
     plan: &PatternPlan,
     robots: usize,
+    defect: Option<Defect>,
 ) -> (Stage, Option<Move>) {
     let (n, m) = (cfg.w, cfg.h);
     let (big_n, big_m) = (plan.width, plan.height);
@@ -50,7 +51,8 @@ pub(crate) fn preline_action(
         }
         // P10: C' mirror-symmetric about its vertical centre. Moving right would reach the axis
         // and make the configuration symmetric (D4): go left instead, past the left edge.
-        let mirrored = cfg.points().filter(|&p| p != tail).all(|p| {
+        let mirrored = defect != Some(Defect::SkipMirrorCheck)
+            && cfg.points().filter(|&p| p != tail).all(|p| {
             let q = Point::new(cx_min + cx_max - p.x, p.y);
             q != tail && cfg.contains(q)
         });
@@ -59,15 +61,27 @@ pub(crate) fn preline_action(
             Some(if mirrored { Move::LEFT } else { Move::RIGHT }),
         );
     }
-    (Stage::Line, Some(line_formation(cfg, me, tail)))
+    (
+        Stage::Line,
+        Some(line_formation(
+            cfg,
+            me,
+            tail,
+            defect == Some(Defect::SeveralLineMovers),
+        )),
+    )
 }
 
 /// Stage 4 with exactly one mover (D5): close gaps on row 0 from the left, then bring down the
 /// lowest row's robot nearest to the first gap, landing exactly on it.
-fn line_formation(cfg: &SortedCells, me: Point, tail: Point) -> Move {
+fn line_formation(cfg: &SortedCells, me: Point, tail: Point, several: bool) -> Move {
     let mut c = 0;
     while cfg.contains(Point::new(c, 0)) {
         c += 1;
+    }
+    if several && me.y == 0 && me.x > c {
+        // The planted defect: every robot beyond the gap closes in at once.
+        return Move::LEFT;
     }
     if let Some(beyond) = cfg.row(0).find(|p| p.x > c) {
         return if me == beyond { Move::LEFT } else { Move::Stay };

@@ -144,6 +144,11 @@ impl Problem for TwoTeamsProblem {
     fn claims_unique_mover(&self) -> bool {
         true
     }
+
+    /// Only the gathering vertex ever holds several robots.
+    fn multiplicity_bound(&self) -> Option<usize> {
+        Some(1)
+    }
 }
 
 /// The two-team collision rule: two APF robots on one vertex, or two robots anywhere but the
@@ -252,6 +257,14 @@ impl Referee for TwoTeamsReferee {
             })
             .into_iter()
             .collect()
+    }
+
+    fn memory(&self) -> Vec<Point> {
+        self.gathering.into_iter().collect()
+    }
+
+    fn restore(&mut self, memory: &[Point]) {
+        self.gathering = memory.first().copied();
     }
 
     fn box_clone(&self) -> Box<dyn Referee> {

@@ -137,11 +137,49 @@ pub struct Decision {
 #[derive(Clone, Debug)]
 pub struct TwoTeams {
     plan: PatternPlan,
+    defect: Option<Defect>,
+}
+
+/// Defects planted on purpose, to check that the tools which check algorithms (the explorer,
+/// the campaign) find them: each puts back one error of the paper that `docs/algorithm.md`
+/// repairs. Chosen by `[algorithm] planted_defect`; never in a normal run.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Defect {
+    /// Stage 4 as the paper words it (D5): every row-0 robot beyond the first gap moves left
+    /// at once, so several robots are enabled.
+    SeveralLineMovers,
+    /// Stage 5 as the paper words it (D6): a gather robot off the line descends to merge into
+    /// it instead of walking to the marker.
+    PaperStage5,
+    /// Stage 3 without the P10 check (D4): the tail walks right even when the rest is mirror
+    /// symmetric, so it can reach the axis and make the configuration symmetric.
+    SkipMirrorCheck,
+}
+
+impl Defect {
+    pub const ALL: [Defect; 3] = [
+        Defect::SeveralLineMovers,
+        Defect::PaperStage5,
+        Defect::SkipMirrorCheck,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Defect::SeveralLineMovers => "several-line-movers",
+            Defect::PaperStage5 => "paper-stage5",
+            Defect::SkipMirrorCheck => "skip-mirror-check",
+        }
+    }
 }
 
 impl TwoTeams {
     pub fn new(plan: PatternPlan) -> TwoTeams {
-        TwoTeams { plan }
+        TwoTeams { plan, defect: None }
+    }
+
+    /// The algorithm with a planted defect (see `Defect`).
+    pub fn with_defect(plan: PatternPlan, defect: Option<Defect>) -> TwoTeams {
+        TwoTeams { plan, defect }
     }
 
     pub fn plan(&self) -> &PatternPlan {
@@ -151,7 +189,7 @@ impl TwoTeams {
 
 impl Robogram for TwoTeams {
     fn decide(&self, look: &Look, input: Input) -> algorithm::Decision {
-        let d = decide(look, Team::of(input), &self.plan);
+        let d = decide_with(look, Team::of(input), &self.plan, self.defect);
         algorithm::Decision::step(d.mv, d.stage.label())
     }
 }
@@ -175,6 +213,11 @@ fn back(frame: &Frame, stage: Stage, mv: Option<Move>) -> Decision {
 
 /// Compute: what the robot at the origin of `look` does. O(R log R).
 pub fn decide(look: &Look, team: Team, plan: &PatternPlan) -> Decision {
+    decide_with(look, team, plan, None)
+}
+
+/// `decide`, with a planted defect if one is given.
+pub fn decide_with(look: &Look, team: Team, plan: &PatternPlan, defect: Option<Defect>) -> Decision {
     let points: Vec<Point> = look.points().collect();
     let mut multiples = look.multiplicities();
     if let Some(g) = multiples.next() {
@@ -184,7 +227,7 @@ pub fn decide(look: &Look, team: Team, plan: &PatternPlan) -> Decision {
         let Ok(c) = multiplicity_frame(&points, g) else {
             return stay(Stage::Undefined);
         };
-        return in_frame(&c.frame, &c.cells, team, plan, points.len(), true);
+        return in_frame(&c.frame, &c.cells, team, plan, points.len(), true, defect);
     }
     let robots = points.len();
     match lp1_frame(&points) {
@@ -203,7 +246,9 @@ pub fn decide(look: &Look, team: Team, plan: &PatternPlan) -> Decision {
                 if r != Point::ORIGIN {
                     return stay(Stage::Marker);
                 }
-                let mv = if n < wide || rc.x <= line_end {
+                let mv = if defect == Some(Defect::PaperStage5) && team == Team::Gather {
+                    Move::DOWN
+                } else if n < wide || rc.x <= line_end {
                     Move::RIGHT
                 } else {
                     Move::UP
@@ -216,7 +261,7 @@ pub fn decide(look: &Look, team: Team, plan: &PatternPlan) -> Decision {
     let Ok(c) = lambda_frame(&points) else {
         return stay(Stage::Symmetric);
     };
-    in_frame(&c.frame, &c.cells, team, plan, robots, false)
+    in_frame(&c.frame, &c.cells, team, plan, robots, false, defect)
 }
 
 fn in_frame(
@@ -226,6 +271,7 @@ fn in_frame(
     plan: &PatternPlan,
     robots: usize,
     with_multiplicity: bool,
+    defect: Option<Defect>,
 ) -> Decision {
     let me = frame.to_canonical(Point::ORIGIN);
     if let Some(d) = analyze_dispatch(cfg, plan) {
@@ -247,7 +293,7 @@ fn in_frame(
         };
         return back(frame, stage, final_action(&phase, cfg, me, team, plan));
     }
-    let (stage, mv) = preline_action(cfg, me, plan, robots);
+    let (stage, mv) = preline_action(cfg, me, plan, robots, defect);
     back(frame, stage, mv)
 }
 

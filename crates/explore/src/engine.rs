@@ -1,0 +1,827 @@
+//! The explorer: a breadth-first search over every schedule of one instance under ASYNC, SSYNC
+//! or FSYNC semantics, using the algorithm API's `activate` for Look-Compute and `model::World`
+//! for landings, so that the checked rules are the ones the runtimes run. It records the graph
+//! for the liveness analysis and checks the safety properties on the way.
+
+use crate::state::{Codec, State, MAX_MEMORY};
+use algorithm::{activate, Configured, Goal, Input, Label, LabelInfo, Occupied, Referee};
+use grid::{Iso, Move, Point};
+use hashbrown::HashTable;
+use model::{Slot, Step, World};
+use rustc_hash::FxHashMap;
+use scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::hash::BuildHasher;
+use std::sync::Arc;
+
+/// Which schedules are explored.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Semantics {
+    /// A transition is one robot's Look-Compute, or the landing of one robot's held move.
+    Async,
+    /// A transition is a full cycle of any non-empty set of robots on the same configuration.
+    Ssync,
+    /// A transition is a full cycle of every robot.
+    Fsync,
+}
+
+impl Semantics {
+    pub fn name(self) -> &'static str {
+        match self {
+            Semantics::Async => "async",
+            Semantics::Ssync => "ssync",
+            Semantics::Fsync => "fsync",
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub semantics: Semantics,
+    /// Stop (and say so) after this many distinct states.
+    pub max_states: usize,
+    /// States wider or taller than this are not expanded (and are counted): the grid is
+    /// infinite, this keeps an exploration finite.
+    pub box_limit: i64,
+    /// Identify states up to the isometries of the model's frame group, not only translation.
+    pub reduction: bool,
+}
+
+/// One robot's decision in one frame, as the world sees it.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub(crate) struct Outcome {
+    pub mv: Move,
+    pub light: Option<u8>,
+    pub label: Label,
+}
+
+/// A transition from a state: the step a runtime takes, and where it leads.
+pub(crate) struct Transition {
+    pub step: Step,
+    pub next: Next,
+}
+
+pub(crate) enum Next {
+    /// Only robot `robot`'s phase (and light) change: a Look, or the landing of a null move.
+    Change {
+        robot: usize,
+        phase: Option<Move>,
+        light: Option<u8>,
+    },
+    /// Robots moved: the next state and what the referee saw.
+    Moved(State, Effects),
+}
+
+impl Next {
+    /// The next state from `s`.
+    pub fn materialize(self, s: &State) -> (State, Effects) {
+        match self {
+            Next::Change {
+                robot,
+                phase,
+                light,
+            } => {
+                let mut next = s.clone();
+                next.phases[robot] = phase;
+                if let Some(c) = light {
+                    next.lights[robot] = c;
+                }
+                (next, Effects::default())
+            }
+            Next::Moved(next, fx) => (next, fx),
+        }
+    }
+}
+
+/// What a landing did, judged by the world's referee.
+#[derive(Copy, Clone, Debug, Default)]
+pub(crate) struct Effects {
+    pub collision: bool,
+    pub multiplicities: usize,
+}
+
+/// An edge of the explored graph: the target state and who acted (for the fairness test):
+/// ASYNC `robot << 1 | landed`, SSYNC/FSYNC the set of robots of the round as a bit mask.
+#[derive(Copy, Clone, Debug)]
+pub(crate) struct Edge {
+    pub to: u32,
+    pub label: u32,
+}
+
+/// A property that failed, where it first did (breadth-first: at the shortest depth).
+#[derive(Clone, Debug)]
+pub(crate) struct Violation {
+    pub property: &'static str,
+    /// The state the violation is seen in (after `last`, when a transition caused it).
+    pub state: u32,
+    pub detail: String,
+}
+
+pub struct Explorer<'a> {
+    pub(crate) scn: &'a Scenario,
+    pub(crate) configured: Configured,
+    pub(crate) labels: &'static [LabelInfo],
+    pub(crate) opts: Options,
+    pub(crate) codec: Codec,
+    pub(crate) frames: &'static [Iso],
+    /// The isometries states are identified up to (the identity alone without reduction).
+    pub(crate) group: Vec<Iso>,
+    inputs: Vec<Input>,
+    lights: bool,
+    memo: FxHashMap<Box<[u8]>, Arc<[Outcome]>>,
+    memo_key: Vec<u8>,
+    /// Canonical keys of the states, `stride` bytes each. A key is itself a state of its class
+    /// (the image under the isometry that gives the smallest encoding), and the search expands
+    /// it: every state of a class has the same successor classes (see `docs/explore.md`).
+    pub(crate) keys: Vec<u8>,
+    table: HashTable<u32>,
+    hasher: rustc_hash::FxBuildHasher,
+    pub(crate) parent: Vec<u32>,
+    pub(crate) edges: Vec<Edge>,
+    /// Edges of state i: `edges[edge_start[i]..edge_start[i + 1]]` (expanded states only).
+    pub(crate) edge_start: Vec<u32>,
+    pub(crate) goal: Vec<bool>,
+    pub(crate) terminal: Vec<bool>,
+    pub(crate) violations: Vec<Violation>,
+    pub(crate) transitions: u64,
+    pub(crate) depth: u32,
+    pub(crate) boxed_out: u64,
+    pub(crate) truncated: Option<String>,
+    goal_referee: Box<dyn Referee>,
+}
+
+impl<'a> Explorer<'a> {
+    pub fn new(
+        scn: &'a Scenario,
+        configured: Configured,
+        labels: &'static [LabelInfo],
+        opts: Options,
+    ) -> Explorer<'a> {
+        let frames = scn.model.frames();
+        let group = if opts.reduction {
+            frames.to_vec()
+        } else {
+            vec![Iso::IDENTITY]
+        };
+        let goal_referee = configured.problem.referee(&scn.inputs);
+        Explorer {
+            scn,
+            labels,
+            codec: Codec { n: scn.robots() },
+            frames,
+            group,
+            inputs: scn.inputs.clone(),
+            lights: scn.model.colors > 0,
+            memo: FxHashMap::default(),
+            memo_key: Vec::new(),
+            keys: Vec::new(),
+            table: HashTable::new(),
+            hasher: rustc_hash::FxBuildHasher,
+            parent: Vec::new(),
+            edges: Vec::new(),
+            edge_start: Vec::new(),
+            goal: Vec::new(),
+            terminal: Vec::new(),
+            violations: Vec::new(),
+            transitions: 0,
+            depth: 0,
+            boxed_out: 0,
+            truncated: None,
+            goal_referee,
+            configured,
+            opts,
+        }
+    }
+
+    pub fn states(&self) -> usize {
+        self.parent.len()
+    }
+
+    /// The start state: the scenario's positions, lights at 0, every robot idle.
+    pub fn start_state(&self) -> State {
+        let n = self.scn.robots();
+        let w = World::new(
+            self.scn.positions.clone(),
+            self.inputs.clone(),
+            self.configured.problem.referee(&self.inputs),
+            self.lights,
+        );
+        State {
+            positions: self.scn.positions.clone(),
+            lights: vec![0; n],
+            phases: vec![None; n],
+            memory: w.referee_memory(),
+        }
+        .normalized()
+    }
+
+    /// The state stored for `id`: its class's canonical image.
+    pub fn state(&self, id: u32) -> State {
+        self.codec.decode(self.key_of(id))
+    }
+
+    pub(crate) fn key_of(&self, id: u32) -> &[u8] {
+        let st = self.codec.stride();
+        &self.keys[id as usize * st..(id as usize + 1) * st]
+    }
+
+    /// The id of the state with canonical key `key`, if it was reached.
+    pub(crate) fn lookup(&self, key: &[u8]) -> Option<u32> {
+        self.find(key).1
+    }
+
+    /// The key's hash, and the id of its state if it was reached.
+    fn find(&self, key: &[u8]) -> (u64, Option<u32>) {
+        let h = self.hasher.hash_one(key);
+        let st = self.codec.stride();
+        let keys = &self.keys;
+        let id = self
+            .table
+            .find(h, |&id| {
+                &keys[id as usize * st..(id as usize + 1) * st] == key
+            })
+            .copied();
+        (h, id)
+    }
+
+    /// Adds a state if its class is new; its id, and whether it was new.
+    fn insert(&mut self, key: &[u8], concrete: &State, parent: u32) -> (u32, bool) {
+        match self.find(key) {
+            (_, Some(id)) => (id, false),
+            (h, None) => (self.insert_new(h, key, concrete, parent), true),
+        }
+    }
+
+    /// Adds a state whose class `find` did not find (`h` is its key's hash); its id.
+    fn insert_new(&mut self, h: u64, key: &[u8], concrete: &State, parent: u32) -> u32 {
+        let id = self.parent.len() as u32;
+        self.keys.extend_from_slice(key);
+        let st = self.codec.stride();
+        let keys = &self.keys;
+        let hasher = &self.hasher;
+        self.table.insert_unique(h, id, |&i| {
+            hasher.hash_one(&keys[i as usize * st..(i as usize + 1) * st])
+        });
+        self.parent.push(parent);
+        let goal = self.is_goal(concrete);
+        self.goal.push(goal);
+        self.terminal.push(false);
+        id
+    }
+
+    fn is_goal(&mut self, s: &State) -> bool {
+        self.goal_referee.restore(&s.memory);
+        self.goal_referee.goal(&s.positions) == Goal::Reached
+    }
+
+    /// A world in state `s` (for landings and the referee's memory).
+    pub(crate) fn world(&self, s: &State) -> World {
+        World::resume(
+            s.positions.clone(),
+            self.inputs.clone(),
+            if self.lights { &s.lights } else { &[] },
+            self.configured.problem.referee(&self.inputs),
+            &s.memory,
+        )
+    }
+
+    /// Every robot's decision in every allowed frame on the configuration of `s`.
+    pub(crate) fn outcomes(&mut self, s: &State) -> Arc<[Outcome]> {
+        let mut key = std::mem::take(&mut self.memo_key);
+        self.codec.configuration(s, &mut key);
+        if let Some(o) = self.memo.get(key.as_slice()) {
+            let o = o.clone();
+            self.memo_key = key;
+            return o;
+        }
+        let snapshot = occupied(s, self.lights);
+        let robogram = &*self.configured.robogram;
+        let mut all = Vec::with_capacity(s.positions.len() * self.frames.len());
+        for (i, &me) in s.positions.iter().enumerate() {
+            for &f in self.frames {
+                let a = activate(
+                    robogram,
+                    &snapshot,
+                    me,
+                    s.lights[i],
+                    f,
+                    &self.scn.model,
+                    self.inputs[i],
+                );
+                all.push(match a {
+                    Some(a) => Outcome {
+                        mv: a.world_move,
+                        light: a.decision.light,
+                        label: a.decision.label,
+                    },
+                    None => Outcome {
+                        mv: Move::Stay,
+                        light: None,
+                        label: Label(u8::MAX),
+                    },
+                });
+            }
+        }
+        let o: Arc<[Outcome]> = all.into();
+        self.memo.insert(key.as_slice().into(), o.clone());
+        self.memo_key = key;
+        o
+    }
+
+    /// Calls `f` with each distinct outcome of robot `i` over the frames, with the first frame
+    /// that gives it.
+    pub(crate) fn for_distinct(
+        &self,
+        outcomes: &[Outcome],
+        i: usize,
+        mut f: impl FnMut(Iso, Outcome),
+    ) {
+        let k = self.frames.len();
+        let mine = &outcomes[i * k..(i + 1) * k];
+        for (j, o) in mine.iter().enumerate() {
+            if !mine[..j].iter().any(|p| p.mv == o.mv && p.light == o.light) {
+                f(self.frames[j], *o);
+            }
+        }
+    }
+
+    /// Lands `batch` (robot, world move) in state `s`: the next state and what the referee saw.
+    fn land(
+        &self,
+        s: &State,
+        world: &mut Option<World>,
+        batch: &[(Slot, Move)],
+        last: bool,
+    ) -> (State, Effects) {
+        let mut next = s.clone();
+        for &(r, _) in batch {
+            next.phases[r as usize] = None;
+        }
+        if batch.iter().all(|(_, m)| m.is_stay()) {
+            return (next, Effects::default());
+        }
+        // The world of `s` is built once per state; the last landing takes it, the others a copy.
+        let mut w = match (world.take(), last) {
+            (Some(w), true) => w,
+            (Some(w), false) => {
+                let copy = w.clone();
+                *world = Some(w);
+                copy
+            }
+            (None, true) => self.world(s),
+            (None, false) => {
+                let w = self.world(s);
+                *world = Some(w.clone());
+                w
+            }
+        };
+        let steps: Vec<(Slot, Move)> = batch
+            .iter()
+            .copied()
+            .filter(|(_, m)| !m.is_stay())
+            .collect();
+        let ok = w.apply(&steps).is_ok();
+        next.positions = w.positions().to_vec();
+        next.memory = w.referee_memory();
+        next.memory.truncate(MAX_MEMORY);
+        (
+            next,
+            Effects {
+                collision: !ok || w.collisions() > 0,
+                multiplicities: w.multiplicity_points(),
+            },
+        )
+    }
+
+    /// The states one transition leads to from `s`, up to translation (for a reference engine
+    /// that explores the same graph: the benchmark's stateright model).
+    pub fn successor_states(&mut self, s: &State) -> Vec<State> {
+        self.successors(s)
+            .into_iter()
+            .map(|(_, next, _)| next.normalized())
+            .collect()
+    }
+
+    /// Every transition from `s`: the step a runtime would take, the next state, and what a
+    /// landing did.
+    pub(crate) fn successors(&mut self, s: &State) -> Vec<(Step, State, Effects)> {
+        let mut out = Vec::new();
+        for t in self.transitions_from(s) {
+            let (next, fx) = t.next.materialize(s);
+            out.push((t.step, next, fx));
+        }
+        out
+    }
+
+    /// Every transition from `s`, those that only change one robot's phase (and light) kept
+    /// as that change, so that the search builds no state for them.
+    pub(crate) fn transitions_from(&mut self, s: &State) -> Vec<Transition> {
+        let outcomes = self.outcomes(s);
+        self.transitions_with(s, &outcomes)
+    }
+
+    /// `transitions_from` with the decisions on `s`'s configuration already known.
+    fn transitions_with(&mut self, s: &State, outcomes: &[Outcome]) -> Vec<Transition> {
+        let mut out = Vec::with_capacity(s.positions.len() + 1);
+        self.transitions_into(s, outcomes, &mut out);
+        out
+    }
+
+    /// `transitions_with` into `out` (cleared first), reusing its storage.
+    fn transitions_into(&mut self, s: &State, outcomes: &[Outcome], out: &mut Vec<Transition>) {
+        out.clear();
+        let n = s.positions.len();
+        let mut world = None;
+        let mut movers = s
+            .phases
+            .iter()
+            .filter(|p| p.is_some_and(|m| !m.is_stay()))
+            .count();
+        match self.opts.semantics {
+            Semantics::Async => {
+                for i in 0..n {
+                    let r = i as Slot;
+                    match s.phases[i] {
+                        Some(mv) if mv.is_stay() => out.push(Transition {
+                            step: Step::Land { robot: r },
+                            next: Next::Change {
+                                robot: i,
+                                phase: None,
+                                light: None,
+                            },
+                        }),
+                        Some(mv) => {
+                            movers -= 1;
+                            let (next, fx) = self.land(s, &mut world, &[(r, mv)], movers == 0);
+                            out.push(Transition {
+                                step: Step::Land { robot: r },
+                                next: Next::Moved(next, fx),
+                            });
+                        }
+                        None => self.for_distinct(outcomes, i, |frame, o| {
+                            out.push(Transition {
+                                step: Step::Look { robot: r, frame },
+                                next: Next::Change {
+                                    robot: i,
+                                    phase: Some(o.mv),
+                                    light: o.light.filter(|_| self.lights),
+                                },
+                            })
+                        }),
+                    }
+                }
+            }
+            Semantics::Ssync | Semantics::Fsync => self.rounds(s, outcomes, out),
+        }
+    }
+
+    /// SSYNC and FSYNC: a full cycle of each subset of robots (every robot under FSYNC), in
+    /// every combination of the members' distinct outcomes.
+    fn rounds(&mut self, s: &State, outcomes: &[Outcome], out: &mut Vec<Transition>) {
+        let n = s.positions.len();
+        let subsets: Vec<u64> = if self.opts.semantics == Semantics::Fsync {
+            vec![(1u64 << n) - 1]
+        } else {
+            (1..(1u64 << n)).collect()
+        };
+        let choices: Vec<Vec<(Iso, Outcome)>> = (0..n)
+            .map(|i| {
+                let mut v = Vec::new();
+                self.for_distinct(outcomes, i, |f, o| v.push((f, o)));
+                v
+            })
+            .collect();
+        for mask in subsets {
+            let members: Vec<usize> = (0..n).filter(|i| mask >> i & 1 == 1).collect();
+            let mut pick = vec![0usize; members.len()];
+            loop {
+                let mut batch = Vec::with_capacity(members.len());
+                let mut robots = Vec::with_capacity(members.len());
+                let mut lit = s.clone();
+                for (k, &i) in members.iter().enumerate() {
+                    let (frame, o) = choices[i][pick[k]];
+                    batch.push((i as Slot, o.mv));
+                    robots.push((i as Slot, frame));
+                    if let (true, Some(c)) = (self.lights, o.light) {
+                        lit.lights[i] = c;
+                    }
+                }
+                let (next, fx) = self.land(&lit, &mut None, &batch, true);
+                out.push(Transition {
+                    step: Step::Round { robots },
+                    next: Next::Moved(next, fx),
+                });
+                // The next combination (odometer).
+                let mut k = 0;
+                while k < pick.len() {
+                    pick[k] += 1;
+                    if pick[k] < choices[members[k]].len() {
+                        break;
+                    }
+                    pick[k] = 0;
+                    k += 1;
+                }
+                if k == pick.len() {
+                    break;
+                }
+            }
+        }
+    }
+
+    /// The state a runtime's `step` leads to from `s` (the frame given, not a representative
+    /// one), or `None` if the step is not possible there.
+    pub(crate) fn apply_step(&mut self, s: &State, step: &Step) -> Option<State> {
+        let outcomes = self.outcomes(s);
+        let f = self.frames.len();
+        let frame_index = |g: Iso| self.frames.iter().position(|x| *x == g);
+        match step {
+            Step::Look { robot, frame } => {
+                let i = *robot as usize;
+                if self.opts.semantics != Semantics::Async || s.phases.get(i)?.is_some() {
+                    return None;
+                }
+                let o = outcomes[i * f + frame_index(*frame)?];
+                let mut next = s.clone();
+                next.phases[i] = Some(o.mv);
+                if let (true, Some(c)) = (self.lights, o.light) {
+                    next.lights[i] = c;
+                }
+                Some(next)
+            }
+            Step::Land { robot } => {
+                let mv = (*s.phases.get(*robot as usize)?)?;
+                Some(self.land(s, &mut None, &[(*robot, mv)], true).0)
+            }
+            Step::Round { robots } => {
+                if self.opts.semantics == Semantics::Async {
+                    return None;
+                }
+                let mut lit = s.clone();
+                let mut batch = Vec::new();
+                for &(r, frame) in robots {
+                    let o = outcomes[r as usize * f + frame_index(frame)?];
+                    batch.push((r, o.mv));
+                    if let (true, Some(c)) = (self.lights, o.light) {
+                        lit.lights[r as usize] = c;
+                    }
+                }
+                Some(self.land(&lit, &mut None, &batch, true).0)
+            }
+            Step::Idle => None,
+        }
+    }
+
+    /// Whether every state `steps` lead through from the start was explored: a runtime's
+    /// schedule must be a path of the graph. The index of the first step that leaves it.
+    pub fn follows(&mut self, steps: &[Step]) -> Result<(), String> {
+        let mut at = self.start_state();
+        let group = self.group.clone();
+        let mut key = Vec::new();
+        for (k, step) in steps.iter().enumerate() {
+            let Some(next) = self.apply_step(&at, step) else {
+                return Err(format!(
+                    "step {k} ({}) is not possible here",
+                    step_text(step)
+                ));
+            };
+            if self.codec.canonical(&next, &group, &mut key).is_none()
+                || self.lookup(&key).is_none()
+            {
+                return Err(format!(
+                    "step {k} ({}) leads to an unexplored state",
+                    step_text(step)
+                ));
+            }
+            at = next;
+        }
+        Ok(())
+    }
+
+    fn violate(&mut self, property: &'static str, state: u32, detail: String) {
+        if !self.violations.iter().any(|v| v.property == property) {
+            self.violations.push(Violation {
+                property,
+                state,
+                detail,
+            });
+        }
+    }
+
+    /// The safety checks on a configuration: enabled robots, irregular decisions, quiescence.
+    fn check_state(&mut self, id: u32, s: &State, outcomes: &[Outcome]) {
+        let f = self.frames.len();
+        let n = s.positions.len();
+        let problem = self.configured.problem.clone();
+        let enabled = (0..n)
+            .filter(|&i| outcomes[i * f..(i + 1) * f].iter().any(|o| !o.mv.is_stay()))
+            .count();
+        if problem.claims_unique_mover() && enabled > 1 {
+            self.violate(
+                "at most one robot enabled",
+                id,
+                format!("{enabled} robots would move"),
+            );
+        }
+        let irregular = outcomes.iter().find(|o| {
+            !self
+                .labels
+                .get(o.label.0 as usize)
+                .is_some_and(|l| l.regular)
+        });
+        if let Some(o) = irregular {
+            let name = self
+                .labels
+                .get(o.label.0 as usize)
+                .map_or("no label", |l| l.name);
+            self.violate(
+                "no irregular decision",
+                id,
+                format!("a robot decides `{name}`"),
+            );
+        }
+        let quiet = s.phases.iter().all(|p| p.is_none_or(|m| m.is_stay()))
+            && (0..n).all(|i| {
+                outcomes[i * f..(i + 1) * f].iter().all(|o| {
+                    o.mv.is_stay() && o.light.is_none_or(|c| !self.lights || c == s.lights[i])
+                })
+            });
+        if quiet {
+            self.terminal[id as usize] = true;
+            if !self.goal[id as usize] {
+                self.violate(
+                    "no terminal state outside the goal",
+                    id,
+                    "every robot stays, but the goal is not reached".into(),
+                );
+            }
+        }
+    }
+
+    /// Explores everything reachable from the start (or until a limit).
+    pub fn run(&mut self, progress: &mut dyn FnMut(usize, u32)) {
+        let start = self.start_state();
+        let mut key = Vec::new();
+        if self
+            .codec
+            .canonical(&start, &self.group.clone(), &mut key)
+            .is_none()
+        {
+            self.truncated = Some("the start does not fit the state encoding".into());
+            return;
+        }
+        self.insert(&key.clone(), &start, u32::MAX);
+        let mut level_end = 1usize;
+        let mut next = 0usize;
+        let bound = self.configured.problem.multiplicity_bound();
+        let group = self.group.clone();
+        let mut images = Vec::new();
+        let mut pending = Vec::new();
+        let mut ties = Vec::new();
+        let mut s = start.clone();
+        let mut changed = start.clone();
+        while next < self.states() {
+            if next == level_end {
+                self.depth += 1;
+                level_end = self.states();
+                progress(self.states(), self.depth);
+            }
+            let id = next as u32;
+            next += 1;
+            self.edge_start.push(self.edges.len() as u32);
+            self.codec.decode_into(self.key_of(id), &mut s);
+            let (w, h) = s.extent();
+            if w.max(h) > self.opts.box_limit {
+                self.boxed_out += 1;
+                continue;
+            }
+            let outcomes = self.outcomes(&s);
+            self.check_state(id, &s, &outcomes);
+            changed.clone_from(&s);
+            let images_fit = self.codec.images(&s, &group, &mut images, &mut ties);
+            self.transitions_into(&s, &outcomes, &mut pending);
+            for t in pending.drain(..) {
+                self.transitions += 1;
+                let (succ, fx) = match &t.next {
+                    Next::Change {
+                        robot,
+                        phase,
+                        light,
+                    } => {
+                        changed.phases[*robot] = *phase;
+                        changed.lights[*robot] = light.unwrap_or(s.lights[*robot]);
+                        (&changed, Effects::default())
+                    }
+                    Next::Moved(next, fx) => (next, *fx),
+                };
+                let fits = match &t.next {
+                    Next::Change { robot, .. } if images_fit => {
+                        let r = *robot;
+                        let (phase, light) = (succ.phases[r], succ.lights[r]);
+                        self.codec.canonical_after_change(
+                            &mut images,
+                            &ties,
+                            &group,
+                            (r, phase, light),
+                            &mut key,
+                        );
+                        true
+                    }
+                    _ => self.codec.canonical(succ, &group, &mut key).is_some(),
+                };
+                let to = match fits.then(|| self.find(&key)) {
+                    None => None,
+                    Some((_, Some(to))) => Some(to),
+                    Some((hash, None)) if self.states() < self.opts.max_states => {
+                        Some(self.insert_new(hash, &key, succ, id))
+                    }
+                    Some((_, None)) => {
+                        self.truncated = Some(format!(
+                            "the state limit of {} was reached",
+                            self.opts.max_states
+                        ));
+                        self.edge_start.push(self.edges.len() as u32);
+                        return;
+                    }
+                };
+                if let Next::Change { robot, .. } = t.next {
+                    changed.phases[robot] = s.phases[robot];
+                    changed.lights[robot] = s.lights[robot];
+                }
+                let step = t.step;
+                let Some(to) = to else {
+                    self.boxed_out += 1;
+                    continue;
+                };
+                self.edges.push(Edge {
+                    to,
+                    label: edge_label(&step),
+                });
+                if fx.collision {
+                    self.violate("no collision", to, format!("after {}", step_text(&step)));
+                }
+                if let Some(b) = bound {
+                    if fx.multiplicities > b {
+                        self.violate(
+                            "multiplicity bound",
+                            to,
+                            format!(
+                                "{} vertices hold several robots (at most {b})",
+                                fx.multiplicities
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+        self.edge_start.push(self.edges.len() as u32);
+    }
+}
+
+/// The occupied vertices of a state, as a snapshot.
+fn occupied(s: &State, lights: bool) -> Vec<Occupied> {
+    let mut v: Vec<(Point, u8)> = s
+        .positions
+        .iter()
+        .copied()
+        .zip(s.lights.iter().copied())
+        .collect();
+    v.sort_unstable();
+    let mut out: Vec<Occupied> = Vec::with_capacity(v.len());
+    for (p, l) in v {
+        let bit = if lights { 1u32 << (l % 32) } else { 0 };
+        match out.last_mut() {
+            Some(o) if o.at == p => {
+                o.count += 1;
+                o.lights |= bit;
+            }
+            _ => out.push(Occupied {
+                at: p,
+                count: 1,
+                lights: bit,
+            }),
+        }
+    }
+    out
+}
+
+pub(crate) fn edge_label(step: &Step) -> u32 {
+    match step {
+        Step::Look { robot, .. } => robot << 1,
+        Step::Land { robot } => robot << 1 | 1,
+        Step::Round { robots } => robots.iter().fold(0, |m, (r, _)| m | 1 << r),
+        Step::Idle => 0,
+    }
+}
+
+pub(crate) fn step_text(step: &Step) -> String {
+    match step {
+        Step::Look { robot, frame } => format!("robot {robot} Looks in frame {}", frame.index()),
+        Step::Land { robot } => format!("robot {robot}'s move lands"),
+        Step::Round { robots } => format!(
+            "a round of robots {:?}",
+            robots.iter().map(|r| r.0).collect::<Vec<_>>()
+        ),
+        Step::Idle => "nothing".into(),
+    }
+}

@@ -1,0 +1,189 @@
+//! Liveness: the strongly connected components of the explored graph restricted to states
+//! outside the goal (Tarjan's algorithm, iterative), and whether one of them holds a fair cycle:
+//! one in which every live robot Looks and every held move lands (ASYNC), or every robot takes
+//! part in a round (SSYNC). A component holds such a cycle exactly when it holds an edge of
+//! each required kind, since a strongly connected component can visit all its edges in one
+//! closed walk; the walk itself is the counterexample.
+
+use crate::engine::{Edge, Explorer, Semantics};
+
+/// A fair cycle outside the goal: a closed walk from `entry` back to it, as edges (from, to,
+/// and the label the edge must carry where the fairness test chose it).
+pub(crate) struct Livelock {
+    pub entry: u32,
+    pub walk: Vec<(u32, u32, Option<u32>)>,
+}
+
+fn as_edges(path: &[u32]) -> impl Iterator<Item = (u32, u32, Option<u32>)> + '_ {
+    path.windows(2).map(|w| (w[0], w[1], None))
+}
+
+/// The strongly connected components (each a list of state ids) of the graph of expanded
+/// states outside the goal.
+fn components(x: &Explorer) -> Vec<Vec<u32>> {
+    let n = x.edge_start.len().saturating_sub(1).min(x.states());
+    let inside = |v: u32| (v as usize) < n && !x.goal[v as usize];
+    let succ = |v: u32| -> &[Edge] {
+        let (a, b) = (
+            x.edge_start[v as usize] as usize,
+            x.edge_start[v as usize + 1] as usize,
+        );
+        &x.edges[a..b]
+    };
+    const UNSEEN: u32 = u32::MAX;
+    let mut index = vec![UNSEEN; n];
+    let mut low = vec![0u32; n];
+    let mut on_stack = vec![false; n];
+    let mut stack: Vec<u32> = Vec::new();
+    let mut out = Vec::new();
+    let mut counter = 0u32;
+    for root in 0..n as u32 {
+        if index[root as usize] != UNSEEN || !inside(root) {
+            continue;
+        }
+        // (vertex, next edge to look at)
+        let mut call: Vec<(u32, usize)> = vec![(root, 0)];
+        index[root as usize] = counter;
+        low[root as usize] = counter;
+        counter += 1;
+        stack.push(root);
+        on_stack[root as usize] = true;
+        while let Some(&mut (v, ref mut k)) = call.last_mut() {
+            let edges = succ(v);
+            if *k < edges.len() {
+                let w = edges[*k].to;
+                *k += 1;
+                if !inside(w) {
+                    continue;
+                }
+                if index[w as usize] == UNSEEN {
+                    index[w as usize] = counter;
+                    low[w as usize] = counter;
+                    counter += 1;
+                    stack.push(w);
+                    on_stack[w as usize] = true;
+                    call.push((w, 0));
+                } else if on_stack[w as usize] {
+                    low[v as usize] = low[v as usize].min(index[w as usize]);
+                }
+                continue;
+            }
+            call.pop();
+            if let Some(&(u, _)) = call.last() {
+                low[u as usize] = low[u as usize].min(low[v as usize]);
+            }
+            if low[v as usize] == index[v as usize] {
+                let mut comp = Vec::new();
+                while let Some(w) = stack.pop() {
+                    on_stack[w as usize] = false;
+                    comp.push(w);
+                    if w == v {
+                        break;
+                    }
+                }
+                out.push(comp);
+            }
+        }
+    }
+    out
+}
+
+/// The edge kinds a fair cycle must contain, as labels (see `Edge::label`).
+fn required(x: &Explorer, robots: usize) -> Vec<Box<dyn Fn(u32) -> bool>> {
+    match x.opts.semantics {
+        Semantics::Async => (0..robots as u32)
+            .flat_map(|r| {
+                let look: Box<dyn Fn(u32) -> bool> = Box::new(move |l| l == r << 1);
+                let land: Box<dyn Fn(u32) -> bool> = Box::new(move |l| l == (r << 1 | 1));
+                [look, land]
+            })
+            .collect(),
+        Semantics::Ssync => (0..robots as u32)
+            .map(|r| -> Box<dyn Fn(u32) -> bool> { Box::new(move |m| m >> r & 1 == 1) })
+            .collect(),
+        Semantics::Fsync => vec![Box::new(|_| true)],
+    }
+}
+
+/// A shortest path inside `comp` from `a` to `b` (state ids, both ends included).
+fn path_within(
+    x: &Explorer,
+    comp: &std::collections::HashSet<u32>,
+    a: u32,
+    b: u32,
+) -> Option<Vec<u32>> {
+    let mut prev: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
+    let mut queue = std::collections::VecDeque::from([a]);
+    prev.insert(a, a);
+    while let Some(v) = queue.pop_front() {
+        if v == b {
+            let mut path = vec![b];
+            let mut c = b;
+            while c != a {
+                c = prev[&c];
+                path.push(c);
+            }
+            path.reverse();
+            return Some(path);
+        }
+        let (s, e) = (
+            x.edge_start[v as usize] as usize,
+            x.edge_start[v as usize + 1] as usize,
+        );
+        for edge in &x.edges[s..e] {
+            if comp.contains(&edge.to) && !prev.contains_key(&edge.to) {
+                prev.insert(edge.to, v);
+                queue.push_back(edge.to);
+            }
+        }
+    }
+    None
+}
+
+/// The first fair cycle outside the goal, if there is one; components made only of quiescent
+/// states are the terminal-state check's business, not a livelock.
+pub(crate) fn fair_livelock(x: &Explorer) -> Option<Livelock> {
+    let robots = x.scn.robots();
+    let needs = required(x, robots);
+    for comp in components(x) {
+        if comp.iter().all(|&v| x.terminal[v as usize]) {
+            continue;
+        }
+        let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
+        // One internal edge of each required kind.
+        let mut chosen: Vec<(u32, u32, u32)> = Vec::new();
+        for need in &needs {
+            let found = comp.iter().find_map(|&v| {
+                let (s, e) = (
+                    x.edge_start[v as usize] as usize,
+                    x.edge_start[v as usize + 1] as usize,
+                );
+                x.edges[s..e]
+                    .iter()
+                    .find(|edge| set.contains(&edge.to) && need(edge.label))
+                    .map(|edge| (v, edge.to, edge.label))
+            });
+            match found {
+                Some(e) => chosen.push(e),
+                None => {
+                    chosen.clear();
+                    break;
+                }
+            }
+        }
+        if chosen.is_empty() {
+            continue;
+        }
+        let entry = *comp.iter().min()?;
+        let mut walk = Vec::new();
+        let mut at = entry;
+        for (u, v, label) in chosen {
+            walk.extend(as_edges(&path_within(x, &set, at, u)?));
+            walk.push((u, v, Some(label)));
+            at = v;
+        }
+        walk.extend(as_edges(&path_within(x, &set, at, entry)?));
+        return Some(Livelock { entry, walk });
+    }
+    None
+}

@@ -1,0 +1,170 @@
+//! The explorer on the built-in algorithms: the repaired two-team algorithm passes small
+//! instances, planted defects are found with counterexamples that replay, the reduction agrees
+//! with the plain count where it must, and random runs' schedules are paths of the graph.
+
+use crate::{explore, Explorer, Options, Semantics};
+use model::ScheduleEvent;
+use scenario::{generate, GenSpec, Scenario};
+
+fn opts(semantics: Semantics, reduction: bool) -> Options {
+    Options {
+        semantics,
+        max_states: 2_000_000,
+        box_limit: 40,
+        reduction,
+    }
+}
+
+fn two_teams(robots: usize, apf: i64, seed: u64) -> Scenario {
+    generate(&GenSpec::new("two-teams", robots, seed).axis("apf", apf)).unwrap()
+}
+
+#[test]
+fn the_repaired_algorithm_passes_small_instances_under_every_semantics() {
+    for seed in 0..3 {
+        let scn = two_teams(5, 2, seed);
+        for semantics in [Semantics::Async, Semantics::Ssync, Semantics::Fsync] {
+            let r = explore(&scn, opts(semantics, true), &mut |_, _| {})
+                .unwrap()
+                .report;
+            assert!(r.complete, "{}", r.text());
+            assert!(!r.violated, "seed {seed} {semantics:?}:\n{}", r.text());
+            assert!(r.states > 1);
+        }
+    }
+}
+
+#[test]
+fn reduction_finds_the_same_verdicts_with_fewer_states() {
+    let scn = two_teams(5, 2, 7);
+    let plain = explore(&scn, opts(Semantics::Async, false), &mut |_, _| {})
+        .unwrap()
+        .report;
+    let reduced = explore(&scn, opts(Semantics::Async, true), &mut |_, _| {})
+        .unwrap()
+        .report;
+    assert!(
+        reduced.states <= plain.states,
+        "{} vs {}",
+        reduced.states,
+        plain.states
+    );
+    let holds = |r: &crate::ExploreReport| r.verdicts.iter().map(|v| v.holds).collect::<Vec<_>>();
+    assert_eq!(holds(&plain), holds(&reduced));
+}
+
+#[test]
+fn a_random_runs_schedule_is_a_path_of_the_explored_graph() {
+    let scn = two_teams(5, 2, 3);
+    let prepared = scn.prepare().unwrap();
+    let mut x = Explorer::new(
+        &scn,
+        prepared.configured,
+        prepared.plugin.labels(),
+        opts(Semantics::Async, true),
+    );
+    x.run(&mut |_, _| {});
+    for seed in 0..5 {
+        let mut run = scn.clone();
+        run.seed = seed;
+        let r = sim::run_in_process(
+            &run,
+            &sim::SimOptions {
+                record_log: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let steps: Vec<model::Step> = r
+            .log
+            .unwrap()
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                ScheduleEvent::Look { cycle, frame, .. } => Some(model::Step::Look {
+                    robot: cycle.robot,
+                    frame: grid::Iso::from_index(*frame).unwrap(),
+                }),
+                ScheduleEvent::Land { cycles, .. } => Some(model::Step::Land {
+                    robot: cycles[0].robot,
+                }),
+                _ => None,
+            })
+            .collect();
+        x.follows(&steps)
+            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+    }
+}
+
+/// The instance with a planted defect, and the same instance unbroken.
+fn planted(robots: usize, apf: i64, seed: u64, defect: &str) -> (Scenario, Scenario) {
+    let good = two_teams(robots, apf, seed);
+    let mut bad = good.clone();
+    bad.params.insert("planted_defect".into(), defect.into());
+    (bad, good)
+}
+
+/// Explores `bad` and `good`: `bad` violates `property` with a counterexample of `kind` whose
+/// run log replays; `good` passes.
+fn found(bad: &Scenario, good: &Scenario, property: &str, kind: &str) {
+    let e = explore(bad, opts(Semantics::Async, false), &mut |_, _| {}).unwrap();
+    let v = e
+        .report
+        .verdicts
+        .iter()
+        .find(|v| v.property == property)
+        .unwrap();
+    assert!(!v.holds, "{}", e.report.text());
+    let c = e.report.counterexample.as_ref().unwrap();
+    assert_eq!(c.kind, kind, "{}", e.report.text());
+    let log = e.counterexample.unwrap();
+    assert_eq!(log.runtime, "explore");
+    let replayed = sim::replay(&log).unwrap();
+    assert_eq!(replayed.looks + replayed.landings, c.steps.len());
+    let ok = explore(good, opts(Semantics::Async, false), &mut |_, _| {}).unwrap();
+    assert!(!ok.report.violated, "{}", ok.report.text());
+}
+
+#[test]
+fn several_movers_in_stage_4_are_found_with_a_collision_that_replays() {
+    let (bad, good) = planted(7, 2, 71, "several-line-movers");
+    found(&bad, &good, "at most one robot enabled", "path");
+    found(&bad, &good, "no collision", "path");
+}
+
+#[test]
+fn the_papers_stage_5_merge_is_found_as_a_fair_livelock() {
+    let (bad, good) = planted(5, 1, 6, "paper-stage5");
+    found(&bad, &good, "no fair livelock outside the goal", "lasso");
+}
+
+#[test]
+fn the_papers_stage_5_merge_also_loses_the_frame() {
+    let (bad, good) = planted(5, 1, 3, "paper-stage5");
+    found(&bad, &good, "no irregular decision", "path");
+}
+
+/// A hand-made Stage-3 start whose robots other than the tail are mirror symmetric (P10):
+/// three gather robots and two APF robots.
+fn mirrored_stage_3(tail_x: i64) -> Scenario {
+    let mut scn = two_teams(5, 2, 1);
+    scn.positions = [(0, 0), (4, 0), (1, 1), (3, 1), (tail_x, 7)]
+        .map(grid::Point::from)
+        .to_vec();
+    scn.inputs = [0, 0, 1, 1, 0].map(algorithm::Input).to_vec();
+    scn.params.insert(
+        "pattern".into(),
+        algorithm::params::points_value(&[grid::Point::new(0, 0), grid::Point::new(1, 0)]),
+    );
+    scn
+}
+
+#[test]
+fn skipping_the_mirror_precondition_is_found() {
+    let good = mirrored_stage_3(0);
+    let mut bad = good.clone();
+    bad.params
+        .insert("planted_defect".into(), "skip-mirror-check".into());
+    good.prepare().unwrap();
+    found(&bad, &good, "no irregular decision", "path");
+}

@@ -1,0 +1,71 @@
+//! Counterexamples: a path of the explored graph turned into the steps a runtime takes (which
+//! robot Looks in which frame, whose move lands), found by following the concrete state along
+//! the path; and those steps run through the in-process runtime, whose run log replays.
+
+use crate::engine::{step_text, Explorer};
+use crate::state::State;
+use model::{RunLog, Script, Step};
+
+/// The edges from the start to `target` along the breadth-first tree (a shortest path).
+pub(crate) fn tree_path(x: &Explorer, target: u32) -> Vec<(u32, u32, Option<u32>)> {
+    let mut path = Vec::new();
+    let mut v = target;
+    while x.parent[v as usize] != u32::MAX {
+        let p = x.parent[v as usize];
+        path.push((p, v, None));
+        v = p;
+    }
+    path.reverse();
+    path
+}
+
+/// The steps that walk `edges` from concrete state `from`: at each edge, the transition of the
+/// current concrete state that reaches the edge's class (with its label, where one is required).
+/// States of one class have transitions into the same classes (the frame group maps them onto
+/// each other), so one is always found. Returns the steps and the state reached.
+pub(crate) fn steps_along(
+    x: &mut Explorer,
+    from: State,
+    edges: &[(u32, u32, Option<u32>)],
+) -> Result<(Vec<Step>, State), String> {
+    let mut at = from;
+    let mut steps = Vec::with_capacity(edges.len());
+    let group = x.group.clone();
+    let mut key = Vec::new();
+    for &(a, b, label) in edges {
+        let want = x.key_of(b).to_vec();
+        let mut found = None;
+        for (step, next, _) in x.successors(&at) {
+            if label.is_some_and(|l| l != crate::engine::edge_label(&step)) {
+                continue;
+            }
+            if x.codec.canonical(&next, &group, &mut key).is_some() && key == want {
+                found = Some((step, next));
+                break;
+            }
+        }
+        let Some((step, next)) = found else {
+            return Err(format!("no transition from state {a} reaches state {b}"));
+        };
+        steps.push(step);
+        at = next;
+    }
+    Ok((steps, at))
+}
+
+/// Runs `steps` through the in-process runtime and returns its run log (runtime "explore").
+pub(crate) fn run_log(x: &Explorer, steps: Vec<Step>) -> Result<RunLog, String> {
+    let opts = sim::SimOptions {
+        check_unique_mover: false,
+        record_log: true,
+    };
+    let mut script = Script::new(steps);
+    let r = sim::run_steps(x.scn, &opts, &mut script, "explore", &mut |_| {})
+        .map_err(|e| e.to_string())?;
+    r.log.ok_or_else(|| "the runtime kept no log".to_string())
+}
+
+/// The steps as text, one per line (for reports).
+pub fn describe(steps: &[Step]) -> Vec<String> {
+    steps.iter().map(step_text).collect()
+}

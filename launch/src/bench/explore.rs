@@ -1,0 +1,294 @@
+//! `launch bench --explore`: the explorer's throughput and memory on the work (every
+//! start of small families, the largest single instances), the reduction on and off, and the
+//! same instance explored by stateright's BFS in the same sitting as a reference.
+
+use explore::starts::all_starts;
+use explore::{explore, Explorer, Options, Semantics, State};
+use scenario::{generate, GenSpec, Scenario};
+use serde::Serialize;
+use std::fmt::Write;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// The box limit of the benchmark's explorations (wide enough for every instance it runs).
+const BENCH_BOX_LIMIT: i64 = 64;
+/// The most states of one benchmark exploration.
+const BENCH_MAX_STATES: usize = 60_000_000;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ExploreRow {
+    pub work: String,
+    pub reduction: bool,
+    pub starts: usize,
+    pub states: u64,
+    pub transitions: u64,
+    pub seconds: f64,
+    pub states_per_s: f64,
+    pub violated: usize,
+    pub incomplete: usize,
+    /// The explorer's bytes per stored state (single instances; the largest start of a sweep).
+    pub bytes_per_state: f64,
+    pub peak_rss_kib: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ReferenceRow {
+    pub engine: String,
+    pub states: u64,
+    pub generated: u64,
+    pub seconds: f64,
+    pub states_per_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ExploreBench {
+    pub threads: usize,
+    pub rows: Vec<ExploreRow>,
+    pub reference: Vec<ReferenceRow>,
+}
+
+fn opts(reduction: bool) -> Options {
+    Options {
+        semantics: Semantics::Async,
+        max_states: BENCH_MAX_STATES,
+        box_limit: BENCH_BOX_LIMIT,
+        reduction,
+    }
+}
+
+fn two_teams(robots: usize, apf: i64, seed: u64) -> anyhow::Result<Scenario> {
+    Ok(generate(
+        &GenSpec::new("two-teams", robots, seed).axis("apf", apf),
+    )?)
+}
+
+/// Every start of `robots` robots (`apf` of them APF) in a `side` box, on `threads` threads.
+fn sweep(
+    robots: usize,
+    apf: i64,
+    side: i64,
+    reduction: bool,
+    threads: usize,
+) -> anyhow::Result<ExploreRow> {
+    let template = two_teams(robots, apf, 0)?;
+    let starts =
+        all_starts(&template, side, template.model.frames()).map_err(anyhow::Error::msg)?;
+    let began = Instant::now();
+    let next = Mutex::new(starts.iter());
+    let totals = Mutex::new((0u64, 0u64, 0usize, 0usize, 0f64));
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1) {
+            scope.spawn(|| loop {
+                let Some(start) = next.lock().ok().and_then(|mut i| i.next()) else {
+                    return;
+                };
+                let Ok(e) = explore(&start.scenario, opts(reduction), &mut |_, _| {}) else {
+                    continue;
+                };
+                let r = e.report;
+                if let Ok(mut t) = totals.lock() {
+                    t.0 += r.states as u64;
+                    t.1 += r.transitions;
+                    t.2 += r.violated as usize;
+                    t.3 += !r.complete as usize;
+                    t.4 = t.4.max(r.bytes_per_state);
+                }
+            });
+        }
+    });
+    let seconds = began.elapsed().as_secs_f64();
+    let (states, transitions, violated, incomplete, bytes) =
+        totals.into_inner().unwrap_or_default();
+    Ok(ExploreRow {
+        work: format!(
+            "every {}+{} start in a {side}x{side} box",
+            robots as i64 - apf,
+            apf
+        ),
+        reduction,
+        starts: starts.len(),
+        states,
+        transitions,
+        seconds,
+        states_per_s: states as f64 / seconds.max(1e-9),
+        violated,
+        incomplete,
+        bytes_per_state: bytes,
+        peak_rss_kib: explore::peak_rss_kib(),
+    })
+}
+
+/// One generated start of `robots` robots, explored on one thread.
+fn single(robots: usize, apf: i64, reduction: bool) -> anyhow::Result<ExploreRow> {
+    let scn = two_teams(robots, apf, 1)?;
+    let r = explore(&scn, opts(reduction), &mut |_, _| {})?.report;
+    Ok(ExploreRow {
+        work: format!("one {}+{} start (N = {robots})", robots as i64 - apf, apf),
+        reduction,
+        starts: 1,
+        states: r.states as u64,
+        transitions: r.transitions,
+        seconds: r.seconds,
+        states_per_s: r.states_per_s,
+        violated: r.violated as usize,
+        incomplete: !r.complete as usize,
+        bytes_per_state: r.bytes_per_state,
+        peak_rss_kib: r.peak_rss_kib,
+    })
+}
+
+/// The same graph for stateright: a state's successors come from the explorer's own
+/// transition function (so both engines explore one graph, up to translation).
+struct Reference {
+    explorer: Mutex<Explorer<'static>>,
+    start: State,
+}
+
+impl stateright::Model for Reference {
+    type State = State;
+    type Action = State;
+
+    fn init_states(&self) -> Vec<State> {
+        vec![self.start.clone()]
+    }
+
+    fn actions(&self, state: &State, actions: &mut Vec<State>) {
+        if let Ok(mut x) = self.explorer.lock() {
+            actions.extend(x.successor_states(state));
+        }
+    }
+
+    fn next_state(&self, _: &State, action: State) -> Option<State> {
+        Some(action)
+    }
+
+    fn properties(&self) -> Vec<stateright::Property<Self>> {
+        vec![stateright::Property::always(
+            "robots stay robots",
+            |_, s: &State| !s.positions.is_empty(),
+        )]
+    }
+}
+
+/// The single instance explored by stateright's BFS (one thread: the transition function is
+/// shared) and by this explorer without reduction, side by side.
+fn reference(robots: usize, apf: i64) -> anyhow::Result<Vec<ReferenceRow>> {
+    use stateright::{Checker, Model};
+    let scn = two_teams(robots, apf, 1)?;
+    let prepared = scn.prepare()?;
+    // The model must own what it explores for the checker's threads: the one scenario of the
+    // benchmark is leaked for the process's lifetime.
+    let scn: &'static Scenario = Box::leak(Box::new(scn));
+    let x = Explorer::new(
+        scn,
+        prepared.configured,
+        prepared.plugin.labels(),
+        opts(false),
+    );
+    let start = x.start_state();
+    let model = Reference {
+        explorer: Mutex::new(x),
+        start,
+    };
+    let began = Instant::now();
+    let checker = model.checker().threads(1).spawn_bfs().join();
+    let seconds = began.elapsed().as_secs_f64();
+    let theirs = ReferenceRow {
+        engine: "stateright 0.31 BFS, 1 thread".into(),
+        states: checker.unique_state_count() as u64,
+        generated: checker.state_count() as u64,
+        seconds,
+        states_per_s: checker.unique_state_count() as f64 / seconds.max(1e-9),
+    };
+    let ours = single(robots, apf, false)?;
+    Ok(vec![
+        theirs,
+        ReferenceRow {
+            engine: "this explorer, 1 thread".into(),
+            states: ours.states,
+            generated: ours.transitions,
+            seconds: ours.seconds,
+            states_per_s: ours.states_per_s,
+        },
+    ])
+}
+
+/// The benchmark. `quick`: small work only (for tests of the benchmark itself).
+pub fn explore_bench(quick: bool, threads: usize) -> anyhow::Result<ExploreBench> {
+    let mut rows = Vec::new();
+    let (reference_n, singles): (usize, &[usize]) = if quick {
+        (5, &[5])
+    } else {
+        (10, &[10, 12, 14])
+    };
+    if quick {
+        rows.push(sweep(5, 2, 3, true, threads)?);
+        rows.push(sweep(5, 2, 3, false, threads)?);
+    } else {
+        rows.push(sweep(5, 2, 5, true, threads)?);
+        rows.push(sweep(5, 2, 5, false, threads)?);
+        rows.push(sweep(6, 2, 4, true, threads)?);
+        rows.push(sweep(6, 3, 4, true, threads)?);
+    }
+    for &n in singles {
+        rows.push(single(n, 3.min(n as i64 - 3), true)?);
+        rows.push(single(n, 3.min(n as i64 - 3), false)?);
+    }
+    let reference = reference(reference_n, 3.min(reference_n as i64 - 3))?;
+    Ok(ExploreBench {
+        threads,
+        rows,
+        reference,
+    })
+}
+
+pub fn explore_table(b: &ExploreBench) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "explorer, ASYNC, all 8 frames per Look, a `stay` kept as a held null move; sweeps on {} threads",
+        b.threads
+    );
+    let _ = writeln!(
+        out,
+        "{:<36} {:>9} {:>7} {:>11} {:>12} {:>8} {:>11} {:>8} {:>6} {:>10}",
+        "work",
+        "reduction",
+        "starts",
+        "states",
+        "transitions",
+        "seconds",
+        "states/s",
+        "B/state",
+        "viol.",
+        "peak KiB"
+    );
+    for r in &b.rows {
+        let _ = writeln!(
+            out,
+            "{:<36} {:>9} {:>7} {:>11} {:>12} {:>8.2} {:>11.0} {:>8.0} {:>6} {:>10}",
+            r.work,
+            if r.reduction { "8 isos" } else { "transl." },
+            r.starts,
+            r.states,
+            r.transitions,
+            r.seconds,
+            r.states_per_s,
+            r.bytes_per_state,
+            r.violated,
+            r.peak_rss_kib
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nreference, the same single instance up to translation:"
+    );
+    for r in &b.reference {
+        let _ = writeln!(
+            out,
+            "  {:<32} {:>10} distinct {:>11} generated {:>8.2} s {:>11.0} distinct/s",
+            r.engine, r.states, r.generated, r.seconds, r.states_per_s
+        );
+    }
+    out
+}
