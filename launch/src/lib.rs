@@ -7,4 +7,5 @@ pub mod bench;
 pub mod explore;
 pub mod output;
 pub mod resumable;
+pub mod signals;
 pub mod supervisor;

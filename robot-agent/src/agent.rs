@@ -21,6 +21,13 @@ pub struct AgentSetup {
     pub transport: Transport,
 }
 
+/// The first repeat of a hello (one sent before the world-server subscribed is lost) ...
+pub const HELLO_REPEAT_FIRST_NS: u64 = 100_000_000;
+/// ... and the longest gap between repeats: the gap doubles up to it, so that thousands of
+/// agents waiting for their first activation do not flood the world-server with hellos (at
+/// N = 4096 a repeat every 100 ms was 41,000 hellos a second, both cores' worth).
+pub const HELLO_REPEAT_MAX_NS: u64 = 1_000_000_000;
+
 /// What a wake-up led to.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum Wake {
@@ -41,6 +48,9 @@ pub struct Agent {
     header: SnapshotHeader,
     have_snapshot: bool,
     activated_once: bool,
+    /// When the hello is repeated next (while never activated), and the gap after that.
+    next_hello_ns: u64,
+    hello_gap_ns: u64,
     /// The proof of this agent's slot carried by every message (`auth::binding_tag`).
     proof: [u8; 16],
 }
@@ -67,6 +77,8 @@ impl Agent {
             header: SnapshotHeader::default(),
             have_snapshot: false,
             activated_once: false,
+            next_hello_ns: 0,
+            hello_gap_ns: HELLO_REPEAT_FIRST_NS,
             proof,
         })
     }
@@ -83,15 +95,44 @@ impl Agent {
     }
 
     /// Introduces the agent to the world-server.
-    pub fn greet(&self, link: &mut dyn AgentLink) -> anyhow::Result<()> {
+    pub fn greet(&mut self, link: &mut dyn AgentLink) -> anyhow::Result<()> {
         link.send_move(self.hello())?;
+        self.next_hello_ns = monotonic_ns() + self.hello_gap_ns;
         debug!(slot = self.slot, "connected");
+        Ok(())
+    }
+
+    /// A hello sent before the world-server subscribed is lost: repeat it until activated,
+    /// less and less often.
+    fn repeat_hello(&mut self, link: &mut dyn AgentLink, now_ns: u64) -> anyhow::Result<()> {
+        if !self.activated_once && now_ns >= self.next_hello_ns {
+            link.send_move(self.hello())?;
+            self.hello_gap_ns = (2 * self.hello_gap_ns).min(HELLO_REPEAT_MAX_NS);
+            self.next_hello_ns = now_ns + self.hello_gap_ns;
+        }
         Ok(())
     }
 
     /// One wake-up: the newest snapshot and activation, and a move if activated.
     pub fn on_wake(&mut self, link: &mut dyn AgentLink) -> anyhow::Result<Wake> {
         let received_ns = monotonic_ns();
+        let activation = link.latest_activation()?;
+        if activation.is_none() {
+            // Idle: only whether the run is over matters, and over iceoryx2 that is one word
+            // of the snapshot's head (thousands of idle agents copying a snapshot of thousands
+            // of cells at every wake-up cost more than their start-up).
+            if let Some(h) = link.snapshot_header()? {
+                if h.finished == 1 {
+                    info!(slot = self.slot, "run over; exiting");
+                    return Ok(Wake::Finished);
+                }
+                // Every hello arrived (this world-server's word): no need to repeat ours.
+                if h.connected != 1 {
+                    self.repeat_hello(link, received_ns)?;
+                }
+                return Ok(Wake::Idle);
+            }
+        }
         if let Some(h) = link.latest_snapshot(&mut self.cells)? {
             self.header = h;
             self.have_snapshot = true;
@@ -100,13 +141,10 @@ impl Agent {
             info!(slot = self.slot, "run over; exiting");
             return Ok(Wake::Finished);
         }
-        let activation = link.latest_activation()?;
         if activation.is_some() {
             self.activated_once = true;
-        } else if !self.activated_once {
-            // A hello sent before the world-server subscribed is lost: repeat it until
-            // activated.
-            link.send_move(self.hello())?;
+        } else {
+            self.repeat_hello(link, received_ns)?;
         }
         let (Some(act), true) = (activation, self.have_snapshot) else {
             if activation.is_some() {
@@ -206,15 +244,21 @@ mod tests {
         let mut link = hub.agent(0, 5);
         let mut a = Agent::new(&setup(), 0, Input(0), [1; 16]).unwrap();
         a.greet(&mut link).unwrap();
+        let hellos = |hub: &MemoryHub| {
+            hub.0
+                .borrow()
+                .moves
+                .iter()
+                .filter(|m| m.0.kind == MOVE_KIND_HELLO)
+                .count()
+        };
         assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Idle);
-        let hellos = hub
-            .0
-            .borrow()
-            .moves
-            .iter()
-            .filter(|m| m.0.kind == MOVE_KIND_HELLO)
-            .count();
-        assert_eq!(hellos, 2, "a hello is repeated while not activated");
+        assert_eq!(hellos(&hub), 1, "not repeated at once");
+        std::thread::sleep(std::time::Duration::from_nanos(HELLO_REPEAT_FIRST_NS));
+        assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Idle);
+        assert_eq!(hellos(&hub), 2, "a hello is repeated while not activated");
+        assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Idle);
+        assert_eq!(hellos(&hub), 2, "then less often");
         // A snapshot of one robot at (3, 4), then an activation.
         let mut world = hub.world();
         let cells = [

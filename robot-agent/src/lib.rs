@@ -3,6 +3,7 @@
 //! move. Between activations it keeps its ports and a copy of the newest snapshot, nothing else.
 
 pub mod agent;
+pub mod hatchery;
 pub mod process;
 
 pub use agent::{Agent, AgentSetup};

@@ -4,13 +4,16 @@
 use crate::agent::{Agent, AgentSetup, Wake};
 use algorithm::Input;
 use messages::auth::{binding_tag, Key, AGENT_KEY_ENV};
+use messages::lifecycle::PendingAdoption;
 use messages::uds::UdsAgent;
 use messages::*;
 use std::time::Duration;
 
-/// How long one wait lasts: a lost or coalesced notification costs at most this, since the
-/// activation itself waits in its subscriber.
-pub const WAIT: Duration = Duration::from_millis(100);
+/// How long one wait lasts. Over iceoryx2 no wake-up is lost (a doorbell counts its rings) and
+/// the scheduler rings every agent at the end, so an idle agent only wakes this often to repeat
+/// its hello; at 100 ms, 4096 idle agents woke 41,000 times a second. Over Unix sockets a
+/// frame wakes the agent whatever the timeout.
+pub const WAIT: Duration = Duration::from_millis(500);
 
 /// The agent's key comes from the environment (`auth::AGENT_KEY_ENV`), never from the command
 /// line; every message it sends proves its slot with it.
@@ -18,6 +21,18 @@ pub fn serve(setup: &AgentSetup, slot: u32, input: Input) -> anyhow::Result<()> 
     let key = Key::from_env(AGENT_KEY_ENV).ok_or_else(|| {
         anyhow::anyhow!("no agent key in {AGENT_KEY_ENV}: agents are started by `launch run`")
     })?;
+    serve_with_key(setup, slot, input, key, None)
+}
+
+/// `serve` with the agent's key given (the hatchery's children get it from their order, and
+/// their tie to the launcher is made once the hatchery hands them over: `adoption`).
+pub fn serve_with_key(
+    setup: &AgentSetup,
+    slot: u32,
+    input: Input,
+    key: Key,
+    mut adoption: Option<PendingAdoption>,
+) -> anyhow::Result<()> {
     let domain = Domain::for_run(&setup.run_id);
     // The node must outlive its ports: declared first, dropped last.
     let bus;
@@ -35,8 +50,14 @@ pub fn serve(setup: &AgentSetup, slot: u32, input: Input) -> anyhow::Result<()> 
     let proof = binding_tag(&key, slot, link.binding());
     let mut agent = Agent::new(setup, slot, input, proof)?;
     agent.greet(link)?;
+    if let Some(a) = adoption.as_mut() {
+        a.set_up();
+    }
     loop {
         link.wait(WAIT)?;
+        if let Some(a) = adoption.as_mut() {
+            a.check()?;
+        }
         if agent.on_wake(link)? == Wake::Finished {
             return Ok(());
         }

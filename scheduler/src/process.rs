@@ -57,6 +57,7 @@ pub fn run(
     while !s.is_connected() {
         link.wait(CONNECT_WAIT)?;
         if take_notes(&mut s, link)? {
+            link.wake_all_agents()?;
             anyhow::bail!("the world-server ended the run before all agents connected");
         }
         if monotonic_ns() > deadline {
@@ -81,6 +82,8 @@ pub fn run(
             link.poll()?;
         }
         if take_notes(&mut s, link)? {
+            // Agents sleep long between wake-ups: wake them all to see the final snapshot.
+            link.wake_all_agents()?;
             return Ok(s.summary());
         }
     }

@@ -332,3 +332,65 @@ pub mod fuzz {
             .unwrap_or(256)
     }
 }
+
+/// The workspace's root folder.
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the tests crate lies in the workspace")
+        .to_path_buf()
+}
+
+/// The Python interpreter of the robots' virtual environment (`target/python-venv`, with
+/// `iceoryx2==0.10.0` and the `python/` package), made here when it is missing (`.ci/run` makes
+/// it first). `ROBOTS_PYTHON` names another. `None` only off CI on a machine without Python,
+/// which the test says; in CI a missing environment fails the test.
+pub fn python_env() -> Option<PathBuf> {
+    static PY: OnceLock<Option<PathBuf>> = OnceLock::new();
+    PY.get_or_init(|| {
+        if let Some(p) = std::env::var_os("ROBOTS_PYTHON") {
+            return Some(PathBuf::from(p));
+        }
+        let venv = workspace_root().join("target/python-venv");
+        let python = venv.join("bin/python");
+        let ready = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import iceoryx2, robots_agent, pytest"])
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        if python.exists() && ready(&python) {
+            return Some(python);
+        }
+        let made = Command::new("python3")
+            .arg("-m")
+            .arg("venv")
+            .arg(&venv)
+            .status()
+            .is_ok_and(|s| s.success())
+            && Command::new(&python)
+                .args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "-q",
+                    "iceoryx2==0.10.0",
+                    "pytest",
+                    "-e",
+                ])
+                .arg(workspace_root().join("python"))
+                .status()
+                .is_ok_and(|s| s.success());
+        if made && ready(&python) {
+            return Some(python);
+        }
+        assert!(
+            !in_ci(),
+            "the Python robots' environment could not be built ({})",
+            venv.display()
+        );
+        eprintln!("SKIPPED: no Python 3 with venv and pip here; the Python robot tests need one");
+        None
+    })
+    .clone()
+}

@@ -259,3 +259,48 @@ fn agents_run_at_the_niceness_asked_for_and_the_servers_do_not() {
     assert!(agents.iter().all(|&n| n == 7), "{agents:?}");
     assert_eq!(servers, [0, 0]);
 }
+
+/// `launch run --json` with a wall limit: the report, whatever the outcome.
+fn report_within(scn: &Path, wall_limit_s: u64) -> serde_json::Value {
+    let out = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(scn)
+        .args(["--json", "--wall-limit-s", &wall_limit_s.to_string()])
+        .output()
+        .expect("launch run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| {
+        panic!(
+            "no JSON report ({e}): {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+/// The descriptors of an agent do not depend on N: at N = 512 every agent holds exactly as
+/// many as at N = 8 (before the mailbox file and the hatchery, 2N + 5 each).
+#[test]
+fn every_agent_holds_as_many_descriptors_at_512_robots_as_at_8() {
+    let fds = |n: usize, apf: usize| {
+        let report = report_within(&scenario(n, apf, 11).0, 10);
+        let p = &report["processes"];
+        assert_eq!(p["agent_pids"].as_array().unwrap().len(), n, "{report}");
+        let (min, max) = (
+            p["agent_fds_min"].as_u64().unwrap(),
+            p["agent_fds_max"].as_u64().unwrap(),
+        );
+        assert!(
+            min > 0,
+            "no census of the agents' descriptors at N = {n}: {report}"
+        );
+        assert_eq!(
+            min, max,
+            "agents hold different descriptor counts at N = {n}"
+        );
+        max
+    };
+    let at_8 = fds(8, 3);
+    let at_512 = fds(512, 20);
+    assert_eq!(at_512, at_8, "descriptors per agent grow with N");
+    assert!(at_8 <= 64, "{at_8} descriptors per agent");
+}

@@ -45,6 +45,7 @@ fn scenario(
         look_delay: model::DEFAULT_LOOK,
         land_delay: model::DEFAULT_LAND,
         faults: Vec::new(),
+        agent_commands: Vec::new(),
     }
 }
 

@@ -18,6 +18,8 @@ struct Args {
 }
 
 fn main() -> anyhow::Result<()> {
+    // First: die with the launcher, owner-only files, the niceness asked for.
+    messages::lifecycle::adopt_launcher()?;
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .with_writer(std::io::stderr)

@@ -27,7 +27,7 @@ pub fn serve(setup: WorldSetup) -> anyhow::Result<WorldSummary> {
     let mut link: Box<dyn WorldLink> = match setup.transport {
         Transport::Iceoryx2 => {
             bus = Bus::new(&domain, Role::World, n)?;
-            Box::new(bus.world_ports()?)
+            Box::new(bus.world_ports(setup.incarnation)?)
         }
         Transport::Uds => Box::new(UdsWorld::bind(domain.root())?),
     };

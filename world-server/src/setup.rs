@@ -34,6 +34,10 @@ pub struct WorldSetup {
     /// key depends on it. Empty: all 0.
     #[serde(default)]
     pub incarnations: Vec<u32>,
+    /// Which incarnation of the world-server this is: 0 at the start, one more per restart
+    /// (each writes snapshot entries of its own).
+    #[serde(default)]
+    pub incarnation: u32,
     /// Control messages with counters up to this were sent before (a restarted world-server
     /// refuses copies of them).
     #[serde(default)]

@@ -15,6 +15,10 @@ use tracing::{debug, info, warn};
 
 /// Give up when not every agent has connected after this long.
 pub const CONNECT_TIMEOUT_NS: u64 = 120_000_000_000;
+/// Moves taken per drain before the landings and the verdict get their turn. Over iceoryx2
+/// each take walks every agent's connection (at N = 6500, 6,500 hellos a second kept a drain
+/// that took all it found from ever ending).
+pub const MAX_MOVES_PER_DRAIN: usize = 4096;
 
 /// A received move not yet landed.
 struct Received {
@@ -222,7 +226,7 @@ impl WorldServer {
             finished: finished as u32,
             occupied: occ.len() as u32,
             robots: self.n as u32,
-            _pad: 0,
+            connected: self.all_connected() as u32,
         };
         link.publish_snapshot(header, &self.cells)?;
         Ok(published_ns)
@@ -459,6 +463,14 @@ impl WorldServer {
             }
             None => {
                 self.owner[slot] = Some(publisher);
+                note(
+                    link,
+                    WorldNote {
+                        kind: NOTE_CONNECTED,
+                        slot: m.slot,
+                        ..Default::default()
+                    },
+                )?;
                 if self.connected[slot] {
                     // A restarted agent: give it the current snapshot now, or it would wait
                     // for a change that may hinge on its own move.
@@ -755,7 +767,12 @@ impl WorldServer {
         while let Some(c) = link.next_control()? {
             self.on_control(link, c)?;
         }
-        while let Some((m, publisher)) = link.next_move()? {
+        // Bounded: moves arriving as fast as they are taken (thousands of agents' hellos) must
+        // not keep the verdict, the landings and the wall limit from their turn.
+        for _ in 0..MAX_MOVES_PER_DRAIN {
+            let Some((m, publisher)) = link.next_move()? else {
+                break;
+            };
             self.on_move(link, m, publisher)?;
         }
         let mut entries = std::mem::take(&mut self.land_entries);

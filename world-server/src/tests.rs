@@ -54,6 +54,7 @@ fn setup(name: &str) -> WorldSetup {
         transport: Transport::Iceoryx2,
         trace: None,
         incarnations: Vec::new(),
+        incarnation: 0,
         control_floor: 0,
     }
 }

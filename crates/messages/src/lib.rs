@@ -5,7 +5,9 @@
 pub mod auth;
 pub mod clock;
 pub mod floor;
+pub mod lifecycle;
 pub mod link;
+pub mod mailbox;
 pub mod memory;
 pub mod transport;
 pub mod types;

@@ -74,6 +74,11 @@ pub trait SchedulerLink {
     fn activate(&mut self, slot: u32, activation: Activation) -> Result<(), BusError>;
     fn land(&mut self, header: LandHeader, entries: &[LandEntry]) -> Result<(), BusError>;
     fn wake_world(&mut self) -> Result<(), BusError>;
+    /// Wakes every agent (at the end of a run, so that each sees the final snapshot at once).
+    /// Transports whose agents read the end from their own connection need nothing.
+    fn wake_all_agents(&mut self) -> Result<(), BusError> {
+        Ok(())
+    }
 }
 
 /// An agent's side: snapshots and activations in; moves out.
@@ -90,6 +95,12 @@ pub trait AgentLink {
     fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError>;
     /// What this agent's binding proof names (see `WorldLink::binding_of`).
     fn binding(&self) -> u128;
+    /// The newest snapshot's header, read without copying the snapshot (an idle agent asks
+    /// at every wake-up whether the run is over, and whether every agent's hello arrived);
+    /// `None` where the link cannot tell without `latest_snapshot`.
+    fn snapshot_header(&mut self) -> Result<Option<SnapshotHeader>, BusError> {
+        Ok(None)
+    }
 }
 
 /// The launcher's fault injector: control out; the world's notes and snapshots in.
@@ -104,6 +115,10 @@ pub trait InjectorLink {
     ) -> Result<Option<SnapshotHeader>, BusError>;
     /// Removes what crashed processes left behind in the run's domain; how many were removed.
     fn remove_dead(&mut self) -> Result<usize, BusError>;
+    /// Tells the readers of the snapshot that the world-server's incarnation `k` comes next.
+    fn announce_world_incarnation(&mut self, _k: u32) -> Result<(), BusError> {
+        Ok(())
+    }
 }
 
 fn recv_err<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> BusError + '_ {
@@ -145,7 +160,7 @@ impl WorldLink for WorldPorts {
             }))
     }
     fn publish_snapshot(&mut self, header: SnapshotHeader, cells: &[Cell]) -> Result<(), BusError> {
-        publish_snapshot(&self.snapshot, header, cells)
+        publish_snapshot(&mut self.snapshot, header, cells)
     }
     fn note(&mut self, note: WorldNote) -> Result<(), BusError> {
         send(&self.notes, note)
@@ -172,15 +187,14 @@ impl SchedulerLink for SchedulerPorts {
         next_value(&self.control, "receiving control")
     }
     fn activate(&mut self, slot: u32, activation: Activation) -> Result<(), BusError> {
-        let r = slot as usize;
-        let (Some(p), Some(w)) = (self.activate.get(r), self.wake.get(r)) else {
+        if slot as usize >= self.robots {
             return Err(BusError {
                 what: "activating".into(),
                 detail: format!("no robot slot {slot}"),
             });
-        };
-        send(p, activation)?;
-        notify(w)
+        }
+        self.mailboxes.post(slot as usize, &activation);
+        Ok(())
     }
     fn land(&mut self, header: LandHeader, entries: &[LandEntry]) -> Result<(), BusError> {
         publish_land(&self.land, header, entries)
@@ -188,29 +202,41 @@ impl SchedulerLink for SchedulerPorts {
     fn wake_world(&mut self) -> Result<(), BusError> {
         notify(&self.world)
     }
+    fn wake_all_agents(&mut self) -> Result<(), BusError> {
+        for k in 0..self.robots {
+            self.mailboxes.nudge(k);
+        }
+        Ok(())
+    }
 }
 
 impl AgentLink for AgentPorts {
     fn wait(&mut self, timeout: Duration) -> Result<(), BusError> {
-        wait(&self.wake, timeout)?;
+        let k = self.slot as usize;
+        let now = self.mailboxes.sequence(k);
+        self.waited = if now != self.waited {
+            now
+        } else {
+            self.mailboxes.wait(k, now, timeout)
+        };
         Ok(())
     }
     fn latest_snapshot(
         &mut self,
         cells: &mut Vec<Cell>,
     ) -> Result<Option<SnapshotHeader>, BusError> {
-        latest_snapshot(&self.snapshot, cells)
+        latest_snapshot(&mut self.snapshot, cells)
     }
     fn latest_activation(&mut self) -> Result<Option<Activation>, BusError> {
-        let mut last = None;
-        while let Some(s) = self
-            .activation
-            .receive()
-            .map_err(recv_err("receiving activations"))?
-        {
-            last = Some(*s.payload());
+        // Sequence 0: nothing was ever posted. A restarted agent gets the latest one, as a
+        // late subscriber gets a service's history.
+        match self.mailboxes.read(self.slot as usize) {
+            Some((seq, a)) if seq != 0 && self.handed != Some(seq) => {
+                self.handed = Some(seq);
+                Ok(Some(a))
+            }
+            _ => Ok(None),
         }
-        Ok(last)
     }
     fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError> {
         send(&self.moves, m)?;
@@ -218,6 +244,9 @@ impl AgentLink for AgentPorts {
     }
     fn binding(&self) -> u128 {
         self.moves.id().value()
+    }
+    fn snapshot_header(&mut self) -> Result<Option<SnapshotHeader>, BusError> {
+        crate::transport::snapshot_header(&mut self.snapshot)
     }
 }
 
@@ -246,9 +275,22 @@ impl InjectorLink for IceoryxInjector<'_> {
         &mut self,
         cells: &mut Vec<Cell>,
     ) -> Result<Option<SnapshotHeader>, BusError> {
-        latest_snapshot(&self.ports.snapshot, cells)
+        latest_snapshot(&mut self.ports.snapshot, cells)
     }
     fn remove_dead(&mut self) -> Result<usize, BusError> {
         self.bus.remove_dead_nodes()
+    }
+    fn announce_world_incarnation(&mut self, k: u32) -> Result<(), BusError> {
+        if k >= crate::transport::MAX_INCARNATIONS {
+            return Err(BusError {
+                what: "restarting the world-server".into(),
+                detail: format!(
+                    "a run has at most {} world-server incarnations",
+                    crate::transport::MAX_INCARNATIONS
+                ),
+            });
+        }
+        self.ports.snapshot.announce_world_incarnation(k);
+        Ok(())
     }
 }

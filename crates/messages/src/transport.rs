@@ -10,6 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
+
 use std::path::{Path as StdPath, PathBuf};
 use std::time::Duration;
 use thiserror::Error;
@@ -74,6 +75,11 @@ impl Domain {
     pub fn root(&self) -> &StdPath {
         &self.root
     }
+
+    /// The run's activation mailboxes (`crate::mailbox`), inside its root folder.
+    pub fn mailboxes(&self) -> PathBuf {
+        self.root.join("mailboxes")
+    }
 }
 
 /// Which process a node belongs to (its node name, for `iox2` tools and logs).
@@ -93,13 +99,9 @@ pub const NOTES: &str = "robots/notes";
 pub const SCHEDULER_INBOX: &str = "robots/scheduler-inbox";
 pub const CONTROL: &str = "robots/control";
 
-fn activation_name(slot: u32) -> String {
-    format!("robots/agent/{slot}/activate")
-}
-
-fn wake_name(slot: u32) -> String {
-    format!("robots/agent/{slot}/wake")
-}
+/// How many world-server incarnations (a start and its restarts) a run may have: each writes
+/// snapshot entries of its own (see `crate::mailbox::Incarnation`).
+pub const MAX_INCARNATIONS: u32 = 16;
 
 fn service_name(s: &str) -> Result<ServiceName, BusError> {
     ServiceName::new(s).map_err(err(format!("service name {s}")))
@@ -109,13 +111,14 @@ fn service_name(s: &str) -> Result<ServiceName, BusError> {
 pub struct Bus {
     pub node: Node<Svc>,
     robots: usize,
+    mailboxes: PathBuf,
 }
 
-type SnapFactory = publish_subscribe::PortFactory<Svc, [Cell], SnapshotHeader>;
+type SnapFactory = iceoryx2::service::port_factory::blackboard::PortFactory<Svc, u32>;
 type MoveFactory = publish_subscribe::PortFactory<Svc, MoveMsg, ()>;
 type LandFactory = publish_subscribe::PortFactory<Svc, [LandEntry], LandHeader>;
 type NoteFactory = publish_subscribe::PortFactory<Svc, WorldNote, ()>;
-type ActFactory = publish_subscribe::PortFactory<Svc, Activation, ()>;
+
 type ControlFactory = publish_subscribe::PortFactory<Svc, ControlMsg, ()>;
 type EventFactory = event::PortFactory<Svc>;
 
@@ -127,12 +130,20 @@ pub struct Services {
     _notes: NoteFactory,
     _control: ControlFactory,
     _events: Vec<EventFactory>,
-    _activations: Vec<ActFactory>,
+    mailboxes: crate::mailbox::Mailboxes,
+}
+
+impl Services {
+    /// Announces the world-server's next incarnation (before it is started).
+    pub fn set_world_incarnation(&self, k: u32) {
+        self.mailboxes
+            .set_incarnation(crate::mailbox::Incarnation::World, k);
+    }
 }
 
 pub struct WorldPorts {
     pub control: Subscriber<Svc, ControlMsg, ()>,
-    pub snapshot: Publisher<Svc, [Cell], SnapshotHeader>,
+    pub snapshot: SnapshotWriter,
     pub moves: Subscriber<Svc, MoveMsg, ()>,
     pub land: Subscriber<Svc, [LandEntry], LandHeader>,
     pub notes: Publisher<Svc, WorldNote, ()>,
@@ -146,14 +157,18 @@ pub struct SchedulerPorts {
     pub notes: Subscriber<Svc, WorldNote, ()>,
     pub inbox: Listener<Svc>,
     pub world: Notifier<Svc>,
-    pub activate: Vec<Publisher<Svc, Activation, ()>>,
-    pub wake: Vec<Notifier<Svc>>,
+    /// Every agent's mailbox: a post wakes that agent alone.
+    pub mailboxes: crate::mailbox::Mailboxes,
+    pub robots: usize,
 }
 
 pub struct AgentPorts {
-    pub snapshot: Subscriber<Svc, [Cell], SnapshotHeader>,
-    pub activation: Subscriber<Svc, Activation, ()>,
-    pub wake: Listener<Svc>,
+    pub snapshot: SnapshotReader,
+    pub mailboxes: crate::mailbox::Mailboxes,
+    pub slot: u32,
+    /// The mailbox's sequence when the agent last waited, and of the activation last handed out.
+    pub waited: u32,
+    pub handed: Option<u32>,
     pub moves: Publisher<Svc, MoveMsg, ()>,
     pub world: Notifier<Svc>,
 }
@@ -175,7 +190,11 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
             .map_err(err(format!("creating node {name}")))?;
-        Ok(Bus { node, robots })
+        Ok(Bus {
+            node,
+            robots,
+            mailboxes: domain.mailboxes(),
+        })
     }
 
     /// Room for every process of the run plus a few dead nodes not yet cleaned (a crashed
@@ -204,25 +223,97 @@ impl Bus {
         Ok(removed)
     }
 
-    fn pubsub_snapshot(&self, create: bool) -> Result<SnapFactory, BusError> {
-        let b = self
-            .node
-            .service_builder(&service_name(SNAPSHOT)?)
-            .publish_subscribe::<[Cell]>()
-            .user_header::<SnapshotHeader>();
+    /// Chunk entries of the snapshot blackboard: room for the largest snapshot (every occupied
+    /// vertex and every robot, 2N + 2 cells).
+    fn snapshot_chunks(&self) -> u32 {
+        (2 * self.robots + 2).div_ceil(SNAPSHOT_CHUNK_CELLS) as u32
+    }
+
+    /// The first key of world incarnation `g`'s snapshot entries: its head, then its chunks.
+    fn snapshot_base(&self, g: u32) -> u32 {
+        g * (self.snapshot_chunks() + 1)
+    }
+
+    /// The snapshot: one blackboard that the world-server writes in place and every reader
+    /// copies from, so its memory is one snapshot (twice, for lock-free reads) whatever the
+    /// number of readers. A publish-subscribe service preallocates a sample per possible
+    /// holder: (2N + 2) samples of 2N + 2 cells, 1 GB at N = 4096.
+    fn snapshot_service(&self, create: bool) -> Result<SnapFactory, BusError> {
+        let name = service_name(SNAPSHOT)?;
         if create {
-            b.max_publishers(2)
-                .max_subscribers(self.robots + 4)
+            let mut b = self
+                .node
+                .service_builder(&name)
+                .blackboard_creator::<u32>()
+                .max_readers(self.robots + 8)
                 .max_nodes(self.max_nodes())
-                .history_size(1)
-                .subscriber_max_buffer_size(1)
-                .subscriber_max_borrowed_samples(1)
-                .enable_safe_overflow(true)
-                .create()
-                .map_err(err("creating the snapshot service"))
+                .add_with_default::<SnapshotHead>(0);
+            for g in 0..MAX_INCARNATIONS {
+                let base = self.snapshot_base(g);
+                if g > 0 {
+                    b = b.add_with_default::<SnapshotHead>(base);
+                }
+                for k in 1..=self.snapshot_chunks() {
+                    b = b.add_with_default::<SnapshotChunk>(base + k);
+                }
+            }
+            b.create().map_err(err("creating the snapshot service"))
         } else {
-            b.open().map_err(err("opening the snapshot service"))
+            self.node
+                .service_builder(&name)
+                .blackboard_opener::<u32>()
+                .open()
+                .map_err(err("opening the snapshot service"))
         }
+    }
+
+    fn snapshot_reader(&self) -> Result<SnapshotReader, BusError> {
+        let reader = self
+            .snapshot_service(false)?
+            .reader_builder()
+            .create()
+            .map_err(err("snapshot reader"))?;
+        let mut r = SnapshotReader {
+            head: None,
+            chunks: Vec::new(),
+            seen: None,
+            incarnation: u32::MAX,
+            base_of: self.snapshot_chunks() + 1,
+            mailboxes: self.open_mailboxes()?,
+            reader,
+        };
+        r.follow_incarnation()?;
+        Ok(r)
+    }
+
+    /// The writer of world incarnation `incarnation`'s entries.
+    fn snapshot_writer(&self, incarnation: u32) -> Result<SnapshotWriter, BusError> {
+        if incarnation >= MAX_INCARNATIONS {
+            return Err(BusError {
+                what: "the snapshot".into(),
+                detail: format!("a run has at most {MAX_INCARNATIONS} world-server incarnations"),
+            });
+        }
+        let writer = self
+            .snapshot_service(false)?
+            .writer_builder()
+            .create()
+            .map_err(err("snapshot writer"))?;
+        let base = self.snapshot_base(incarnation);
+        let head = writer
+            .entry::<SnapshotHead>(&base)
+            .map_err(err("snapshot head entry"))?;
+        let chunks = (1..=self.snapshot_chunks())
+            .map(|k| writer.entry::<SnapshotChunk>(&(base + k)))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(err("snapshot chunk entry"))?;
+        Ok(SnapshotWriter {
+            head,
+            chunks,
+            scratch: Box::default(),
+            last_stamp: 0,
+            _writer: writer,
+        })
     }
 
     fn pubsub_moves(&self, create: bool) -> Result<MoveFactory, BusError> {
@@ -308,26 +399,6 @@ impl Bus {
         }
     }
 
-    fn pubsub_activation(&self, slot: u32, create: bool) -> Result<ActFactory, BusError> {
-        let b = self
-            .node
-            .service_builder(&service_name(&activation_name(slot))?)
-            .publish_subscribe::<Activation>();
-        if create {
-            b.max_publishers(2)
-                .max_subscribers(2)
-                .max_nodes(16)
-                .history_size(1)
-                .subscriber_max_buffer_size(4)
-                .enable_safe_overflow(true)
-                .create()
-                .map_err(err(format!("creating activation service {slot}")))
-        } else {
-            b.open()
-                .map_err(err(format!("opening activation service {slot}")))
-        }
-    }
-
     fn event(
         &self,
         name: &str,
@@ -352,34 +423,26 @@ impl Bus {
 
     /// The launcher: create every service of the run with explicit limits.
     pub fn create_services(&self) -> Result<Services, BusError> {
-        let mut events = vec![
+        let events = vec![
             self.event(WORLD_INBOX, true, true)?,
             self.event(SCHEDULER_INBOX, false, true)?,
         ];
-        let mut activations = Vec::with_capacity(self.robots);
-        for slot in 0..self.robots as u32 {
-            activations.push(self.pubsub_activation(slot, true)?);
-            events.push(self.event(&wake_name(slot), false, true)?);
-        }
+        let mailboxes = crate::mailbox::Mailboxes::create(&self.mailboxes, self.robots)
+            .map_err(err(format!("creating {}", self.mailboxes.display())))?;
         Ok(Services {
-            _snapshot: self.pubsub_snapshot(true)?,
+            _snapshot: self.snapshot_service(true)?,
             _moves: self.pubsub_moves(true)?,
             _land: self.pubsub_land(true)?,
             _notes: self.pubsub_notes(true)?,
             _control: self.pubsub_control(true)?,
             _events: events,
-            _activations: activations,
+            mailboxes,
         })
     }
 
-    pub fn world_ports(&self) -> Result<WorldPorts, BusError> {
-        let snapshot = self
-            .pubsub_snapshot(false)?
-            .publisher_builder()
-            .initial_max_slice_len(2 * self.robots + 2)
-            .allocation_strategy(AllocationStrategy::Static)
-            .create()
-            .map_err(err("snapshot publisher"))?;
+    /// `incarnation`: 0 for the world-server's first start, then one more per restart.
+    pub fn world_ports(&self, incarnation: u32) -> Result<WorldPorts, BusError> {
+        let snapshot = self.snapshot_writer(incarnation)?;
         let notes = self
             .pubsub_notes(false)?
             .publisher_builder()
@@ -415,10 +478,6 @@ impl Bus {
                 .map_err(err("scheduler notifier"))?,
         };
         ports
-            .snapshot
-            .update_connections()
-            .map_err(err("snapshot connections"))?;
-        ports
             .notes
             .update_connections()
             .map_err(err("notes connections"))?;
@@ -426,22 +485,7 @@ impl Bus {
     }
 
     pub fn scheduler_ports(&self) -> Result<SchedulerPorts, BusError> {
-        let mut activate = Vec::with_capacity(self.robots);
-        let mut wake = Vec::with_capacity(self.robots);
-        for slot in 0..self.robots as u32 {
-            activate.push(
-                self.pubsub_activation(slot, false)?
-                    .publisher_builder()
-                    .create()
-                    .map_err(err(format!("activation publisher {slot}")))?,
-            );
-            wake.push(
-                self.event(&wake_name(slot), false, false)?
-                    .notifier_builder()
-                    .create()
-                    .map_err(err(format!("wake notifier {slot}")))?,
-            );
-        }
+        let mailboxes = self.open_mailboxes()?;
         Ok(SchedulerPorts {
             control: self
                 .pubsub_control(false)?
@@ -470,8 +514,8 @@ impl Bus {
                 .notifier_builder()
                 .create()
                 .map_err(err("world notifier"))?,
-            activate,
-            wake,
+            mailboxes,
+            robots: self.robots,
         })
     }
 
@@ -484,23 +528,18 @@ impl Bus {
             .map_err(err("moves subscriber"))
     }
 
+    fn open_mailboxes(&self) -> Result<crate::mailbox::Mailboxes, BusError> {
+        crate::mailbox::Mailboxes::open(&self.mailboxes, self.robots)
+            .map_err(err(format!("opening {}", self.mailboxes.display())))
+    }
+
     pub fn agent_ports(&self, slot: u32) -> Result<AgentPorts, BusError> {
         let ports = AgentPorts {
-            snapshot: self
-                .pubsub_snapshot(false)?
-                .subscriber_builder()
-                .create()
-                .map_err(err("snapshot subscriber"))?,
-            activation: self
-                .pubsub_activation(slot, false)?
-                .subscriber_builder()
-                .create()
-                .map_err(err("activation subscriber"))?,
-            wake: self
-                .event(&wake_name(slot), false, false)?
-                .listener_builder()
-                .create()
-                .map_err(err("wake listener"))?,
+            snapshot: self.snapshot_reader()?,
+            mailboxes: self.open_mailboxes()?,
+            slot,
+            waited: 0,
+            handed: None,
             moves: self
                 .pubsub_moves(false)?
                 .publisher_builder()
@@ -528,7 +567,7 @@ pub struct InjectorPorts {
     /// world-server back.
     pub notes: Option<Subscriber<Svc, WorldNote, ()>>,
     /// The latest snapshot tells when the run is over.
-    pub snapshot: Subscriber<Svc, [Cell], SnapshotHeader>,
+    pub snapshot: SnapshotReader,
     pub world: Notifier<Svc>,
     pub scheduler: Notifier<Svc>,
 }
@@ -551,11 +590,7 @@ impl Bus {
                 .create()
                 .map_err(err("control publisher"))?,
             notes,
-            snapshot: self
-                .pubsub_snapshot(false)?
-                .subscriber_builder()
-                .create()
-                .map_err(err("snapshot subscriber"))?,
+            snapshot: self.snapshot_reader()?,
             world: self
                 .event(WORLD_INBOX, true, false)?
                 .notifier_builder()
@@ -638,21 +673,158 @@ pub fn notify(n: &Notifier<Svc>) -> Result<(), BusError> {
     Ok(())
 }
 
-/// Publishes a snapshot: the header and the occupied cells.
+/// The world-server's side of the snapshot blackboard.
+pub struct SnapshotWriter {
+    head: EntryMutOf<SnapshotHead>,
+    chunks: Vec<EntryMutOf<SnapshotChunk>>,
+    scratch: Box<SnapshotChunk>,
+    last_stamp: u64,
+    _writer: iceoryx2::port::writer::Writer<Svc, u32>,
+}
+
+/// A reader's side of the snapshot blackboard: the entries of the world-server's current
+/// incarnation (named in the mailboxes' directory), followed across restarts.
+pub struct SnapshotReader {
+    head: Option<EntryOf<SnapshotHead>>,
+    chunks: Vec<EntryOf<SnapshotChunk>>,
+    /// The head last read (`None` before the first read).
+    seen: Option<iceoryx2::port::reader::BlackboardValue<SnapshotHead>>,
+    incarnation: u32,
+    /// Entries per incarnation (a head and the chunks).
+    base_of: u32,
+    mailboxes: crate::mailbox::Mailboxes,
+    reader: iceoryx2::port::reader::Reader<Svc, u32>,
+}
+
+impl SnapshotReader {
+    /// Writes the world-server's next incarnation into the directory (the launcher's reader).
+    pub fn announce_world_incarnation(&self, k: u32) {
+        self.mailboxes
+            .set_incarnation(crate::mailbox::Incarnation::World, k);
+    }
+
+    /// Switches to the entries of the world-server's current incarnation if it changed.
+    fn follow_incarnation(&mut self) -> Result<(), BusError> {
+        let g = self
+            .mailboxes
+            .incarnation(crate::mailbox::Incarnation::World);
+        if g == self.incarnation {
+            return Ok(());
+        }
+        let base = g * self.base_of;
+        self.chunks.clear();
+        self.head = None;
+        self.head = Some(
+            self.reader
+                .entry::<SnapshotHead>(&base)
+                .map_err(err("snapshot head entry"))?,
+        );
+        for k in 1..self.base_of {
+            self.chunks.push(
+                self.reader
+                    .entry::<SnapshotChunk>(&(base + k))
+                    .map_err(err("snapshot chunk entry"))?,
+            );
+        }
+        self.seen = None;
+        self.incarnation = g;
+        Ok(())
+    }
+}
+
+type EntryOf<T> = iceoryx2::port::reader::EntryHandle<Svc, u32, T>;
+type EntryMutOf<T> = iceoryx2::port::writer::EntryHandleMut<Svc, u32, T>;
+
+/// How many times a reader starts a snapshot again when the world-server rewrote it meanwhile
+/// (it writes in microseconds; each retry yields the CPU first).
+pub const SNAPSHOT_READ_RETRIES: usize = 1000;
+
+/// Publishes a snapshot: the chunks its cells need, then the head that makes them current.
 pub fn publish_snapshot(
-    p: &Publisher<Svc, [Cell], SnapshotHeader>,
+    w: &mut SnapshotWriter,
     header: SnapshotHeader,
     cells: &[Cell],
 ) -> Result<(), BusError> {
-    p.update_connections()
-        .map_err(err("updating connections"))?;
-    let mut s = p
-        .loan_slice_uninit(cells.len().max(1))
-        .map_err(err("loaning a snapshot"))?;
-    *s.user_header_mut() = header;
-    let s = s.write_from_fn(|i| cells.get(i).copied().unwrap_or_default());
-    s.send().map_err(err("sending a snapshot"))?;
+    let needed = cells.len().div_ceil(SNAPSHOT_CHUNK_CELLS);
+    if needed > w.chunks.len() {
+        return Err(BusError {
+            what: "publishing a snapshot".into(),
+            detail: format!("{} cells do not fit {} chunks", cells.len(), w.chunks.len()),
+        });
+    }
+    let stamp = crate::clock::monotonic_ns().max(w.last_stamp + 1);
+    w.last_stamp = stamp;
+    for (k, part) in cells.chunks(SNAPSHOT_CHUNK_CELLS).enumerate() {
+        w.scratch.stamp = stamp;
+        w.scratch.cells[..part.len()].copy_from_slice(part);
+        w.chunks[k].update_with_copy(*w.scratch);
+    }
+    w.head.update_with_copy(SnapshotHead {
+        header,
+        stamp,
+        cells: cells.len() as u32,
+        _pad: 0,
+    });
     Ok(())
+}
+
+/// The newest snapshot, copied into `into`; `None` when nothing new was published since the
+/// last call (or nothing yet). A snapshot rewritten while it was read is read again.
+pub fn latest_snapshot(
+    r: &mut SnapshotReader,
+    into: &mut Vec<Cell>,
+) -> Result<Option<SnapshotHeader>, BusError> {
+    r.follow_incarnation()?;
+    let Some(entry) = r.head.as_ref() else {
+        return Ok(None);
+    };
+    for _ in 0..SNAPSHOT_READ_RETRIES {
+        if r.seen.as_ref().is_some_and(|v| entry.is_up_to_date(v)) {
+            return Ok(None);
+        }
+        let head = entry.get();
+        if head.stamp == 0 {
+            r.seen = Some(head);
+            return Ok(None);
+        }
+        into.clear();
+        let n = head.cells as usize;
+        let mut whole = true;
+        for (k, entry) in r
+            .chunks
+            .iter()
+            .take(n.div_ceil(SNAPSHOT_CHUNK_CELLS))
+            .enumerate()
+        {
+            let chunk = entry.get();
+            if chunk.stamp != head.stamp {
+                whole = false;
+                break;
+            }
+            let take = (n - k * SNAPSHOT_CHUNK_CELLS).min(SNAPSHOT_CHUNK_CELLS);
+            into.extend_from_slice(&chunk.cells[..take]);
+        }
+        if whole {
+            let header = head.header;
+            r.seen = Some(head);
+            return Ok(Some(header));
+        }
+        std::thread::yield_now();
+    }
+    Err(BusError {
+        what: "reading the snapshot".into(),
+        detail: format!("it changed during each of {SNAPSHOT_READ_RETRIES} reads"),
+    })
+}
+
+/// The newest snapshot's header (its head entry only); `None` before the first publication.
+pub fn snapshot_header(r: &mut SnapshotReader) -> Result<Option<SnapshotHeader>, BusError> {
+    r.follow_incarnation()?;
+    Ok(r.head
+        .as_ref()
+        .map(|e| e.get())
+        .filter(|h| h.stamp != 0)
+        .map(|h| h.header))
 }
 
 /// Publishes a landing order.
@@ -670,19 +842,4 @@ pub fn publish_land(
     let s = s.write_from_fn(|i| entries.get(i).copied().unwrap_or_default());
     s.send().map_err(err("sending a landing"))?;
     Ok(())
-}
-
-/// The newest snapshot waiting on `sub`, copied out (older ones are dropped); `None` when no
-/// new snapshot arrived since the last call.
-pub fn latest_snapshot(
-    sub: &Subscriber<Svc, [Cell], SnapshotHeader>,
-    into: &mut Vec<Cell>,
-) -> Result<Option<SnapshotHeader>, BusError> {
-    let mut header = None;
-    while let Some(s) = sub.receive().map_err(err("receiving a snapshot"))? {
-        into.clear();
-        into.extend_from_slice(s.payload());
-        header = Some(*s.user_header());
-    }
-    Ok(header)
 }

@@ -17,7 +17,8 @@ pub struct SnapshotHeader {
     pub finished: u32,
     pub occupied: u32,
     pub robots: u32,
-    pub _pad: u32,
+    /// 1 once every agent has said hello (the world then schedules).
+    pub connected: u32,
 }
 
 /// One occupied vertex, how many robots stand on it and the colours their lights show (bit c
@@ -33,9 +34,45 @@ pub struct Cell {
     pub lights: u32,
 }
 
-/// Scheduler → one agent: Look now, in this frame, as cycle `seq`.
+/// Cells per entry of the snapshot blackboard (6 KiB): a snapshot of C cells is the head entry
+/// and the first ⌈C / SNAPSHOT_CHUNK_CELLS⌉ chunk entries.
+pub const SNAPSHOT_CHUNK_CELLS: usize = 256;
+
+/// The snapshot blackboard's head entry (key 0), written after the chunks it covers: the
+/// header, how many cells follow, and the stamp every chunk of this snapshot carries.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend, Pod, Zeroable)]
+#[type_name("robots::SnapshotHead")]
+pub struct SnapshotHead {
+    pub header: SnapshotHeader,
+    /// A value unique to this publication (0: nothing published yet).
+    pub stamp: u64,
+    pub cells: u32,
+    pub _pad: u32,
+}
+
+/// One chunk entry of the snapshot blackboard (keys 1, 2, …): up to `SNAPSHOT_CHUNK_CELLS`
+/// cells of the snapshot whose head carries `stamp`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("robots::SnapshotChunk")]
+pub struct SnapshotChunk {
+    pub stamp: u64,
+    pub cells: [Cell; SNAPSHOT_CHUNK_CELLS],
+}
+
+impl Default for SnapshotChunk {
+    fn default() -> Self {
+        SnapshotChunk {
+            stamp: 0,
+            cells: [Cell::default(); SNAPSHOT_CHUNK_CELLS],
+        }
+    }
+}
+
+/// Scheduler → one agent: Look now, in this frame, as cycle `seq`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("robots::Activation")]
 pub struct Activation {
     pub seq: u64,
@@ -128,6 +165,8 @@ pub const NOTE_FINISHED: u8 = 5;
 pub const NOTE_TELEPORTED: u8 = 6;
 /// A landing was dropped on purpose: the cycle ended as a null move.
 pub const NOTE_DROPPED: u8 = 7;
+/// The agent of `slot` connected (its first hello): for the start-up progress line.
+pub const NOTE_CONNECTED: u8 = 8;
 
 /// World → scheduler: what happened to a cycle, or to the run.
 #[repr(C)]
@@ -179,3 +218,114 @@ pub struct ControlMsg {
 
 /// `LandEntry::flags`: the move is lost (the robot did a null move).
 pub const LAND_DROP: u32 = 1;
+
+#[cfg(test)]
+mod abi_tests {
+    //! The wire ABI (`docs/wire-abi.md`) is a contract with robots in other languages: its
+    //! layout table must match these types field by field (iceoryx2 checks names, sizes and
+    //! alignment, not a reordering of fields of one size). `python/tests/test_abi.py` checks
+    //! the same table against the Python types.
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of, size_of_val};
+
+    const DOC: &str = include_str!("../../../docs/wire-abi.md");
+
+    macro_rules! rows {
+        ($t:ident { $($f:ident),* }) => {{
+            let v = $t::default();
+            let mut rows = vec![$(format!(
+                "{} {} {} {}",
+                stringify!($t),
+                stringify!($f),
+                offset_of!($t, $f),
+                size_of_val(&v.$f)
+            )),*];
+            rows.push(format!("{} <size> {} {}", stringify!($t), size_of::<$t>(), align_of::<$t>()));
+            rows
+        }};
+    }
+
+    fn table_of_the_doc() -> Vec<String> {
+        let start = DOC
+            .find("```layout\n")
+            .expect("docs/wire-abi.md has a layout block")
+            + 10;
+        let len = DOC[start..].find("```").expect("the layout block ends");
+        DOC[start..start + len]
+            .lines()
+            .map(str::to_string)
+            .collect()
+    }
+
+    #[test]
+    fn the_wire_types_match_the_abi_document_field_by_field() {
+        let mut rust = Vec::new();
+        rust.extend(rows!(SnapshotHeader {
+            version,
+            published_ns,
+            finished,
+            occupied,
+            robots,
+            connected
+        }));
+        rust.extend(rows!(Cell {
+            x,
+            y,
+            count,
+            lights
+        }));
+        rust.extend(rows!(SnapshotHead {
+            header,
+            stamp,
+            cells,
+            _pad
+        }));
+        rust.extend(rows!(SnapshotChunk { stamp, cells }));
+        rust.extend(rows!(Activation {
+            seq,
+            sent_ns,
+            decided_ns,
+            look_delay_us,
+            frame,
+            _pad
+        }));
+        rust.extend(rows!(MoveMsg {
+            slot,
+            pid,
+            kind,
+            dir,
+            frame,
+            label,
+            light,
+            _pad,
+            seq,
+            seen_version,
+            activation_decided_ns,
+            look_delay_us,
+            activation_sent_ns,
+            activation_received_ns,
+            snapshot_published_ns,
+            compute_start_ns,
+            compute_end_ns,
+            sent_ns,
+            tag
+        }));
+        assert_eq!(
+            rust,
+            table_of_the_doc(),
+            "a wire type changed: update docs/wire-abi.md (a new ABI version) and python/robots_agent/abi.py"
+        );
+    }
+
+    #[test]
+    fn the_abi_document_names_the_iceoryx2_release_and_the_type_names_in_use() {
+        assert!(DOC.contains("iceoryx2 0.10.0"));
+        for name in [
+            "robots::SnapshotHead",
+            "robots::SnapshotChunk",
+            "robots::MoveMsg",
+        ] {
+            assert!(DOC.contains(name), "{name}");
+        }
+    }
+}

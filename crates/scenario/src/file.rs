@@ -51,12 +51,27 @@ pub struct ScenarioFile {
     /// The first format's `[pattern] points = ...`: the algorithm's `pattern` parameter.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pattern: Option<PatternSection>,
+    /// The agent command of every robot without one of its own (absent: the Rust agent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub agents: Option<AgentsSection>,
     #[serde(default)]
     pub robots: Vec<RobotEntry>,
     /// Faults to inject in multi-process runs.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<FaultEntry>,
 }
+
+/// `[agents] command = ["python3", "-m", "robots_agent.examples.compass_gathering"]`: the
+/// program (and its first arguments) that runs a robot, for robots written in another language.
+/// The launcher appends `--setup FILE --slot I --input K`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentsSection {
+    pub command: Vec<String>,
+}
+
+/// The key of a `[[robots]]` table that gives that robot its own agent command.
+pub const ROBOT_AGENT_KEY: &str = "agent";
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -146,6 +161,9 @@ pub struct Scenario {
     pub look_delay: Delay,
     pub land_delay: Delay,
     pub faults: Vec<FaultSpec>,
+    /// Each robot's agent command (`[agents]` or its own `agent`); empty, or `None` for a
+    /// robot: the Rust `robot-agent`.
+    pub agent_commands: Vec<Option<Vec<String>>>,
 }
 
 /// A scenario's algorithm, looked up and configured.
@@ -238,13 +256,22 @@ impl Scenario {
             algorithm: Some(algorithm),
             model: self.model.to_table(),
             pattern: None,
+            agents: None,
             robots: self
                 .positions
                 .iter()
                 .zip(&self.inputs)
-                .map(|(p, i)| RobotEntry {
-                    at: [p.x, p.y],
-                    keys: plugin.map(|pl| pl.input_table(*i)).unwrap_or_default(),
+                .enumerate()
+                .map(|(k, (p, i))| {
+                    let mut keys = plugin.map(|pl| pl.input_table(*i)).unwrap_or_default();
+                    if let Some(cmd) = self.agent_command(k) {
+                        let cmd = cmd.iter().map(|s| toml::Value::from(s.as_str())).collect();
+                        keys.insert(ROBOT_AGENT_KEY.into(), toml::Value::Array(cmd));
+                    }
+                    RobotEntry {
+                        at: [p.x, p.y],
+                        keys,
+                    }
                 })
                 .collect(),
             faults: self.faults.iter().map(FaultSpec::to_entry).collect(),
@@ -258,6 +285,11 @@ impl Scenario {
 
     pub fn robots(&self) -> usize {
         self.positions.len()
+    }
+
+    /// Robot `k`'s agent command, `None` for the Rust agent.
+    pub fn agent_command(&self, k: usize) -> Option<&[String]> {
+        self.agent_commands.get(k).and_then(|c| c.as_deref())
     }
 
     /// The default activation budget: generous for algorithms with O(R·(D+R)) moves.

@@ -100,6 +100,7 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
         algorithm: Some(algorithm),
         model: g.model.to_table(),
         pattern: None,
+        agents: None,
         robots: g
             .positions
             .iter()

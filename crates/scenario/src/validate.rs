@@ -47,6 +47,11 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     let mut positions = Vec::with_capacity(file.robots.len());
     let mut inputs = Vec::with_capacity(file.robots.len());
     let mut seen = std::collections::HashMap::new();
+    let default_agent = match &file.agents {
+        Some(a) => Some(command("agents.command", &a.command).map_err(|(f, m)| bad(f, m))?),
+        None => None,
+    };
+    let mut agent_commands = Vec::with_capacity(file.robots.len());
     for (i, r) in file.robots.iter().enumerate() {
         if let Some(why) = coordinate_problem(r.at) {
             return Err(bad(format!("robots[{i}].at"), why));
@@ -59,9 +64,18 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
             ));
         }
         positions.push(p);
+        let mut keys = r.keys.clone();
+        let own = match keys.remove(crate::file::ROBOT_AGENT_KEY) {
+            None => None,
+            Some(v) => {
+                let field = format!("robots[{i}].{}", crate::file::ROBOT_AGENT_KEY);
+                Some(agent_value(&field, &v).map_err(|(f, m)| bad(f, m))?)
+            }
+        };
+        agent_commands.push(own.or_else(|| default_agent.clone()));
         inputs.push(
             plugin
-                .input(&r.keys)
+                .input(&keys)
                 .map_err(|e| bad(format!("robots[{i}].{}", e.field), e.reason))?,
         );
     }
@@ -112,7 +126,38 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         look_delay: file.scheduler.look_delay.map_or(DEFAULT_LOOK, Delay::from),
         land_delay: file.scheduler.land_delay.map_or(DEFAULT_LAND, Delay::from),
         faults,
+        agent_commands,
     })
+}
+
+/// An agent command: a program and its first arguments, none empty. `Err((field, message))`.
+fn command(field: &str, parts: &[String]) -> Result<Vec<String>, (String, String)> {
+    if parts.is_empty() {
+        return Err((
+            field.into(),
+            "an empty command: name the program to run".into(),
+        ));
+    }
+    if let Some(k) = parts.iter().position(|p| p.is_empty() || p.contains('\0')) {
+        return Err((
+            format!("{field}[{k}]"),
+            "an empty or NUL-holding argument".into(),
+        ));
+    }
+    Ok(parts.to_vec())
+}
+
+fn agent_value(field: &str, v: &toml::Value) -> Result<Vec<String>, (String, String)> {
+    let parts: Option<Vec<String>> = v
+        .as_array()
+        .and_then(|a| a.iter().map(|x| x.as_str().map(str::to_string)).collect());
+    match parts {
+        Some(p) => command(field, &p),
+        None => Err((
+            field.into(),
+            "must be an array of strings, e.g. [\"python3\", \"-m\", \"my_robot\"]".into(),
+        )),
+    }
 }
 
 /// The algorithm's name and parameters: `[algorithm]` without `name`, with the first format's

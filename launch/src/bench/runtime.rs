@@ -44,6 +44,10 @@ pub struct RuntimeRow {
     pub agent_rss_kib: u64,
     pub agent_pss_kib: u64,
     pub startup_ms: f64,
+    /// The most descriptors an agent held (median over the runs of each run's census).
+    pub agent_fds: u64,
+    /// The run's shared memory (its peak, median over the runs) per agent, in bytes.
+    pub shm_bytes_per_agent: u64,
     /// CPU used per second of run wall time (1.0 = one core), by role.
     pub cpu_world: f64,
     pub cpu_scheduler: f64,
@@ -119,21 +123,48 @@ async fn runtime_point(
     transport: Transport,
     trace_cycles: bool,
 ) -> anyhow::Result<RuntimeRow> {
+    runtime_point_of(opts, n, transport, trace_cycles, &scenario, None).await
+}
+
+/// Start-up time to allow per agent: a Rust agent is forked (about 3 ms of CPU), an agent
+/// command is a fresh interpreter (at N = 64, Python robots took 3 s to connect on 2 cores).
+fn start_allowance_s(agent_command: bool) -> f64 {
+    if agent_command {
+        0.15
+    } else {
+        0.01
+    }
+}
+
+/// One point with scenarios from `make(n, seed)` and, when given, an agent command for every
+/// robot.
+async fn runtime_point_of(
+    opts: &BenchOptions,
+    n: usize,
+    transport: Transport,
+    trace_cycles: bool,
+    make: &dyn Fn(usize, u64) -> anyhow::Result<scenario::Scenario>,
+    agent_command: Option<&[String]>,
+) -> anyhow::Result<RuntimeRow> {
     let mut hist = LatencyHistograms::new();
     let (mut runs, mut cycles, mut moves, mut sched_ms) = (0usize, 0u64, 0u64, 0.0f64);
     let (mut rss, mut pss, mut startup) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut fds, mut shm) = (Vec::new(), Vec::new());
     let (mut cpu_w, mut cpu_s, mut cpu_a, mut wall_ms) = (0.0, 0.0, 0.0, 0.0);
     let mut seed = 1;
     while sched_ms < opts.seconds * 1e3 && runs < 50 {
-        let scn = scenario(n, seed)?;
+        let scn = make(n, seed)?;
         seed += 1;
         let left = (opts.seconds - sched_ms / 1e3).max(0.5);
         let run = RunOptions {
             // Start-up counts against the world's wall limit: allow for it.
-            wall_limit: Duration::from_secs_f64(left + 1.0 + n as f64 * 0.01),
+            wall_limit: Duration::from_secs_f64(
+                left + 1.0 + n as f64 * start_allowance_s(agent_command.is_some()),
+            ),
             stall: Duration::from_secs(5),
             transport,
             trace_cycles,
+            agent_command: agent_command.map(<[String]>::to_vec),
             ..RunOptions::for_scenario(&scn, opts.bin_dir.clone())
         };
         let r = run_multiprocess(&scn, &run)
@@ -147,6 +178,8 @@ async fn runtime_point(
         rss.push(r.processes.agent_rss_kib_median);
         pss.push(r.processes.agent_pss_kib_median);
         startup.push(r.processes.all_connected_ms);
+        fds.push(r.processes.agent_fds_max);
+        shm.push(r.processes.shared_memory_kib * 1024 / n.max(1) as u64);
         cpu_w += r.processes.cpu_ms_world_server;
         cpu_s += r.processes.cpu_ms_scheduler;
         cpu_a += r.processes.cpu_ms_agents_total;
@@ -174,6 +207,8 @@ async fn runtime_point(
         agent_rss_kib: mid(rss),
         agent_pss_kib: mid(pss),
         startup_ms: startup.get(startup.len() / 2).copied().unwrap_or(0.0),
+        agent_fds: mid(fds),
+        shm_bytes_per_agent: mid(shm),
         cpu_world: cpu_w / wall_ms,
         cpu_scheduler: cpu_s / wall_ms,
         cpu_agents: cpu_a / wall_ms,
@@ -267,7 +302,7 @@ pub fn sweep_table(r: &BenchResult) -> String {
     );
     let _ = writeln!(
         out,
-        "  {:>5} {:<9} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>10}",
+        "  {:>5} {:<9} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>10} {:>9} {:>11}",
         "N",
         "transport",
         "p50",
@@ -279,15 +314,18 @@ pub fn sweep_table(r: &BenchResult) -> String {
         "moves/s",
         "RSS KiB",
         "PSS KiB",
-        "startup ms"
+        "startup ms",
+        "fds/agent",
+        "shm B/agent"
     );
     for x in &r.runtime {
         let p = &x.latency;
         let _ = writeln!(
             out,
-            "  {:>5} {:<9} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>10.0} {:>9.1} {:>9} {:>9} {:>10.1}",
+            "  {:>5} {:<9} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>9.1} {:>10.0} {:>9.1} {:>9} {:>9} {:>10.1} {:>9} {:>11}",
             x.robots, x.transport, p.p50_us, p.p90_us, p.p99_us, p.p999_us, p.max_us,
-            x.cycles_per_s, x.moves_per_s, x.agent_rss_kib, x.agent_pss_kib, x.startup_ms
+            x.cycles_per_s, x.moves_per_s, x.agent_rss_kib, x.agent_pss_kib, x.startup_ms,
+            x.agent_fds, x.shm_bytes_per_agent
         );
     }
     let _ = writeln!(out, "\nCPU per second of run (1.00 = one core of the two)");
@@ -394,6 +432,87 @@ pub fn sweep_table(r: &BenchResult) -> String {
             uds.map_or(f64::NAN, |u| u.latency.p50_us / x.latency.p50_us),
             uds.map_or(f64::NAN, |u| x.cycles_per_s / u.cycles_per_s),
             inproc.map_or(f64::NAN, |i| i.cycles_per_s / x.cycles_per_s),
+        );
+    }
+    out
+}
+
+/// The Python rows: compass gathering (the example robot's algorithm) at each size, every
+/// robot the Rust agent, then every robot the Python example, in one sitting.
+#[derive(Clone, Debug, Serialize)]
+pub struct PythonRow {
+    pub robots: usize,
+    pub agent: String,
+    pub row: RuntimeRow,
+}
+
+fn compass_scenario(n: usize, seed: u64) -> anyhow::Result<scenario::Scenario> {
+    let spec = GenSpec::new("compass-gathering", n, seed);
+    let mut scn = generate(&spec).with_context(|| format!("generating a {n}-robot scenario"))?;
+    scn.look_delay = Delay::Zero;
+    scn.land_delay = Delay::Zero;
+    Ok(scn)
+}
+
+/// `python`: the interpreter with the `robots_agent` package (`launch bench --python PY`).
+pub async fn python_sweep(opts: &BenchOptions, python: &str) -> anyhow::Result<Vec<PythonRow>> {
+    let cmd: Vec<String> = vec![
+        python.into(),
+        "-m".into(),
+        "robots_agent.examples.compass_gathering".into(),
+    ];
+    let mut rows = Vec::new();
+    for &n in &opts.sizes {
+        for (agent, command) in [("rust", None), ("python", Some(cmd.as_slice()))] {
+            tracing::info!(robots = n, agent, "python point");
+            let row = runtime_point_of(
+                opts,
+                n,
+                Transport::Iceoryx2,
+                true,
+                &compass_scenario,
+                command,
+            )
+            .await?;
+            rows.push(PythonRow {
+                robots: n,
+                agent: agent.into(),
+                row,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+pub fn python_table(rows: &[PythonRow]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "compass gathering over iceoryx2, zero injected delay: Rust agents against Python agents"
+    );
+    let _ = writeln!(
+        out,
+        "  {:>5} {:<7} {:>9} {:>9} {:>10} {:>9} {:>9} {:>10}",
+        "N", "agent", "p50 µs", "p99 µs", "cycles/s", "RSS KiB", "PSS KiB", "compute µs"
+    );
+    for r in rows {
+        let compute = r
+            .row
+            .stages
+            .iter()
+            .find(|s| s.name == "compute")
+            .map_or(f64::NAN, |s| s.p50_us);
+        let _ = writeln!(
+            out,
+            "  {:>5} {:<7} {:>9.1} {:>9.1} {:>10.0} {:>9} {:>9} {:>10.1}",
+            r.robots,
+            r.agent,
+            r.row.latency.p50_us,
+            r.row.latency.p99_us,
+            r.row.cycles_per_s,
+            r.row.agent_rss_kib,
+            r.row.agent_pss_kib,
+            compute
         );
     }
     out

@@ -33,6 +33,10 @@ pub struct Args {
     /// With --explore: small work only (a check that the benchmark runs).
     #[arg(long)]
     quick: bool,
+    /// Instead: Rust agents against Python agents (compass gathering, N = 8 and 64 unless
+    /// --sizes), with this interpreter (one with the `robots_agent` package and iceoryx2).
+    #[arg(long)]
+    python: Option<String>,
     /// With --explore: threads for the sweeps (default: every core).
     #[arg(long)]
     threads: Option<usize>,
@@ -69,7 +73,12 @@ pub fn run(a: Args) -> CliResult {
     }
     let exe = std::env::current_exe()
         .map_err(|e| InputError(anyhow::anyhow!("locating the launch executable: {e}")))?;
-    let mut sizes = a.sizes.unwrap_or_else(|| vec![8, 64, 256]);
+    let default_sizes = if a.python.is_some() {
+        vec![8, 64]
+    } else {
+        vec![8, 64, 256]
+    };
+    let mut sizes = a.sizes.unwrap_or(default_sizes);
     if a.with_1000 {
         sizes.push(1000);
     }
@@ -80,6 +89,19 @@ pub fn run(a: Args) -> CliResult {
         bin_dir: bin_dir()?,
         launch_exe: exe,
     };
+    if let Some(py) = &a.python {
+        return match tokio_runtime()?.block_on(launch::bench::runtime::python_sweep(&opts, py)) {
+            Ok(r) if a.json => {
+                super::print_json(&r);
+                Ok(ExitCode::SUCCESS)
+            }
+            Ok(r) => {
+                print!("{}", launch::bench::runtime::python_table(&r));
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(e) => failed(e),
+        };
+    }
     match tokio_runtime()?.block_on(runtime_sweep(&opts)) {
         Ok(r) if a.json => super::print_json(&r),
         Ok(r) => print!("{}", sweep_table(&r)),

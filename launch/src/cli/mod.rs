@@ -138,31 +138,4 @@ pub fn print_json<T: serde::Serialize>(v: &T) {
     }
 }
 
-static STOP: std::sync::OnceLock<std::sync::Arc<std::sync::atomic::AtomicBool>> =
-    std::sync::OnceLock::new();
-
-extern "C" fn on_stop_signal(_: libc::c_int) {
-    // Only an atomic store: async-signal-safe.
-    if let Some(flag) = STOP.get() {
-        flag.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-/// A flag that SIGINT and SIGTERM set. The handler is installed without `SA_RESTART`, so that
-/// a blocked system call is interrupted rather than restarted and a signal always works.
-pub fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
-    let flag = STOP
-        .get_or_init(|| std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)))
-        .clone();
-    // SAFETY: a zeroed sigaction with our handler and an empty mask; the handler only stores
-    // to an atomic.
-    unsafe {
-        let mut sa: libc::sigaction = std::mem::zeroed();
-        sa.sa_sigaction = on_stop_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
-        libc::sigemptyset(&mut sa.sa_mask);
-        sa.sa_flags = 0;
-        libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
-        libc::sigaction(libc::SIGTERM, &sa, std::ptr::null_mut());
-    }
-    flag
-}
+pub use launch::signals::stop_flag;

@@ -44,6 +44,42 @@ pub struct Args {
     /// (the serial stages) do not queue behind them on a busy machine; 0 for none.
     #[arg(long, default_value_t = DEFAULT_AGENT_NICE)]
     agent_nice: i32,
+    /// Run every robot with this command instead of the Rust agent, e.g.
+    /// `--agent "python3 -m robots_agent.examples.compass_gathering"` (split at spaces; the
+    /// launcher appends `--setup FILE --slot I --input K`). A scenario sets it per robot with
+    /// `[agents] command = [...]` or a robot's `agent = [...]`.
+    #[arg(long)]
+    agent: Option<String>,
+}
+
+/// Every agent command's program exists (a path to an executable file, or a name found in
+/// `PATH`), checked before anything starts: a typo is exit 2 naming the robot, not a run whose
+/// agents never connect.
+fn check_agent_programs(scn: &Scenario, all: Option<&[String]>) -> anyhow::Result<()> {
+    for k in 0..scn.robots() {
+        let (field, cmd) = match all {
+            Some(c) => ("--agent".to_string(), c),
+            None => match scn.agent_command(k) {
+                Some(c) => (format!("robots[{k}].agent"), c),
+                None => continue,
+            },
+        };
+        let program = &cmd[0];
+        if launch::supervisor::processes::find_program(program).is_none() {
+            anyhow::bail!(
+                "{field}: the program `{program}` is not an executable file{}",
+                if program.contains('/') {
+                    ""
+                } else {
+                    " in PATH"
+                }
+            );
+        }
+        if all.is_some() {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// The experiment `launch run` runs without a scenario: 12 robots of the default algorithm.
@@ -62,7 +98,18 @@ pub fn run(a: Args) -> CliResult {
             .map_err(|(field, msg)| anyhow::anyhow!("--fault {f}: {field}: {msg}"))?;
         scn.faults.push(spec);
     }
+    let agent_command = a
+        .agent
+        .as_deref()
+        .map(|c| c.split_whitespace().map(str::to_string).collect::<Vec<_>>());
+    if agent_command.as_ref().is_some_and(|c| c.is_empty()) {
+        return Err(super::InputError(anyhow::anyhow!(
+            "--agent: an empty command: name the program to run"
+        )));
+    }
+    check_agent_programs(&scn, agent_command.as_deref()).map_err(super::InputError)?;
     let opts = RunOptions {
+        agent_command,
         wall_limit: Duration::from_secs(a.wall_limit_s),
         stall: Duration::from_millis(a.stall_ms),
         transport: a.transport,
@@ -74,6 +121,13 @@ pub fn run(a: Args) -> CliResult {
     };
     let result = match tokio_runtime()?.block_on(run_multiprocess(&scn, &opts)) {
         Ok(r) => r,
+        // A run this machine's limits cannot hold is the user's request to change: exit 2.
+        Err(e)
+            if e.downcast_ref::<launch::supervisor::limits::LimitError>()
+                .is_some() =>
+        {
+            return Err(super::InputError(e))
+        }
         Err(e) => return failed(e),
     };
     if let Some(path) = &a.log {

@@ -25,12 +25,18 @@ pub trait Processes {
     fn resume_agent(&mut self, slot: usize);
     /// The agent's exit status, if it has ended.
     fn agent_exited(&mut self, slot: usize) -> Option<String>;
+    /// Whether some process may have ended since it was last asked (`agent_exited` is then
+    /// asked of every agent): one system call instead of one per agent each tick.
+    fn some_process_ended(&mut self) -> bool {
+        true
+    }
     fn kill_scheduler(&mut self) -> u32;
     /// `control_floor`: the highest control counter sent so far (copies are refused).
     fn restart_scheduler(&mut self, restart: u64, control_floor: u64) -> anyhow::Result<u32>;
     fn scheduler_exited(&mut self) -> Option<String>;
     fn kill_world(&mut self) -> u32;
-    fn restart_world(&mut self, control_floor: u64) -> anyhow::Result<u32>;
+    /// The world-server's next incarnation (`incarnation`, announced to the readers first).
+    fn restart_world(&mut self, control_floor: u64, incarnation: u32) -> anyhow::Result<u32>;
 }
 
 /// One injected fault, as the report lists it.
@@ -62,7 +68,9 @@ enum Later {
 pub struct Injector {
     plan: FaultPlan,
     alive: Vec<bool>,
-    connected_at: Option<Instant>,
+    pub connected_at: Option<Instant>,
+    /// Every agent has said hello (the world's snapshot says so), notes followed or not.
+    pub all_connected: bool,
     /// Whether the link follows the world's notes (only when faults or views need them).
     follows_notes: bool,
     later: Vec<(Instant, Later)>,
@@ -72,11 +80,14 @@ pub struct Injector {
     pub moves: u64,
     pub activations: u64,
     pub epochs: Epochs,
+    /// Agents that said hello so far (from the world's notes), for the start-up progress line.
+    pub connected: usize,
     /// The world has ended the run: agents leaving now is expected.
     pub finished: bool,
     /// The world-server is down between a crash and its restart.
     pub world_down: bool,
     scheduler_restarts: u64,
+    world_incarnation: u32,
     pending: Vec<Firing>,
     scratch: Vec<messages::Cell>,
     /// Every control message is signed with this key and a counter one above the last.
@@ -96,6 +107,7 @@ impl Injector {
             plan,
             alive: vec![true; n],
             connected_at: None,
+            all_connected: false,
             follows_notes,
             later: Vec::new(),
             records: Vec::new(),
@@ -103,14 +115,21 @@ impl Injector {
             moves: 0,
             activations: 0,
             epochs: Epochs::new(n),
+            connected: 0,
             finished: false,
             world_down: false,
             scheduler_restarts: 0,
+            world_incarnation: 0,
             pending: Vec::new(),
             scratch: Vec::new(),
             control_key: run_key.control(),
             counter: 0,
         }
+    }
+
+    /// Whether the world's notes are followed (only when faults need their triggers).
+    pub fn follows_notes(&self) -> bool {
+        self.follows_notes
     }
 
     /// Signs and sends one control message.
@@ -149,6 +168,7 @@ impl Injector {
         }
         match note.kind {
             NOTE_FINISHED => self.finished = true,
+            NOTE_CONNECTED => self.connected += 1,
             NOTE_APPLIED | NOTE_DROPPED => {
                 self.epochs.completed(note.slot as usize);
                 if let (true, Some(p), Some(mv)) = (
@@ -195,6 +215,7 @@ impl Injector {
             if h.finished == 1 {
                 self.finished = true;
             }
+            self.all_connected |= h.connected == 1;
         }
         if !self.follows_notes && self.connected_at.is_none() {
             // No fault needs the notes: count time from the first step.
@@ -232,6 +253,9 @@ impl Injector {
         link: &mut dyn InjectorLink,
         procs: &mut dyn Processes,
     ) -> anyhow::Result<()> {
+        if !procs.some_process_ended() {
+            return Ok(());
+        }
         for slot in 0..self.alive.len() {
             if !self.alive[slot] || self.restarting(slot) {
                 continue;
@@ -409,7 +433,9 @@ impl Injector {
                 }
                 Later::RestartWorld { record } => {
                     link.remove_dead()?;
-                    let pid = procs.restart_world(self.counter)?;
+                    self.world_incarnation += 1;
+                    link.announce_world_incarnation(self.world_incarnation)?;
+                    let pid = procs.restart_world(self.counter, self.world_incarnation)?;
                     self.world_down = false;
                     (record, format!("restarted as pid {pid}"))
                 }
@@ -485,7 +511,7 @@ mod tests {
             self.log.push("kill world".into());
             5
         }
-        fn restart_world(&mut self, _: u64) -> anyhow::Result<u32> {
+        fn restart_world(&mut self, _: u64, _: u32) -> anyhow::Result<u32> {
             self.log.push("restart world".into());
             Ok(6)
         }

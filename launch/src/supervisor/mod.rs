@@ -4,6 +4,7 @@
 //! shared memory and builds the report. It decides no rule and no outcome of the model.
 
 pub mod injector;
+pub mod limits;
 pub mod processes;
 pub mod run_files;
 
@@ -13,7 +14,7 @@ use messages::link::IceoryxInjector;
 use messages::uds::UdsInjector;
 use messages::{Bus, Domain, InjectorLink, Role, Transport};
 use model::{Delay, FinalRobot, Outcome, Report, RunLog};
-use processes::{children_cpu_ms, median_u64, raise_fd_limit, AgentSampler, Children, Launch};
+use processes::{children_cpu_ms, median_u64, AgentSampler, Children, Launch};
 use run_files::{clean_stale_runs, write_private_file, RunFiles};
 use scenario::Scenario;
 use scheduler::setup::{SchedulerSetup, SchedulerSummary};
@@ -34,6 +35,9 @@ pub const AGENT_EXIT_GRACE: Duration = Duration::from_secs(2);
 pub const SCHEDULER_EXIT_GRACE: Duration = Duration::from_secs(10);
 /// How often /proc is sampled for agent memory and descriptors.
 pub const SAMPLE_EVERY: Duration = Duration::from_millis(500);
+/// How often the run's shared memory is summed (a listing of /dev/shm, thousands of files at
+/// large N: a fifth of the launcher's CPU when done every sample).
+pub const SHM_SAMPLE_EVERY: Duration = Duration::from_secs(2);
 /// How often the injector looks at the notes with faults (and without).
 pub const FAULT_TICK: Duration = Duration::from_millis(1);
 pub const IDLE_TICK: Duration = Duration::from_millis(10);
@@ -59,6 +63,8 @@ pub struct RunOptions {
     /// the pipeline's serial stages; on a busy machine they should not queue behind runnable
     /// agents (on 2 cores, 10 gave +20 % cycles/s at N = 256 and a lower median at N = 8).
     pub agent_nice: i32,
+    /// An agent command for every robot (`launch run --agent`), over the scenario's.
+    pub agent_command: Option<Vec<String>>,
 }
 
 impl RunOptions {
@@ -75,6 +81,7 @@ impl RunOptions {
             watch: false,
             progress: false,
             agent_nice: DEFAULT_AGENT_NICE,
+            agent_command: None,
         }
     }
 }
@@ -93,6 +100,10 @@ pub struct ProcessFigures {
     pub agent_rss_kib_median: u64,
     pub agent_pss_kib_median: u64,
     pub agent_fds_median: u64,
+    /// The fewest and the most descriptors any agent held, counted for every agent once all had
+    /// connected (0 when the run ended before that).
+    pub agent_fds_min: u64,
+    pub agent_fds_max: u64,
     pub shared_memory_kib: u64,
     pub all_connected_ms: f64,
     /// From all agents connected to the end of the run: the time the swarm was scheduled.
@@ -158,9 +169,19 @@ pub async fn run_multiprocess(scn: &Scenario, opts: &RunOptions) -> anyhow::Resu
              the faults)"
         );
     }
+    // From here on SIGINT and SIGTERM only set a flag, which every step of start-up and the
+    // supervision loop poll: whenever it comes, every process is stopped and the run's shared
+    // memory removed.
+    crate::signals::stop_flag();
+    processes::adopt_orphans();
     let started = Instant::now();
     let start_ns = messages::monotonic_ns();
-    raise_fd_limit();
+    let granted = limits::check_and_raise(scn.robots())?;
+    info!(
+        descriptors = granted.descriptors,
+        raised_hard_limit = granted.raised_hard_limit,
+        "limits checked"
+    );
     let temp = std::env::temp_dir();
     let cleaned = clean_stale_runs(&temp);
     if cleaned > 0 {
@@ -193,6 +214,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         transport: opts.transport,
         trace: opts.trace_cycles.then(|| work.join("cycles.bin")),
         incarnations: Vec::new(),
+        incarnation: 0,
         control_floor: 0,
     };
     let scheduler_setup = SchedulerSetup {
@@ -223,6 +245,13 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         scheduler_out: work.join("schedule.bin"),
         agent_json: work.join("agent-setup.json"),
         inputs: scn.inputs.clone(),
+        commands: (0..scn.robots())
+            .map(|k| {
+                opts.agent_command
+                    .clone()
+                    .or_else(|| scn.agent_command(k).map(<[String]>::to_vec))
+            })
+            .collect(),
         incarnations: vec![0; scn.robots()],
         run_key: messages::auth::Key::random(),
         agent_nice: opts.agent_nice,
@@ -269,6 +298,10 @@ async fn supervise(
         Some(b) => Some(b.create_services()?),
         None => None,
     };
+    info!(
+        ms = started.elapsed().as_millis() as u64,
+        "services created"
+    );
     files.restrict_shared_memory();
     let launch = write_setups(scn, opts, files)?;
     // The injector subscribes before any process starts, so that it cannot miss the world's
@@ -281,7 +314,16 @@ async fn supervise(
         }),
         None => Box::new(UdsInjector::new(domain.root(), follow_notes)),
     };
-    let mut children = Children::start(launch)?;
+    let bar = if opts.progress && !opts.watch {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.enable_steady_tick(Duration::from_millis(200));
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut children = Children::start(launch, &mut |forked| {
+        bar.set_message(format!("starting: {forked} of {n} agents forked"));
+    })?;
     let mut figures = ProcessFigures {
         run_id: files.id.clone(),
         world_server_pid: children.world_pid(),
@@ -289,7 +331,12 @@ async fn supervise(
         agent_pids: children.agent_pids.clone(),
         ..Default::default()
     };
-    info!(robots = n, run = %files.id, "processes started");
+    info!(
+        robots = n,
+        run = %files.id,
+        ms = started.elapsed().as_millis() as u64,
+        "processes started"
+    );
     let mut injector = Injector::new(
         scenario::faults::FaultPlan::new(scn.faults.clone(), scn.seed),
         scn.positions.clone(),
@@ -305,19 +352,26 @@ async fn supervise(
         &mut injector,
         &mut sampler,
         &domain,
+        &bar,
     )
     .await?;
     sampler.sample(&children.agent_pids, domain_bytes(&domain));
     figures.agent_rss_kib_median = median_u64(&sampler.rss);
     figures.agent_pss_kib_median = median_u64(&sampler.pss);
     figures.agent_fds_median = median_u64(&sampler.fds);
+    (figures.agent_fds_min, figures.agent_fds_max) = sampler.census_fds_range();
     figures.shared_memory_kib = sampler.shared_kib;
     figures.agent_pids = children.agent_pids.clone();
+    let stopping = Instant::now();
     if matches!(ended, Ended::World) {
         children.stop(AGENT_EXIT_GRACE);
     } else {
         children.kill_all();
     }
+    info!(
+        ms = stopping.elapsed().as_millis() as u64,
+        "processes stopped"
+    );
     // Every process of the run has been waited for: their CPU is in our children's rusage.
     let children_ms = children_cpu_ms() - children_before_ms;
     let launch_paths = (
@@ -352,6 +406,7 @@ async fn supervise(
 
 /// Follows the run until the world-server ends it (or a signal or the last-resort deadline):
 /// the injector's ticks, /proc samples, the live view and the progress line.
+#[allow(clippy::too_many_arguments)]
 async fn watch_run(
     scn: &Scenario,
     opts: &RunOptions,
@@ -360,16 +415,12 @@ async fn watch_run(
     injector: &mut Injector,
     sampler: &mut AgentSampler,
     domain: &Domain,
+    bar: &indicatif::ProgressBar,
 ) -> anyhow::Result<Ended> {
     let deadline = tokio::time::sleep(opts.wall_limit + WALL_LIMIT_GRACE);
     tokio::pin!(deadline);
-    // Both streams exist for the whole run, so a signal that arrives while the loop is busy
-    // elsewhere is still seen.
-    let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .context("installing the SIGTERM handler")?;
-    let mut interrupt = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())
-        .context("installing the SIGINT handler")?;
     let mut sample = tokio::time::interval(SAMPLE_EVERY);
+    let mut shm_sample = tokio::time::interval(SHM_SAMPLE_EVERY);
     let mut tick = tokio::time::interval(if scn.faults.is_empty() {
         IDLE_TICK
     } else {
@@ -389,20 +440,18 @@ async fn watch_run(
         scn.robots(),
         opts.transport.name()
     );
-    let bar = if opts.progress && !opts.watch {
-        let b = indicatif::ProgressBar::new_spinner();
-        b.enable_steady_tick(Duration::from_millis(200));
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
     let ended = loop {
         tokio::select! {
-            _ = interrupt.recv() => break Ended::Interrupted,
-            _ = terminate.recv() => break Ended::Interrupted,
             _ = &mut deadline => break Ended::TimedOut,
-            _ = sample.tick() => sampler.sample(&children.agent_pids, domain_bytes(domain)),
+            _ = sample.tick() => sampler.sample(&children.agent_pids, 0),
+            _ = shm_sample.tick() => sampler.sample(&[], domain_bytes(domain)),
             _ = tick.tick() => {
+                if injector.all_connected && !sampler.census_taken() {
+                    sampler.census(&children.agent_pids);
+                }
+                if crate::signals::stop_requested() {
+                    break Ended::Interrupted;
+                }
                 if !injector.world_down && children.world_exited().is_some() {
                     break Ended::World;
                 }
@@ -422,12 +471,18 @@ async fn watch_run(
                         false,
                     );
                 }
-                bar.set_message(format!(
-                    "{} moves, {} activations, {} epochs",
-                    injector.moves,
-                    injector.activations,
-                    injector.epochs.count()
-                ));
+                bar.set_message(if !injector.all_connected && injector.follows_notes() {
+                    format!("starting: {} of {} agents connected", injector.connected, scn.robots())
+                } else if !injector.all_connected {
+                    format!("starting: {} agents connecting", scn.robots())
+                } else {
+                    format!(
+                        "{} moves, {} activations, {} epochs",
+                        injector.moves,
+                        injector.activations,
+                        injector.epochs.count()
+                    )
+                });
             }
         }
     };

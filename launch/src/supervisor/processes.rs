@@ -22,6 +22,8 @@ pub struct Launch {
     pub agent_json: PathBuf,
     /// Each robot's private input.
     pub inputs: Vec<algorithm::Input>,
+    /// Each robot's agent command, `None` for the Rust agent (forked by the hatchery).
+    pub commands: Vec<Option<Vec<String>>>,
     /// How many times each slot's agent was restarted (its key depends on it).
     pub incarnations: Vec<u32>,
     /// The run's key: the world-server and the scheduler get it, each agent its own slot key,
@@ -35,28 +37,185 @@ pub struct Children {
     pub launch: Launch,
     pub world: Child,
     pub scheduler: Child,
-    pub agents: Vec<Child>,
+    /// The process that forked the agents (`robot_agent::hatchery`), until it ends.
+    hatchery: Option<Child>,
+    pub agents: Vec<AgentProc>,
     pub agent_pids: Vec<u32>,
     world_restarts: u32,
 }
 
-fn spawn(cmd: &mut Command, role: &str, nice: i32) -> anyhow::Result<Child> {
-    use std::os::unix::process::CommandExt;
-    cmd.stdin(Stdio::null());
-    // SAFETY: prctl, umask and setpriority in the child before exec: the first asks the kernel
-    // to kill the child when the launcher dies (no process of a run outlives a launcher killed
-    // with SIGKILL), the second keeps the run's files the owner's only, the third only lowers
-    // the child's own priority (always permitted).
-    unsafe {
-        cmd.pre_exec(move || {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-            libc::umask(0o077);
-            if nice > 0 {
-                libc::setpriority(libc::PRIO_PROCESS, 0, nice);
-            }
-            Ok(())
-        });
+/// An agent process: forked by the hatchery, or started by the launcher (a restart).
+pub enum AgentProc {
+    Own(Child),
+    /// Not our child: watched through a pidfd, which becomes readable when it ends.
+    Hatched {
+        pid: u32,
+        pidfd: std::os::fd::OwnedFd,
+        ended: bool,
+    },
+}
+
+/// Whether a pidfd is readable (its process ended) within `timeout_ms` (-1: wait).
+fn pidfd_ended(fd: &std::os::fd::OwnedFd, timeout_ms: i32) -> bool {
+    use std::os::fd::AsRawFd;
+    let mut p = libc::pollfd {
+        fd: fd.as_raw_fd(),
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    let r = unsafe { libc::poll(&mut p, 1, timeout_ms) };
+    r != 0
+}
+
+fn pidfd_open(pid: u32) -> std::io::Result<std::os::fd::OwnedFd> {
+    use std::os::fd::FromRawFd;
+    // SAFETY: pidfd_open with a pid and no flags; a non-negative result is a new descriptor.
+    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::c_int, 0) };
+    if fd < 0 {
+        return Err(std::io::Error::last_os_error());
     }
+    // SAFETY: the descriptor was just created and is owned by nobody else.
+    Ok(unsafe { std::os::fd::OwnedFd::from_raw_fd(fd as i32) })
+}
+
+impl AgentProc {
+    pub fn id(&self) -> u32 {
+        match self {
+            AgentProc::Own(c) => c.id(),
+            AgentProc::Hatched { pid, .. } => *pid,
+        }
+    }
+
+    fn kill(&mut self) {
+        match self {
+            AgentProc::Own(c) => {
+                let _ = c.kill();
+            }
+            AgentProc::Hatched { pid, ended, .. } if !*ended => signal(*pid, libc::SIGKILL),
+            AgentProc::Hatched { .. } => {}
+        }
+    }
+
+    fn wait(&mut self) {
+        match self {
+            AgentProc::Own(c) => {
+                let _ = c.wait();
+            }
+            AgentProc::Hatched { pid, pidfd, ended } => {
+                if !*ended {
+                    *ended = pidfd_ended(pidfd, -1);
+                }
+                reap(*pid, 0);
+            }
+        }
+    }
+
+    fn exited(&mut self) -> Option<String> {
+        match self {
+            AgentProc::Own(c) => exited(c),
+            AgentProc::Hatched { pid, pidfd, ended } => {
+                if !*ended {
+                    *ended = pidfd_ended(pidfd, 0);
+                }
+                ended.then(|| reap(*pid, libc::WNOHANG))
+            }
+        }
+    }
+}
+
+/// Reaps a hatched agent (our child once its hatchery has ended) and says how it ended.
+fn reap(pid: u32, flags: libc::c_int) -> String {
+    let mut status = 0;
+    // SAFETY: waitpid on one pid with a valid status pointer.
+    let r = unsafe { libc::waitpid(pid as libc::pid_t, &mut status, flags) };
+    if r != pid as libc::pid_t {
+        return "ended".into();
+    }
+    if libc::WIFEXITED(status) {
+        format!("exit status: {}", libc::WEXITSTATUS(status))
+    } else if libc::WIFSIGNALED(status) {
+        format!("signal: {}", libc::WTERMSIG(status))
+    } else {
+        "ended".into()
+    }
+}
+
+/// Makes this process the reaper of its orphaned descendants: the agents the hatchery forked
+/// become our children when it ends (so that we can wait for them and they die with us), and so
+/// do agents whose hatchery died before it reported them.
+pub fn adopt_orphans() {
+    // SAFETY: prctl with integer arguments; it only changes who reaps our orphans.
+    unsafe { libc::prctl(libc::PR_SET_CHILD_SUBREAPER, 1) };
+}
+
+/// How long the end of a run waits for orphaned agents (killed with their hatchery) to be
+/// reaped; a child of the launcher that is not the run's (a benchmark's peer) is not waited for.
+const ORPHAN_REAP_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Reaps the orphaned agents left: every child that has ended, until none is left or the
+/// timeout passes.
+fn reap_orphans() {
+    let deadline = std::time::Instant::now() + ORPHAN_REAP_TIMEOUT;
+    loop {
+        let mut status = 0;
+        // SAFETY: reaps any ended child without blocking; -1 (ECHILD) when none is left.
+        let r = unsafe { libc::waitpid(-1, &mut status, libc::WNOHANG) };
+        if r < 0 || (r == 0 && std::time::Instant::now() >= deadline) {
+            break;
+        }
+        if r == 0 {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+}
+
+fn kill_and_wait_agent(a: &mut AgentProc) {
+    a.kill();
+    a.wait();
+}
+
+/// Starts a process of the run. No code runs in the child before exec, so std uses
+/// `posix_spawn` (a vfork), whose cost does not grow with the launcher's mappings: forking the
+/// launcher, which maps every service of the run, took 4.8 ms per agent at N = 1000. What used
+/// to run in the child before exec (the parent-death signal, the umask, the niceness) the child
+/// does first (`messages::lifecycle::adopt_launcher`).
+/// Where `program` runs from: itself when it names a path, else the first executable file of
+/// that name in `PATH`.
+pub fn find_program(program: &str) -> Option<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let runnable = |p: &Path| {
+        std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+    };
+    if program.contains('/') {
+        let p = PathBuf::from(program);
+        return runnable(&p).then_some(p);
+    }
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join(program))
+        .find(|p| runnable(p))
+}
+
+fn spawn(cmd: &mut Command, role: &str, nice: i32) -> anyhow::Result<Child> {
+    spawn_with(cmd, role, nice, Stdio::null(), Stdio::inherit())
+}
+
+fn spawn_with(
+    cmd: &mut Command,
+    role: &str,
+    nice: i32,
+    stdin: Stdio,
+    stdout: Stdio,
+) -> anyhow::Result<Child> {
+    messages::lifecycle::keep_descriptors_from_children();
+    cmd.stdin(stdin)
+        .stdout(stdout)
+        .env(
+            messages::lifecycle::LAUNCHER_PID_ENV,
+            std::process::id().to_string(),
+        )
+        .env(messages::lifecycle::NICE_ENV, nice.max(0).to_string());
     cmd.spawn()
         .with_context(|| format!("starting the {role} process"))
 }
@@ -108,9 +267,16 @@ impl Launch {
         let input = self.inputs.get(slot).copied().unwrap_or_default();
         let incarnation = self.incarnations.get(slot).copied().unwrap_or(0);
         let key = self.run_key.agent(slot as u32, incarnation);
+        let mut cmd = match self.commands.get(slot).and_then(|c| c.as_deref()) {
+            Some([program, args @ ..]) => {
+                let mut c = Command::new(program);
+                c.args(args);
+                c
+            }
+            _ => Command::new(self.bin("robot-agent")),
+        };
         spawn(
-            Command::new(self.bin("robot-agent"))
-                .env(messages::auth::AGENT_KEY_ENV, key.to_hex())
+            cmd.env(messages::auth::AGENT_KEY_ENV, key.to_hex())
                 .arg("--setup")
                 .arg(&self.agent_json)
                 .arg("--slot")
@@ -123,25 +289,124 @@ impl Launch {
     }
 }
 
+impl Launch {
+    /// The hatchery (`robot-agent --hatch`): its standard input and output are pipes.
+    pub fn spawn_hatchery(&self) -> anyhow::Result<Child> {
+        let mut cmd = Command::new(self.bin("robot-agent"));
+        cmd.arg("--setup").arg(&self.agent_json).arg("--hatch");
+        spawn_with(
+            &mut cmd,
+            "hatchery",
+            self.agent_nice,
+            Stdio::piped(),
+            Stdio::piped(),
+        )
+    }
+}
+
 impl Children {
-    /// Starts the world-server, then the scheduler, then every agent.
-    pub fn start(launch: Launch) -> anyhow::Result<Children> {
+    /// Starts the world-server, then the scheduler, then every agent (forked by the hatchery).
+    /// `forked` hears how many agents the hatchery has forked so far.
+    pub fn start(launch: Launch, forked: &mut dyn FnMut(usize)) -> anyhow::Result<Children> {
+        if crate::signals::stop_requested() {
+            anyhow::bail!("interrupted (SIGINT or SIGTERM) before the processes started");
+        }
         let world = launch.spawn_world(&launch.world_json)?;
         let scheduler = launch.spawn_scheduler(&launch.scheduler_json)?;
         let mut children = Children {
             world,
             scheduler,
+            hatchery: None,
             agents: Vec::with_capacity(launch.inputs.len()),
             agent_pids: Vec::with_capacity(launch.inputs.len()),
             world_restarts: 0,
             launch,
         };
-        for slot in 0..children.launch.inputs.len() {
-            let a = children.launch.spawn_agent(slot)?;
-            children.agent_pids.push(a.id());
-            children.agents.push(a);
-        }
+        children.hatch_agents(forked)?;
         Ok(children)
+    }
+
+    /// Starts the hatchery and has it fork every agent: orders (slot, input, key) go to its
+    /// standard input from a thread, pids come back on its standard output.
+    fn hatch_agents(&mut self, forked: &mut dyn FnMut(usize)) -> anyhow::Result<()> {
+        use std::io::{BufRead, Write};
+        let n = self.launch.inputs.len();
+        // Robots with an agent command of their own are started one by one; the hatchery
+        // forks the Rust agents.
+        let hatched: Vec<usize> = (0..n)
+            .filter(|&s| self.launch.commands.get(s).is_none_or(|c| c.is_none()))
+            .collect();
+        let mut own: Vec<Option<Child>> = (0..n).map(|_| None).collect();
+        for slot in (0..n).filter(|s| !hatched.contains(s)) {
+            own[slot] = Some(self.launch.spawn_agent(slot)?);
+        }
+        let mut hatchery = self.launch.spawn_hatchery()?;
+        let (Some(mut orders), Some(pids)) = (hatchery.stdin.take(), hatchery.stdout.take()) else {
+            anyhow::bail!("the hatchery has no pipes");
+        };
+        let records: Vec<[u8; robot_agent::hatchery::ORDER_BYTES]> = hatched
+            .iter()
+            .map(|&slot| {
+                let input = self.launch.inputs[slot];
+                let key = self.launch.run_key.agent(slot as u32, 0);
+                robot_agent::hatchery::order(slot as u32, input, &key)
+            })
+            .collect();
+        self.hatchery = Some(hatchery);
+        let writer = std::thread::spawn(move || -> std::io::Result<()> {
+            for r in &records {
+                orders.write_all(r)?;
+            }
+            orders.flush()
+            // Dropping `orders` closes the pipe: the hatchery then only reaps.
+        });
+        let mut lines = std::io::BufReader::new(pids).lines();
+        let mut by_slot: Vec<Option<u32>> = vec![None; n];
+        for k in 0..hatched.len() {
+            if k % 64 == 0 {
+                forked(k);
+            }
+            if crate::signals::stop_requested() {
+                anyhow::bail!("interrupted (SIGINT or SIGTERM) while starting the agents; every process was stopped and the run's shared memory removed");
+            }
+            let Some(line) = lines.next().transpose()? else {
+                anyhow::bail!("the hatchery ended before forking every agent");
+            };
+            let mut it = line.split_whitespace().map(str::parse::<u32>);
+            let (Some(Ok(slot)), Some(Ok(pid))) = (it.next(), it.next()) else {
+                anyhow::bail!("the hatchery said {line:?}, not `slot pid`");
+            };
+            if let Some(s) = by_slot.get_mut(slot as usize) {
+                *s = Some(pid);
+            }
+        }
+        writer
+            .join()
+            .map_err(|_| anyhow::anyhow!("the hatchery's order thread panicked"))?
+            .context("sending the hatchery its orders")?;
+        // With its orders done the hatchery ends, and the agents become our children.
+        if let Some(mut h) = self.hatchery.take() {
+            let status = h.wait().context("waiting for the hatchery")?;
+            if !status.success() {
+                anyhow::bail!("the hatchery failed ({status})");
+            }
+        }
+        for (slot, pid) in by_slot.into_iter().enumerate() {
+            if let Some(child) = own[slot].take() {
+                self.agent_pids.push(child.id());
+                self.agents.push(AgentProc::Own(child));
+                continue;
+            }
+            let pid = pid.ok_or_else(|| anyhow::anyhow!("no agent was forked for slot {slot}"))?;
+            let pidfd = pidfd_open(pid).with_context(|| format!("watching agent {slot}"))?;
+            self.agent_pids.push(pid);
+            self.agents.push(AgentProc::Hatched {
+                pid,
+                pidfd,
+                ended: false,
+            });
+        }
+        Ok(())
     }
 
     pub fn world_pid(&self) -> u32 {
@@ -158,27 +423,64 @@ impl Children {
     }
 
     /// Waits for every process to end: the scheduler and the agents leave by themselves on the
-    /// final snapshot; whoever has not after `grace` is killed.
+    /// final snapshot; whoever has not after `grace` is killed (all at once, then waited for).
     pub fn stop(&mut self, grace: std::time::Duration) {
         let deadline = std::time::Instant::now() + grace;
-        let mut all = vec![&mut self.scheduler];
-        all.extend(self.agents.iter_mut());
-        for c in all {
-            while std::time::Instant::now() < deadline && exited(c).is_none() {
-                std::thread::sleep(std::time::Duration::from_millis(2));
-            }
-            kill_and_wait(c);
+        while std::time::Instant::now() < deadline
+            && (exited(&mut self.scheduler).is_none()
+                || self.agents.iter_mut().any(|a| a.exited().is_none()))
+        {
+            std::thread::sleep(std::time::Duration::from_millis(2));
         }
-        kill_and_wait(&mut self.world);
+        self.kill_all();
     }
 
-    /// Sends `signal` to every live process of the run (an interrupted run).
+    /// Kills every live process of the run: SIGKILL to all first, then waits for each, so that
+    /// thousands of agents end side by side.
     pub fn kill_all(&mut self) {
-        for c in self.agents.iter_mut() {
-            kill_and_wait(c);
+        for a in self.agents.iter_mut() {
+            a.kill();
         }
-        kill_and_wait(&mut self.scheduler);
-        kill_and_wait(&mut self.world);
+        let _ = self.scheduler.kill();
+        let _ = self.world.kill();
+        for a in self.agents.iter_mut() {
+            a.wait();
+        }
+        if let Some(h) = self.hatchery.as_mut() {
+            kill_and_wait(h);
+        }
+        self.hatchery = None;
+        let _ = self.scheduler.wait();
+        let _ = self.world.wait();
+        reap_orphans();
+    }
+}
+
+impl Children {
+    /// One `poll` over the pidfds of the hatched agents not known to have ended.
+    fn a_hatched_agent_ended(&self) -> bool {
+        use std::os::fd::AsRawFd;
+        let mut fds: Vec<libc::pollfd> = self
+            .agents
+            .iter()
+            .filter_map(|a| match a {
+                AgentProc::Hatched {
+                    pidfd,
+                    ended: false,
+                    ..
+                } => Some(libc::pollfd {
+                    fd: pidfd.as_raw_fd(),
+                    events: libc::POLLIN,
+                    revents: 0,
+                }),
+                _ => None,
+            })
+            .collect();
+        if fds.is_empty() {
+            return false;
+        }
+        // SAFETY: a valid array of pollfds of that length; no waiting.
+        unsafe { libc::poll(fds.as_mut_ptr(), fds.len() as libc::nfds_t, 0) > 0 }
     }
 }
 
@@ -201,7 +503,7 @@ impl Processes for Children {
     fn kill_agent(&mut self, slot: usize) -> u32 {
         let pid = self.agent_pid(slot);
         if let Some(a) = self.agents.get_mut(slot) {
-            kill_and_wait(a);
+            kill_and_wait_agent(a);
         }
         pid
     }
@@ -217,7 +519,7 @@ impl Processes for Children {
         let a = self.launch.spawn_agent(slot)?;
         let pid = a.id();
         if let Some(old) = self.agents.get_mut(slot) {
-            *old = a;
+            *old = AgentProc::Own(a);
             self.agent_pids[slot] = pid;
         }
         Ok(pid)
@@ -232,7 +534,25 @@ impl Processes for Children {
     }
 
     fn agent_exited(&mut self, slot: usize) -> Option<String> {
-        self.agents.get_mut(slot).and_then(exited)
+        self.agents.get_mut(slot).and_then(AgentProc::exited)
+    }
+
+    fn some_process_ended(&mut self) -> bool {
+        // SAFETY: an all-zero siginfo is a valid value to write into.
+        let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+        // SAFETY: waitid with WNOWAIT only looks: it reaps nothing, so each child's own
+        // `try_wait` still sees its status.
+        let r = unsafe {
+            libc::waitid(
+                libc::P_ALL,
+                0,
+                &mut info,
+                libc::WEXITED | libc::WNOHANG | libc::WNOWAIT,
+            )
+        };
+        // SAFETY: si_pid is valid to read for a waitid result (0 when nothing ended).
+        let child_ended = r == 0 && unsafe { info.si_pid() } != 0;
+        child_ended || self.a_hatched_agent_ended()
     }
 
     fn kill_scheduler(&mut self) -> u32 {
@@ -267,10 +587,11 @@ impl Processes for Children {
         pid
     }
 
-    fn restart_world(&mut self, control_floor: u64) -> anyhow::Result<u32> {
+    fn restart_world(&mut self, control_floor: u64, incarnation: u32) -> anyhow::Result<u32> {
         self.world_restarts += 1;
         let again = world_server::setup::WorldSetup {
             recover: true,
+            incarnation,
             incarnations: self.launch.incarnations.clone(),
             control_floor,
             ..self.launch.world_setup.clone()
@@ -317,22 +638,6 @@ pub fn children_cpu_ms() -> f64 {
     t(ru.ru_utime) + t(ru.ru_stime)
 }
 
-/// Raises the soft file-descriptor limit to the hard one: the world and scheduler hold a few
-/// descriptors per agent.
-pub fn raise_fd_limit() {
-    let mut lim = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: plain syscalls on a valid rlimit struct.
-    unsafe {
-        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 && lim.rlim_cur < lim.rlim_max {
-            lim.rlim_cur = lim.rlim_max;
-            libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
-        }
-    }
-}
-
 /// Agents read per sample: reading /proc for all of 256 agents every half second took a fifth
 /// of this machine's CPU (perf), so a rotating few are read and the medians come from them.
 pub const AGENTS_PER_SAMPLE: usize = 8;
@@ -345,6 +650,8 @@ pub struct AgentSampler {
     pub shared_kib: u64,
     /// Which agents the next sample reads (a few per tick, in turn).
     cursor: usize,
+    /// Every agent's descriptor count, read once all agents had connected.
+    census: Option<Vec<u64>>,
 }
 
 impl AgentSampler {
@@ -355,12 +662,35 @@ impl AgentSampler {
             fds: vec![0; n],
             shared_kib: 0,
             cursor: 0,
+            census: None,
         }
+    }
+
+    /// Counts the descriptors of every agent (a directory listing each, a few ms per thousand).
+    pub fn census(&mut self, pids: &[u32]) {
+        self.census = Some(pids.iter().map(|&p| proc_fds(p)).collect());
+    }
+
+    pub fn census_taken(&self) -> bool {
+        self.census.is_some()
+    }
+
+    /// The smallest and the largest count of the census, (0, 0) without one.
+    pub fn census_fds_range(&self) -> (u64, u64) {
+        let Some(c) = self.census.as_ref().filter(|c| !c.is_empty()) else {
+            return (0, 0);
+        };
+        let min = c.iter().copied().min().unwrap_or(0);
+        let max = c.iter().copied().max().unwrap_or(0);
+        (min, max)
     }
 
     pub fn sample(&mut self, pids: &[u32], domain_bytes: u64) {
         self.shared_kib = self.shared_kib.max(domain_bytes / 1024);
         let n = pids.len();
+        if n == 0 {
+            return;
+        }
         let k = n.min(AGENTS_PER_SAMPLE);
         for j in 0..k {
             let i = (self.cursor + j * n / k.max(1)) % n.max(1);
