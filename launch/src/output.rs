@@ -124,9 +124,13 @@ fn keys(k: &'static [algorithm::ParamInfo]) -> Vec<KeyInfo> {
 }
 
 impl AlgorithmInfo {
+    /// Every registered algorithm, then `external` (robots that are other programs).
     pub fn all() -> Vec<AlgorithmInfo> {
+        let external: &'static dyn algorithm::Plugin = &algorithms::external::PLUGIN;
         algorithms::all()
             .iter()
+            .copied()
+            .chain(std::iter::once(external))
             .map(|p| {
                 let r = p.requires();
                 let mut requires = vec![

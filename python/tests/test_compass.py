@@ -24,3 +24,13 @@ def test_labels_and_status_lights_follow_the_leg():
     assert (d.label, d.light) == (1, 2)
     d = decide(look((0, 0)), 0, status_lights=True)
     assert (d.label, d.light) == (2, 3)
+
+
+def test_the_top_right_rule_walks_to_the_largest_robot():
+    from robots_agent import RIGHT
+    from robots_agent.examples.gather_top_right import decide as top_right
+
+    assert top_right(look((0, 0), (-1, -1)), 0).move == STAY
+    assert top_right(look((0, 0), (2, 3)), 0).move == UP
+    assert top_right(look((0, 0), (2, -3)), 0).move == DOWN
+    assert top_right(look((0, 0), (2, 0)), 0).move == RIGHT

@@ -40,7 +40,12 @@ fn parse(rec: &[u8; ORDER_BYTES]) -> anyhow::Result<(u32, Input, Key)> {
 /// pipes, then be the agent at once. The hatchery ends once it has forked everyone, which hands
 /// this agent to the launcher (a child subreaper); `PendingAdoption` then ties it to the
 /// launcher. Started by hand (no launcher), it dies with nobody.
-fn become_agent(setup: &AgentSetup, order: (u32, Input, Key), ready: [libc::c_int; 2]) -> i32 {
+fn become_agent(
+    setup: &AgentSetup,
+    order: (u32, Input, Key),
+    hatchery: u32,
+    ready: [libc::c_int; 2],
+) -> i32 {
     let (slot, input, key) = order;
     // SAFETY: descriptor calls on this (single-threaded, just forked) process's own
     // standard input and output.
@@ -54,7 +59,7 @@ fn become_agent(setup: &AgentSetup, order: (u32, Input, Key), ready: [libc::c_in
         libc::close(ready[0]);
     }
     let _span = tracing::info_span!("robot-agent", slot).entered();
-    let served = messages::lifecycle::PendingAdoption::after_fork(ready[1])
+    let served = messages::lifecycle::PendingAdoption::after_fork(hatchery, ready[1])
         .map_err(anyhow::Error::from)
         .and_then(|adoption| serve_with_key(setup, slot, input, key, Some(adoption)));
     match served {
@@ -100,6 +105,7 @@ pub fn hatch(setup: &AgentSetup) -> anyhow::Result<()> {
         anyhow::bail!("pipe failed: {}", std::io::Error::last_os_error());
     }
     let mut setting_up = 0usize;
+    let hatchery = std::process::id();
     let mut stdin = std::io::stdin().lock();
     let mut stdout = std::io::stdout().lock();
     let mut rec = [0u8; ORDER_BYTES];
@@ -119,7 +125,7 @@ pub fn hatch(setup: &AgentSetup) -> anyhow::Result<()> {
         // child may run any code after the fork.
         let pid = unsafe { libc::fork() };
         if pid == 0 {
-            std::process::exit(become_agent(setup, (slot, input, key), ready));
+            std::process::exit(become_agent(setup, (slot, input, key), hatchery, ready));
         }
         if pid < 0 {
             anyhow::bail!("fork failed: {}", std::io::Error::last_os_error());

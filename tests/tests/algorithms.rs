@@ -240,5 +240,7 @@ fn bad_algorithm_and_model_input_exits_2_naming_the_field() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope"));
     let o = launch_ok(["algorithms", "--json"]);
     let v = json(&o);
-    assert_eq!(v.as_array().unwrap().len(), algorithms::all().len());
+    // Every registered algorithm, and `external` (robots that are other programs).
+    assert_eq!(v.as_array().unwrap().len(), algorithms::all().len() + 1);
+    assert_eq!(v.as_array().unwrap().last().unwrap()["name"], "external");
 }

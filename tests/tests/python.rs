@@ -192,6 +192,71 @@ fn a_missing_or_empty_agent_command_is_refused_with_exit_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("agents.command"));
 }
 
+/// An `external` start: robots the project has no robogram for, gathering with a compass.
+fn external_scenario(n: usize, seed: u64, agents: Option<&[String]>) -> TempFile {
+    let out = launch_ok([
+        "gen",
+        "--algorithm",
+        "external",
+        "--robots",
+        &n.to_string(),
+        "--seed",
+        &seed.to_string(),
+    ]);
+    let mut doc: toml::Table = toml::from_str(&String::from_utf8_lossy(&out.stdout)).unwrap();
+    let mut algorithm = toml::Table::new();
+    algorithm.insert("name".into(), "external".into());
+    algorithm.insert("goal".into(), "gathering".into());
+    doc.insert("algorithm".into(), toml::Value::Table(algorithm));
+    let mut model = toml::Table::new();
+    model.insert("axes".into(), "compass".into());
+    model.insert("multiplicity".into(), "none".into());
+    doc.insert("model".into(), toml::Value::Table(model));
+    if let Some(cmd) = agents {
+        let mut a = toml::Table::new();
+        let cmd = cmd.iter().map(|s| toml::Value::from(s.as_str())).collect();
+        a.insert("command".into(), toml::Value::Array(cmd));
+        doc.insert("agents".into(), toml::Value::Table(a));
+    }
+    TempFile::with(
+        &format!("ext-{n}-{seed}.toml"),
+        toml::to_string(&doc).unwrap().as_bytes(),
+    )
+}
+
+#[test]
+fn an_algorithm_only_python_knows_runs_replays_and_is_refused_in_process() {
+    let Some(py) = python_env() else { return };
+    let cmd = vec![
+        py.display().to_string(),
+        "-m".into(),
+        "robots_agent.examples.gather_top_right".into(),
+    ];
+    let scn = external_scenario(7, 4, Some(&cmd));
+    let log = TempFile::empty("ext.log");
+    let report = run_report(&scn.0, &["--log", log.0.to_str().unwrap()]);
+    check_run(&report, 7);
+    clean(&report);
+    assert!(report["moves"].as_u64().unwrap() > 0);
+    // Replay checks the world rules, versions and configurations, taking the recorded moves as
+    // the decisions (no Rust robogram exists for them).
+    let out = launch(["replay".as_ref(), log.0.as_os_str()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The tools that decide in-process refuse it, naming the field; so does a run whose robots
+    // have no agent command.
+    let out = launch(["sim".as_ref(), scn.0.as_os_str()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("algorithm.name"));
+    let bare = external_scenario(3, 4, None);
+    let out = launch(["run".as_ref(), bare.0.as_os_str()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("robots[0].agent"));
+}
+
 /// The fixture file `name` must hold `text`; `ROBOTS_BLESS=1` rewrites it.
 fn fixture(name: &str, text: String) {
     let path: PathBuf = workspace_root().join("python/tests/fixtures").join(name);

@@ -240,6 +240,12 @@ pub trait Plugin: Send + Sync {
     }
     /// A random valid start (seeded), or why none can be made for this request.
     fn generate(&self, req: &GenRequest) -> Result<Generated, String>;
+    /// Whether its robogram decides here. False for robots that are other programs: only the
+    /// multi-process runtime, with an agent command per robot, runs them; replay takes the
+    /// recorded moves as the decisions.
+    fn decides_in_process(&self) -> bool {
+        true
+    }
 }
 
 /// What one activation produced: the move in world coordinates and the decision.

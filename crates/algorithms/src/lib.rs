@@ -16,18 +16,27 @@ macro_rules! registry {
 
 registry!(two_teams, compass_gathering);
 
+/// Robots that are other programs (`external`): found by name, but not among `all()`, the
+/// algorithms every tool runs in-process.
+pub mod external;
+
 /// The algorithm a scenario without an `[algorithm]` table runs (every scenario written before
 /// algorithms were plug-ins).
 pub const DEFAULT: &str = "two-teams";
 
 /// The registered algorithm of this name.
 pub fn find(name: &str) -> Option<&'static dyn algorithm::Plugin> {
+    if name == algorithm::Plugin::name(&external::PLUGIN) {
+        return Some(&external::PLUGIN);
+    }
     all().iter().copied().find(|p| p.name() == name)
 }
 
 /// The registered names, for error messages.
 pub fn names() -> Vec<&'static str> {
-    all().iter().map(|p| p.name()).collect()
+    let mut names: Vec<&'static str> = all().iter().map(|p| p.name()).collect();
+    names.push(algorithm::Plugin::name(&external::PLUGIN));
+    names
 }
 
 /// The algorithm a run's processes use, as the launcher hands it to them in a setup file: the

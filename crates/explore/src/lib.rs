@@ -148,7 +148,7 @@ pub fn explore(
     opts: Options,
     progress: &mut dyn FnMut(usize, u32),
 ) -> Result<Exploration, ScenarioError> {
-    let prepared = scn.prepare()?;
+    let prepared = scn.prepare_in_process()?;
     let started = Instant::now();
     let labels = prepared.plugin.labels();
     let problem = prepared.configured.problem.clone();

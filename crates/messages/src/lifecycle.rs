@@ -65,12 +65,15 @@ pub struct PendingAdoption {
 }
 
 impl PendingAdoption {
-    /// Right after the fork, in the child (the hatchery is the parent).
-    /// `ready`: the write end of the hatchery's pipe that paces its forks.
-    pub fn after_fork(ready: libc::c_int) -> Result<PendingAdoption, LifecycleError> {
+    /// Right after the fork, in the child. `hatchery`: the forking process's pid, taken before
+    /// the fork (asking `getppid` here would name the next reaper if the hatchery had just
+    /// died); `ready`: the write end of the hatchery's pipe that paces its forks.
+    pub fn after_fork(
+        hatchery: u32,
+        ready: libc::c_int,
+    ) -> Result<PendingAdoption, LifecycleError> {
         Ok(PendingAdoption {
-            // SAFETY: getppid cannot fail.
-            hatchery: unsafe { libc::getppid() },
+            hatchery: hatchery as i32,
             launcher: env_number::<u32>(LAUNCHER_PID_ENV)?,
             adopted: false,
             ready: Some(ready),

@@ -219,6 +219,24 @@ impl Scenario {
         Ok(Prepared { plugin, configured })
     }
 
+    /// `prepare`, for the tools that decide in this process (the in-process runtime, the
+    /// explorer): an algorithm whose robots are other programs is refused, naming the field.
+    pub fn prepare_in_process(&self) -> Result<Prepared, ScenarioError> {
+        let p = self.prepare()?;
+        if !p.plugin.decides_in_process() {
+            return Err(ScenarioError::Invalid {
+                path: PathBuf::from("<scenario>"),
+                field: "algorithm.name".into(),
+                message: format!(
+                    "`{}` robots are other programs: only `launch run` runs them, with an agent \
+                     command for every robot",
+                    p.plugin.name()
+                ),
+            });
+        }
+        Ok(p)
+    }
+
     /// The start as the problem is asked about it.
     pub fn start(&self) -> Start<'_> {
         Start {

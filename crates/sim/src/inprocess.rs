@@ -101,7 +101,7 @@ pub fn run_steps(
     observe: &mut dyn FnMut(&SimProgress),
 ) -> Result<SimResult, ScenarioError> {
     let started = Instant::now();
-    let prepared = scn.prepare()?;
+    let prepared = scn.prepare_in_process()?;
     let robogram = &*prepared.configured.robogram;
     let labels = prepared.plugin.labels();
     let n = scn.robots();

@@ -1,6 +1,8 @@
 //! Replay: re-executes a run log in-process with the same world rules and the same algorithm,
 //! checking every recorded decision, Look version and configuration. Works for logs of every
-//! runtime and the explorer. It decides nothing itself.
+//! runtime and the explorer. It decides nothing itself; for robots that are other programs
+//! (`Plugin::decides_in_process` false) the recorded moves are the decisions, and the world
+//! rules, Look versions and configurations are still checked.
 
 use algorithm::Occupied;
 use algorithm::{activate, Label};
@@ -139,6 +141,7 @@ pub fn replay_observed(
     let scn = log_scenario(log, Path::new("<run log>"))?;
     let prepared = scn.prepare()?;
     let robogram = &*prepared.configured.robogram;
+    let decides = prepared.plugin.decides_in_process();
     let mut world = scn.world(&prepared);
     let n = world.len();
     let mut history = History::new();
@@ -183,6 +186,13 @@ pub fn replay_observed(
                     })?;
                 seen[r] = *version;
                 let frame = Iso::from_index(*frame).unwrap_or(Iso::IDENTITY);
+                if !decides {
+                    // Robots that are other programs: the recorded move is the decision, and
+                    // the light (if any) the recorded one.
+                    pending.insert((cycle.robot, cycle.seq), (*world_move, Label(0), None));
+                    looks += 1;
+                    continue;
+                }
                 let (mv, label, light) = activate(
                     robogram,
                     snap,
@@ -211,7 +221,10 @@ pub fn replay_observed(
                 version_after,
                 fingerprint,
             } => {
-                let replayed = pending.get(&(cycle.robot, cycle.seq)).and_then(|p| p.2);
+                let replayed = match decides {
+                    true => pending.get(&(cycle.robot, cycle.seq)).and_then(|p| p.2),
+                    false => pending.get(&(cycle.robot, cycle.seq)).map(|_| *color),
+                };
                 if replayed != Some(*color) {
                     return Err(ReplayError::DifferentLight {
                         index,

@@ -56,6 +56,16 @@ pub struct Args {
 /// `PATH`), checked before anything starts: a typo is exit 2 naming the robot, not a run whose
 /// agents never connect.
 fn check_agent_programs(scn: &Scenario, all: Option<&[String]>) -> anyhow::Result<()> {
+    let plugin = scn.prepare()?.plugin;
+    if !plugin.decides_in_process() && all.is_none() {
+        if let Some(k) = (0..scn.robots()).find(|&k| scn.agent_command(k).is_none()) {
+            anyhow::bail!(
+                "robots[{k}].agent: `{}` robots are other programs, and this robot has no \
+                 agent command ([agents] command, its own agent = [...], or --agent)",
+                plugin.name()
+            );
+        }
+    }
     for k in 0..scn.robots() {
         let (field, cmd) = match all {
             Some(c) => ("--agent".to_string(), c),
