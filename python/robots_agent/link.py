@@ -58,6 +58,11 @@ class Mailboxes:
     def world_incarnation(self) -> int:
         return struct.unpack_from("<I", self.map, 0)[0]
 
+    def hello_acknowledged(self, k: int) -> bool:
+        """Whether the current world-server took in slot k's hello (line bytes 40–43)."""
+        ack = struct.unpack_from("<I", self.map, self._line(k) + 40)[0]
+        return ack == (self.world_incarnation() + 1) & 0xFFFFFFFF
+
     def sequence(self, k: int) -> int:
         return struct.unpack_from("<I", self.map, self._line(k))[0]
 

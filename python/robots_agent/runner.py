@@ -103,7 +103,11 @@ class Robot:
         self.next_hello = time.monotonic() + self.hello_gap
 
     def _repeat_hello(self):
-        if not self.activated_once and time.monotonic() >= self.next_hello:
+        if (
+            not self.activated_once
+            and time.monotonic() >= self.next_hello
+            and not self.link.mailboxes.hello_acknowledged(self.slot)
+        ):
             self.hello_gap = min(2 * self.hello_gap, HELLO_REPEAT_MAX_S)
             self.hello()
 

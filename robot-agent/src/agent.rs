@@ -105,7 +105,7 @@ impl Agent {
     /// A hello sent before the world-server subscribed is lost: repeat it until activated,
     /// less and less often.
     fn repeat_hello(&mut self, link: &mut dyn AgentLink, now_ns: u64) -> anyhow::Result<()> {
-        if !self.activated_once && now_ns >= self.next_hello_ns {
+        if !self.activated_once && now_ns >= self.next_hello_ns && !link.hello_acknowledged() {
             link.send_move(self.hello())?;
             self.hello_gap_ns = (2 * self.hello_gap_ns).min(HELLO_REPEAT_MAX_NS);
             self.next_hello_ns = now_ns + self.hello_gap_ns;
@@ -116,7 +116,7 @@ impl Agent {
     /// One wake-up: the newest snapshot and activation, and a move if activated.
     pub fn on_wake(&mut self, link: &mut dyn AgentLink) -> anyhow::Result<Wake> {
         let received_ns = monotonic_ns();
-        let activation = link.latest_activation()?;
+        let mut activation = link.latest_activation()?;
         if activation.is_none() {
             // Idle: only whether the run is over matters, and over iceoryx2 that is one word
             // of the snapshot's head (thousands of idle agents copying a snapshot of thousands
@@ -140,6 +140,11 @@ impl Agent {
         if self.have_snapshot && self.header.finished == 1 {
             info!(slot = self.slot, "run over; exiting");
             return Ok(Wake::Finished);
+        }
+        if activation.is_none() {
+            // Over a socket, taking the snapshot also takes in the frames behind it, an
+            // activation among them.
+            activation = link.latest_activation()?;
         }
         if activation.is_some() {
             self.activated_once = true;

@@ -19,6 +19,8 @@ pub const CONNECT_TIMEOUT_NS: u64 = 120_000_000_000;
 /// each take walks every agent's connection (at N = 6500, 6,500 hellos a second kept a drain
 /// that took all it found from ever ending).
 pub const MAX_MOVES_PER_DRAIN: usize = 4096;
+/// How often the all-connected note is repeated until the first move arrives.
+pub const ALL_CONNECTED_REPEAT_NS: u64 = 100_000_000;
 
 /// A received move not yet landed.
 struct Received {
@@ -45,6 +47,10 @@ pub struct WorldServer {
     connected: Vec<bool>,
     connected_count: usize,
     all_connected_ns: u64,
+    /// A move (not a hello) has arrived: the scheduler has heard that everyone connected.
+    scheduling_seen: bool,
+    /// When the all-connected note is repeated next, until scheduling is seen.
+    next_connected_note_ns: u64,
     received: Vec<Option<Received>>,
     last_applied: Vec<u64>,
     quiescence: Quiescence,
@@ -120,6 +126,8 @@ impl WorldServer {
             connected: vec![false; n],
             connected_count: 0,
             all_connected_ns: 0,
+            scheduling_seen: false,
+            next_connected_note_ns: 0,
             received: (0..n).map(|_| None).collect(),
             last_applied: vec![0; n],
             quiescence: Quiescence::new(n),
@@ -331,6 +339,7 @@ impl WorldServer {
         m: MoveMsg,
         publisher: u128,
     ) -> anyhow::Result<()> {
+        self.scheduling_seen |= m.kind == MOVE_KIND_MOVE;
         let received_ns = monotonic_ns();
         let slot = m.slot as usize;
         if slot >= self.n {
@@ -498,6 +507,7 @@ impl WorldServer {
                 },
             );
         }
+        link.acknowledge_hello(slot as u32);
         if !self.connected[slot] {
             self.accepted();
             self.connected[slot] = true;
@@ -780,10 +790,31 @@ impl WorldServer {
             self.on_land(link, land, &entries)?;
         }
         self.land_entries = entries;
+        self.repeat_all_connected(link)?;
         self.journal.flush()?;
         if std::mem::take(&mut self.activity) {
             link.wake_scheduler()?;
         }
+        Ok(())
+    }
+
+    /// Until the first move arrives, repeats the all-connected note now and then: a scheduler
+    /// that subscribed after it went out would otherwise wait for ever (agents no longer repeat
+    /// hellos that the world acknowledged, which used to bring the news again).
+    fn repeat_all_connected(&mut self, link: &mut dyn WorldLink) -> anyhow::Result<()> {
+        let now = monotonic_ns();
+        if self.scheduling_seen || !self.all_connected() || now < self.next_connected_note_ns {
+            return Ok(());
+        }
+        self.next_connected_note_ns = now + ALL_CONNECTED_REPEAT_NS;
+        note(
+            link,
+            WorldNote {
+                kind: NOTE_ALL_CONNECTED,
+                ..Default::default()
+            },
+        )?;
+        self.activity = true;
         Ok(())
     }
 

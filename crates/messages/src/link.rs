@@ -61,6 +61,8 @@ pub trait WorldLink {
     fn note(&mut self, note: WorldNote) -> Result<(), BusError>;
     /// Wakes the scheduler (and the launcher) after a batch of notes.
     fn wake_scheduler(&mut self) -> Result<(), BusError>;
+    /// Tells agent `slot` that its hello arrived, where the link can (so it stops repeating it).
+    fn acknowledge_hello(&mut self, _slot: u32) {}
 }
 
 /// The scheduler's side: notes and control in; activations and landing orders out.
@@ -100,6 +102,10 @@ pub trait AgentLink {
     /// `None` where the link cannot tell without `latest_snapshot`.
     fn snapshot_header(&mut self) -> Result<Option<SnapshotHeader>, BusError> {
         Ok(None)
+    }
+    /// Whether the world-server said it took in this agent's hello (`false` where it cannot).
+    fn hello_acknowledged(&mut self) -> bool {
+        false
     }
 }
 
@@ -167,6 +173,10 @@ impl WorldLink for WorldPorts {
     }
     fn wake_scheduler(&mut self) -> Result<(), BusError> {
         notify(&self.scheduler)
+    }
+    fn acknowledge_hello(&mut self, slot: u32) {
+        self.mailboxes
+            .acknowledge_hello(slot as usize, self.incarnation);
     }
 }
 
@@ -247,6 +257,9 @@ impl AgentLink for AgentPorts {
     }
     fn snapshot_header(&mut self) -> Result<Option<SnapshotHeader>, BusError> {
         crate::transport::snapshot_header(&mut self.snapshot)
+    }
+    fn hello_acknowledged(&mut self) -> bool {
+        self.mailboxes.hello_acknowledged(self.slot as usize)
     }
 }
 

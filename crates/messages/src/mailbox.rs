@@ -19,6 +19,10 @@ pub const LINE_BYTES: usize = 64;
 const WORDS: usize = std::mem::size_of::<Activation>() / 8;
 const _: () = assert!(std::mem::size_of::<Activation>().is_multiple_of(8));
 const _: () = assert!(8 + WORDS * 8 <= LINE_BYTES);
+/// Byte offset in a line of the hello acknowledgement: the world-server incarnation (plus one)
+/// that took in this agent's hello, written by the world-server only (0: none yet).
+pub const HELLO_ACK_OFFSET: usize = 8 + WORDS * 8;
+const _: () = assert!(HELLO_ACK_OFFSET + 4 <= LINE_BYTES);
 /// How many times a reader starts again when the writer is in the middle of a write.
 pub const READ_RETRIES: usize = 10_000;
 
@@ -191,6 +195,29 @@ impl Mailboxes {
         None
     }
 
+    fn hello_ack_word(&self, k: usize) -> Option<&AtomicU32> {
+        (k < self.count).then(|| {
+            // SAFETY: within line k + 1 of the mapping, 4-byte aligned, only accessed atomically.
+            unsafe {
+                &*(self.base.add((k + 1) * LINE_BYTES + HELLO_ACK_OFFSET) as *const AtomicU32)
+            }
+        })
+    }
+
+    /// The world-server's incarnation `world` took in agent `k`'s hello.
+    pub fn acknowledge_hello(&self, k: usize, world: u32) {
+        if let Some(w) = self.hello_ack_word(k) {
+            w.store(world.wrapping_add(1), Ordering::Release);
+        }
+    }
+
+    /// Whether the current world-server took in agent `k`'s hello (then repeating it is noise).
+    pub fn hello_acknowledged(&self, k: usize) -> bool {
+        let world = self.incarnation(Incarnation::World);
+        self.hello_ack_word(k)
+            .is_some_and(|w| w.load(Ordering::Acquire) == world.wrapping_add(1))
+    }
+
     /// Agent `k`'s sequence word now.
     pub fn sequence(&self, k: usize) -> u32 {
         self.line(k).map_or(0, |(s, _)| s.load(Ordering::Acquire))
@@ -239,6 +266,28 @@ mod tests {
             frame: 3,
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn a_hello_acknowledgement_holds_for_its_world_incarnation_only_and_survives_posts() {
+        let path = std::env::temp_dir().join(format!("mailboxes-ack-{}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let boxes = Mailboxes::create(&path, 3).unwrap();
+        assert!(!boxes.hello_acknowledged(1));
+        boxes.acknowledge_hello(1, 0);
+        assert!(boxes.hello_acknowledged(1) && !boxes.hello_acknowledged(0));
+        boxes.post(1, &activation(5));
+        assert!(
+            boxes.hello_acknowledged(1),
+            "a post leaves the acknowledgement alone"
+        );
+        assert_eq!(boxes.read(1).map(|r| r.1), Some(activation(5)));
+        // A restarted world-server has not heard anyone's hello yet.
+        boxes.set_incarnation(Incarnation::World, 1);
+        assert!(!boxes.hello_acknowledged(1));
+        boxes.acknowledge_hello(1, 1);
+        assert!(boxes.hello_acknowledged(1));
+        let _ = std::fs::remove_file(&path);
     }
 
     #[test]

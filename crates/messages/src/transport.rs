@@ -149,6 +149,10 @@ pub struct WorldPorts {
     pub notes: Publisher<Svc, WorldNote, ()>,
     pub inbox: Listener<Svc>,
     pub scheduler: Notifier<Svc>,
+    /// Where the world acknowledges each agent's hello (`Mailboxes::acknowledge_hello`).
+    pub mailboxes: crate::mailbox::Mailboxes,
+    /// This world-server's incarnation (0 for the first).
+    pub incarnation: u32,
 }
 
 pub struct SchedulerPorts {
@@ -476,6 +480,8 @@ impl Bus {
                 .notifier_builder()
                 .create()
                 .map_err(err("scheduler notifier"))?,
+            mailboxes: self.open_mailboxes()?,
+            incarnation,
         };
         ports
             .notes
