@@ -6,6 +6,7 @@ it decides nothing."""
 import ctypes
 import mmap
 import os
+import platform
 import struct
 
 import iceoryx2 as iox2
@@ -14,7 +15,9 @@ from . import abi
 
 _libc = ctypes.CDLL(None, use_errno=True)
 _libc.syscall.restype = ctypes.c_long
-_SYS_FUTEX = 202  # x86_64 and the generic table agree on no other number: Linux x86_64 only
+#: futex's syscall number on the machines Linux numbers differently (x86_64; the generic table,
+#: which aarch64 and riscv64 use).
+_SYS_FUTEX = {"x86_64": 202, "aarch64": 98, "riscv64": 98}.get(platform.machine())
 _FUTEX_WAIT = 0
 
 
@@ -82,6 +85,8 @@ class Mailboxes:
     def wait(self, k: int, seen: int, timeout_s: float) -> int:
         """Sleeps until agent k's sequence differs from `seen`, a nudge, or the timeout."""
         at = self._line(k)
+        if _SYS_FUTEX is None:
+            raise RuntimeError(f"no futex syscall number known for {platform.machine()}")
         if self.sequence(k) == seen:
             ts = _Timespec(int(timeout_s), int((timeout_s % 1) * 1e9))
             _libc.syscall(
