@@ -113,6 +113,20 @@ impl Agent {
         Ok(())
     }
 
+    /// How long the next wait may last: `longest`, or less while a hello is due (a hello lost
+    /// before the world-server subscribed is repeated on time, not at the next idle wake-up).
+    pub fn next_wait(
+        &self,
+        longest: std::time::Duration,
+        hello_acknowledged: bool,
+    ) -> std::time::Duration {
+        if self.activated_once || hello_acknowledged {
+            return longest;
+        }
+        let due = self.next_hello_ns.saturating_sub(monotonic_ns());
+        longest.min(std::time::Duration::from_nanos(due.max(1_000_000)))
+    }
+
     /// One wake-up: the newest snapshot and activation, and a move if activated.
     pub fn on_wake(&mut self, link: &mut dyn AgentLink) -> anyhow::Result<Wake> {
         let received_ns = monotonic_ns();

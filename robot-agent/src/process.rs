@@ -54,7 +54,8 @@ pub fn serve_with_key(
         a.set_up();
     }
     loop {
-        link.wait(WAIT)?;
+        let acknowledged = link.hello_acknowledged();
+        link.wait(agent.next_wait(WAIT, acknowledged))?;
         if let Some(a) = adoption.as_mut() {
             a.check()?;
         }
