@@ -675,14 +675,11 @@ impl AgentSampler {
         self.census.is_some()
     }
 
-    /// The smallest and the largest count of the census, (0, 0) without one.
+    /// The smallest and the largest count of the census over the agents it found alive (an
+    /// agent that had already ended has no descriptors to count), (0, 0) without one.
     pub fn census_fds_range(&self) -> (u64, u64) {
-        let Some(c) = self.census.as_ref().filter(|c| !c.is_empty()) else {
-            return (0, 0);
-        };
-        let min = c.iter().copied().min().unwrap_or(0);
-        let max = c.iter().copied().max().unwrap_or(0);
-        (min, max)
+        let alive = || self.census.iter().flatten().copied().filter(|&n| n > 0);
+        (alive().min().unwrap_or(0), alive().max().unwrap_or(0))
     }
 
     pub fn sample(&mut self, pids: &[u32], domain_bytes: u64) {
