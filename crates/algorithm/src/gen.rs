@@ -2,7 +2,7 @@
 //! start positions of the common shapes, drawn from a seeded stream. Geometry only; which starts
 //! are valid is each algorithm's own business.
 
-use crate::plugin::StartShape;
+use crate::plugin::{GenRequest, StartShape};
 use grid::Point;
 use rand::seq::SliceRandom;
 use rand::Rng;
@@ -14,6 +14,26 @@ pub const MAX_ROBOTS: usize = 1 << 20;
 /// A start box side for `robots` robots: room for each, and not so sparse that runs are long.
 pub fn default_spread(robots: usize) -> i64 {
     ((robots as f64).sqrt() * 2.0).ceil() as i64 + 2
+}
+
+/// Any `req.robots` distinct positions of the requested shape and spread, from its seed: the
+/// start of an algorithm that accepts every start (symmetric ones included).
+pub fn any_distinct_start(req: &GenRequest) -> Result<Vec<Point>, String> {
+    use rand::SeedableRng;
+    if req.robots == 0 {
+        return Err("at least one robot".into());
+    }
+    let side = if req.spread > 0 {
+        req.spread
+    } else {
+        default_spread(req.robots)
+    };
+    if let Some(why) = box_problem(req.shape, req.robots, side) {
+        return Err(why);
+    }
+    let (w, h) = shape_box(req.shape, req.robots, side);
+    let mut rng = ChaCha8Rng::seed_from_u64(req.seed);
+    Ok(start_positions(&mut rng, req.shape, req.robots, w, h))
 }
 
 /// The box (width, height) a shape draws `robots` robots in, for a given side.

@@ -35,6 +35,19 @@ pub enum Goal {
     NotYet { reason: String },
 }
 
+impl Goal {
+    /// The gathering goal: every robot on one vertex.
+    pub fn all_on_one_vertex(positions: &[Point]) -> Goal {
+        if positions.windows(2).all(|w| w[0] == w[1]) {
+            Goal::Reached
+        } else {
+            Goal::NotYet {
+                reason: "the robots are not on one vertex".into(),
+            }
+        }
+    }
+}
+
 /// A robot that changed vertex in one applied batch (or a transient fault).
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub struct Moved {

@@ -15,7 +15,7 @@
 //! the leg it is on (1 vertical, 2 horizontal, 3 arrived): the walk ignores the lights, which
 //! only show the luminous model at work in pictures, journals and replays.
 
-use algorithm::gen::{box_problem, default_spread, shape_box, start_positions};
+use algorithm::gen::any_distinct_start;
 use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
@@ -23,8 +23,6 @@ use algorithm::{
     Start,
 };
 use grid::{Move, Point};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
 pub struct CompassGathering;
@@ -109,13 +107,7 @@ impl Referee for Meetings {
     }
 
     fn goal(&self, positions: &[Point]) -> Goal {
-        if positions.windows(2).all(|w| w[0] == w[1]) {
-            Goal::Reached
-        } else {
-            Goal::NotYet {
-                reason: "the robots are not on one vertex".into(),
-            }
-        }
+        Goal::all_on_one_vertex(positions)
     }
 
     fn box_clone(&self) -> Box<dyn Referee> {
@@ -180,20 +172,7 @@ impl Plugin for CompassGathering {
 
     /// Any distinct start will do (symmetric ones too: the compass breaks every symmetry).
     fn generate(&self, req: &GenRequest) -> Result<Generated, String> {
-        if req.robots == 0 {
-            return Err("at least one robot".into());
-        }
-        let side = if req.spread > 0 {
-            req.spread
-        } else {
-            default_spread(req.robots)
-        };
-        if let Some(why) = box_problem(req.shape, req.robots, side) {
-            return Err(why);
-        }
-        let (w, h) = shape_box(req.shape, req.robots, side);
-        let mut rng = ChaCha8Rng::seed_from_u64(req.seed);
-        let positions = start_positions(&mut rng, req.shape, req.robots, w, h);
+        let positions = any_distinct_start(req)?;
         Ok(Generated {
             inputs: vec![Input(0); positions.len()],
             positions,

@@ -4,15 +4,13 @@
 //! generic labels; it has no robogram, so only `launch run` with an agent command per robot runs
 //! it, and replay checks its runs without re-deciding (the recorded moves are the decisions).
 
-use algorithm::gen::{box_problem, default_spread, shape_box, start_positions};
+use algorithm::gen::any_distinct_start;
 use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
     Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look, ModelOptions,
     Moved, Plugin, Problem, Referee, Refusal, Requirements, Robogram, Start,
 };
 use grid::Point;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
 pub struct External;
@@ -96,12 +94,9 @@ impl Referee for Judge {
     }
 
     fn goal(&self, positions: &[Point]) -> Goal {
-        if !self.gathering || positions.windows(2).all(|w| w[0] == w[1]) {
-            Goal::Reached
-        } else {
-            Goal::NotYet {
-                reason: "the robots are not on one vertex".into(),
-            }
+        match self.gathering {
+            true => Goal::all_on_one_vertex(positions),
+            false => Goal::Reached,
         }
     }
 
@@ -172,20 +167,7 @@ impl Plugin for External {
     }
 
     fn generate(&self, req: &GenRequest) -> Result<Generated, String> {
-        if req.robots == 0 {
-            return Err("at least one robot".into());
-        }
-        let side = if req.spread > 0 {
-            req.spread
-        } else {
-            default_spread(req.robots)
-        };
-        if let Some(why) = box_problem(req.shape, req.robots, side) {
-            return Err(why);
-        }
-        let (w, h) = shape_box(req.shape, req.robots, side);
-        let mut rng = ChaCha8Rng::seed_from_u64(req.seed);
-        let positions = start_positions(&mut rng, req.shape, req.robots, w, h);
+        let positions = any_distinct_start(req)?;
         Ok(Generated {
             inputs: vec![Input(0); positions.len()],
             positions,

@@ -119,6 +119,14 @@ pub trait InjectorLink {
         &mut self,
         cells: &mut Vec<Cell>,
     ) -> Result<Option<SnapshotHeader>, BusError>;
+    /// The newest snapshot's header, without its cells where the link can (the launcher reads
+    /// it at every tick for `finished` and `connected`); `scratch` holds the cells elsewhere.
+    fn snapshot_header(
+        &mut self,
+        scratch: &mut Vec<Cell>,
+    ) -> Result<Option<SnapshotHeader>, BusError> {
+        self.latest_snapshot(scratch)
+    }
     /// Removes what crashed processes left behind in the run's domain; how many were removed.
     fn remove_dead(&mut self) -> Result<usize, BusError>;
     /// Tells the readers of the snapshot that the world-server's incarnation `k` comes next.
@@ -289,6 +297,9 @@ impl InjectorLink for IceoryxInjector<'_> {
         cells: &mut Vec<Cell>,
     ) -> Result<Option<SnapshotHeader>, BusError> {
         latest_snapshot(&mut self.ports.snapshot, cells)
+    }
+    fn snapshot_header(&mut self, _: &mut Vec<Cell>) -> Result<Option<SnapshotHeader>, BusError> {
+        crate::transport::snapshot_header(&mut self.ports.snapshot)
     }
     fn remove_dead(&mut self) -> Result<usize, BusError> {
         self.bus.remove_dead_nodes()

@@ -211,7 +211,7 @@ impl Injector {
         link: &mut dyn InjectorLink,
         procs: &mut dyn Processes,
     ) -> anyhow::Result<()> {
-        if let Some(h) = link.latest_snapshot(&mut self.scratch)? {
+        if let Some(h) = link.snapshot_header(&mut self.scratch)? {
             if h.finished == 1 {
                 self.finished = true;
             }
