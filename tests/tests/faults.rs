@@ -41,6 +41,9 @@ fn scenario_with(
     )
 }
 
+/// The transports that re-admit restarted processes: every restart test runs over each.
+const FAULT_TRANSPORTS: [&str; 2] = ["iceoryx2", "zenoh"];
+
 fn uniform(min_us: u64, max_us: u64) -> Option<Delay> {
     Some(Delay::Uniform { min_us, max_us })
 }
@@ -81,53 +84,60 @@ fn replay_agrees(log: &Path) {
 
 #[test]
 fn crash_restart_of_random_agents_several_times_still_succeeds() {
-    let faults = r#"
-[[faults]]
-kind = "crash-restart"
-target = "random"
-at_ms = 20
-delay_ms = 100
-[[faults]]
-kind = "crash-restart"
-target = "random"
-at_ms = 150
-delay_ms = 50
-[[faults]]
-kind = "crash-restart"
-target = "random"
-after_moves = 60
-delay_ms = 80
-"#;
-    let scn = scenario_with(12, 4, 8, uniform(0, 2000), faults);
-    let log = TempFile::empty("restart.log");
-    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
-    assert_eq!(code, 0, "{v}");
-    check_run(&v, 12);
-    let fired = v["faults"].as_array().unwrap();
-    assert_eq!(fired.len(), 3, "{v}");
-    assert!(
-        fired
-            .iter()
-            .all(|f| f["effect"].as_str().unwrap().contains("restarted as pid")),
-        "{v}"
-    );
-    replay_agrees(&log.0);
+    for transport in FAULT_TRANSPORTS {
+        let faults = r#"
+    [[faults]]
+    kind = "crash-restart"
+    target = "random"
+    at_ms = 20
+    delay_ms = 100
+    [[faults]]
+    kind = "crash-restart"
+    target = "random"
+    at_ms = 150
+    delay_ms = 50
+    [[faults]]
+    kind = "crash-restart"
+    target = "random"
+    after_moves = 60
+    delay_ms = 80
+    "#;
+        let scn = scenario_with(12, 4, 8, uniform(0, 2000), faults);
+        let log = TempFile::empty("restart.log");
+        let (v, code) = run_json(
+            &scn.0,
+            &["--log", log.0.to_str().unwrap(), "--transport", transport],
+        );
+        assert_eq!(code, 0, "{v}");
+        check_run(&v, 12);
+        let fired = v["faults"].as_array().unwrap();
+        assert_eq!(fired.len(), 3, "{v}");
+        assert!(
+            fired
+                .iter()
+                .all(|f| f["effect"].as_str().unwrap().contains("restarted as pid")),
+            "{v}"
+        );
+        replay_agrees(&log.0);
+    }
 }
 
 #[test]
 fn a_pause_longer_than_the_rest_needs_is_just_a_long_delay() {
-    let faults = "[[faults]]\nkind = \"pause\"\ntarget = 2\nat_ms = 5\ndelay_ms = 1500\n";
-    let scn = scenario_with(10, 3, 4, None, faults);
-    let (v, code) = run_json(&scn.0, &[]);
-    assert_eq!(code, 0, "{v}");
-    check_run(&v, 10);
-    assert!(
-        v["faults"][0]["effect"]
-            .as_str()
-            .unwrap()
-            .contains("resumed"),
-        "{v}"
-    );
+    for transport in FAULT_TRANSPORTS {
+        let faults = "[[faults]]\nkind = \"pause\"\ntarget = 2\nat_ms = 5\ndelay_ms = 1500\n";
+        let scn = scenario_with(10, 3, 4, None, faults);
+        let (v, code) = run_json(&scn.0, &["--transport", transport]);
+        assert_eq!(code, 0, "{v}");
+        check_run(&v, 10);
+        assert!(
+            v["faults"][0]["effect"]
+                .as_str()
+                .unwrap()
+                .contains("resumed"),
+            "{v}"
+        );
+    }
 }
 
 #[test]
@@ -397,6 +407,35 @@ fn a_hijack_attempt_over_unix_sockets_is_refused_and_the_run_succeeds() {
 }
 
 #[test]
+fn a_hijack_attempt_over_zenoh_is_refused_and_reported_and_the_run_succeeds() {
+    let (child, id) = start_slow_run("zenoh");
+    let domain = messages::Domain::for_run(&id);
+    // An intruder joins the run's router as a second "agent" of slot 3 (a zenoh sample names
+    // no sender, so only the slot's proof can tell it apart) and sends control and moves.
+    let mut intruder = messages::zenoh_bus::ZenohAgent::open(&domain, 3).unwrap();
+    let mut injector = messages::zenoh_bus::ZenohInjector::open(&domain, false).unwrap();
+    use messages::{AgentLink, InjectorLink};
+    for seq in 0..20u64 {
+        injector.control(forged_restart()).unwrap();
+        let forged = messages::MoveMsg {
+            slot: 3,
+            kind: messages::MOVE_KIND_MOVE,
+            dir: 1,
+            seq: 1_000_000 + seq,
+            ..Default::default()
+        };
+        intruder.send_move(forged).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let v = finished_report(child);
+    drop((intruder, injector));
+    assert_eq!(v["outcome"], "success", "{v}");
+    let i = &v["integrity"];
+    assert!(i["forged_moves"].as_u64().unwrap() >= 20, "{v}");
+    assert!(i["forged_control"].as_u64().unwrap() >= 1, "{v}");
+}
+
+#[test]
 fn bad_fault_descriptions_are_refused_with_the_field() {
     let scn = scenario_with(
         8,
@@ -426,56 +465,67 @@ fn bad_fault_descriptions_are_refused_with_the_field() {
 
 #[test]
 fn the_scheduler_killed_mid_run_and_restarted_carries_on() {
-    let faults = "[[faults]]\nkind = \"crash-scheduler\"\nafter_moves = 40\ndelay_ms = 150\n";
-    let scn = scenario_with(12, 4, 3, uniform(0, 1000), faults);
-    let log = TempFile::empty("sched.log");
-    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
-    assert_eq!(code, 0, "{v}");
-    check_run(&v, 12);
-    let effect = v["faults"][0]["effect"].as_str().unwrap();
-    assert!(
-        effect.contains("SIGKILL to the scheduler") && effect.contains("restarted as pid"),
-        "{v}"
-    );
-    // The journal is written by the world-server, so the crash lost nothing of the run log.
-    replay_agrees(&log.0);
+    for transport in FAULT_TRANSPORTS {
+        let faults = "[[faults]]\nkind = \"crash-scheduler\"\nafter_moves = 40\ndelay_ms = 150\n";
+        let scn = scenario_with(12, 4, 3, uniform(0, 1000), faults);
+        let log = TempFile::empty("sched.log");
+        let (v, code) = run_json(
+            &scn.0,
+            &["--log", log.0.to_str().unwrap(), "--transport", transport],
+        );
+        assert_eq!(code, 0, "{v}");
+        check_run(&v, 12);
+        let effect = v["faults"][0]["effect"].as_str().unwrap();
+        assert!(
+            effect.contains("SIGKILL to the scheduler") && effect.contains("restarted as pid"),
+            "{v}"
+        );
+        // The journal is written by the world-server, so the crash lost nothing of the run log.
+        replay_agrees(&log.0);
+    }
 }
 
 #[test]
 fn the_world_server_killed_mid_run_recovers_from_its_journal() {
-    let faults = "[[faults]]\nkind = \"crash-world-server\"\nafter_moves = 40\ndelay_ms = 200\n";
-    let scn = scenario_with(12, 4, 3, uniform(0, 1000), faults);
-    let log = TempFile::empty("world.log");
-    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
-    assert_eq!(code, 0, "{v}");
-    check_run(&v, 12);
-    let effect = v["faults"][0]["effect"].as_str().unwrap();
-    assert!(
-        effect.contains("SIGKILL to the world-server") && effect.contains("restarted as pid"),
-        "{v}"
-    );
-    // The journal shows every applied move exactly once: no cycle lands twice, and the steps it
-    // records are exactly the moves the run made.
-    let run_log = model::runlog::read_run_log(&log.0).unwrap();
-    let mut looks = HashMap::new();
-    let mut landed = std::collections::HashSet::new();
-    let mut steps = 0u64;
-    for e in &run_log.events {
-        match e {
-            ScheduleEvent::Look {
-                cycle, world_move, ..
-            } => {
-                looks.insert((cycle.robot, cycle.seq), *world_move);
-            }
-            ScheduleEvent::Land { cycles, .. } => {
-                for c in cycles {
-                    assert!(landed.insert((c.robot, c.seq)), "cycle {c:?} landed twice");
-                    steps += u64::from(!looks[&(c.robot, c.seq)].is_stay());
+    for transport in FAULT_TRANSPORTS {
+        let faults =
+            "[[faults]]\nkind = \"crash-world-server\"\nafter_moves = 40\ndelay_ms = 200\n";
+        let scn = scenario_with(12, 4, 3, uniform(0, 1000), faults);
+        let log = TempFile::empty("world.log");
+        let (v, code) = run_json(
+            &scn.0,
+            &["--log", log.0.to_str().unwrap(), "--transport", transport],
+        );
+        assert_eq!(code, 0, "{v}");
+        check_run(&v, 12);
+        let effect = v["faults"][0]["effect"].as_str().unwrap();
+        assert!(
+            effect.contains("SIGKILL to the world-server") && effect.contains("restarted as pid"),
+            "{v}"
+        );
+        // The journal shows every applied move exactly once: no cycle lands twice, and the steps it
+        // records are exactly the moves the run made.
+        let run_log = model::runlog::read_run_log(&log.0).unwrap();
+        let mut looks = HashMap::new();
+        let mut landed = std::collections::HashSet::new();
+        let mut steps = 0u64;
+        for e in &run_log.events {
+            match e {
+                ScheduleEvent::Look {
+                    cycle, world_move, ..
+                } => {
+                    looks.insert((cycle.robot, cycle.seq), *world_move);
                 }
+                ScheduleEvent::Land { cycles, .. } => {
+                    for c in cycles {
+                        assert!(landed.insert((c.robot, c.seq)), "cycle {c:?} landed twice");
+                        steps += u64::from(!looks[&(c.robot, c.seq)].is_stay());
+                    }
+                }
+                _ => {}
             }
-            _ => {}
         }
+        assert_eq!(steps, v["moves"].as_u64().unwrap(), "{v}");
+        replay_agrees(&log.0);
     }
-    assert_eq!(steps, v["moves"].as_u64().unwrap(), "{v}");
-    replay_agrees(&log.0);
 }

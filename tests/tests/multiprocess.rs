@@ -76,16 +76,16 @@ fn a_zenoh_run_leaves_nothing_behind() {
     assert!(run_processes_of(launcher).is_empty());
 }
 
-/// Faults need processes that the transport re-admits after a restart: refused over zenoh
-/// for now, with the reason, before anything starts.
+/// Faults need processes that the transport re-admits after a restart: refused over the
+/// Unix-socket peer, with the reason, before anything starts.
 #[test]
-fn faults_over_zenoh_are_refused_before_the_run() {
+fn faults_over_unix_sockets_are_refused_before_the_run() {
     let scn = scenario(8, 3, 5);
     let out = launch([
         std::ffi::OsString::from("run"),
         scn.0.clone().into(),
         "--transport".into(),
-        "zenoh".into(),
+        "uds".into(),
         "--fault".into(),
         "crash-restart:target=random:after_moves=3:delay_ms=100".into(),
     ]);
@@ -95,7 +95,7 @@ fn faults_over_zenoh_are_refused_before_the_run() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(String::from_utf8_lossy(&out.stderr).contains("zenoh"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--transport uds"));
 }
 
 #[test]

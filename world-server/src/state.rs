@@ -356,7 +356,8 @@ impl WorldServer {
         {
             self.owner[slot] = Some(publisher);
         }
-        if self.owner[slot] != Some(publisher) {
+        let unproven = !link.identifies_senders() && !self.proves_slot(link, &m, publisher);
+        if self.owner[slot] != Some(publisher) || unproven {
             self.forged += 1;
             self.refused += 1;
             warn!(

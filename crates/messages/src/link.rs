@@ -56,6 +56,12 @@ pub trait WorldLink {
     fn next_move(&mut self) -> Result<Option<(MoveMsg, u128)>, BusError>;
     /// What an agent's binding proof names for this sender: the port's identity where every
     /// subscriber sees the same one (shared memory), 0 where the connection itself is private.
+    /// Whether the sender identity `next_move` gives names one port (iceoryx2's publisher
+    /// ids, a socket's connection). Where it does not (zenoh: every sample is from "someone"),
+    /// the world-server checks the slot's proof on every message, not only on the hello.
+    fn identifies_senders(&self) -> bool {
+        true
+    }
     fn binding_of(&self, sender: u128) -> u128 {
         sender
     }

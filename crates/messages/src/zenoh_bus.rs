@@ -306,6 +306,10 @@ impl WorldLink for ZenohWorld {
     fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError> {
         Ok(self.controls.pop_front())
     }
+    /// A zenoh sample does not say which session sent it: each message's proof is checked.
+    fn identifies_senders(&self) -> bool {
+        false
+    }
     /// A zenoh sample does not say which port sent it: the proof names no port.
     fn binding_of(&self, _sender: u128) -> u128 {
         0

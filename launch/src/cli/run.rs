@@ -28,7 +28,8 @@ pub struct Args {
     /// keys as in a scenario's [[faults]] table.
     #[arg(long = "fault")]
     faults: Vec<String>,
-    /// `iceoryx2` (shared memory, the design) or `uds` (Unix domain sockets, the peer).
+    /// `iceoryx2` (shared memory, the design), `uds` (Unix domain sockets, the peer) or
+    /// `zenoh` (through a zenoh router the run holds; the transport of `--hosts`).
     #[arg(long, default_value = "iceoryx2")]
     transport: messages::Transport,
     /// Write a Chrome trace event file (Perfetto, chrome://tracing) of every cycle.

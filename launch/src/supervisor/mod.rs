@@ -151,8 +151,8 @@ fn domain_bytes(domain: &Domain) -> u64 {
         .sum()
 }
 
-/// Why `transport` cannot run these faults, if it cannot: only iceoryx2 re-admits restarted
-/// processes (the Unix-socket peer exists for comparison; zenoh's restarts are not built yet).
+/// Why `transport` cannot run these faults, if it cannot: iceoryx2 and zenoh re-admit restarted
+/// processes; the Unix-socket peer exists for comparison and does not.
 pub fn faults_refused_by(
     transport: Transport,
     faults: &[scenario::faults::FaultSpec],
@@ -161,15 +161,11 @@ pub fn faults_refused_by(
         return None;
     }
     match transport {
-        Transport::Iceoryx2 => None,
+        Transport::Iceoryx2 | Transport::Zenoh => None,
         Transport::Uds => Some(
             "fault injection needs the iceoryx2 transport: the Unix-socket peer exists for \
              comparison and does not reconnect restarted processes (drop --transport uds or \
              the faults)",
-        ),
-        Transport::Zenoh => Some(
-            "fault injection over zenoh is not built yet: restarted processes are not \
-             re-admitted by it (drop --transport zenoh or the faults)",
         ),
     }
 }
