@@ -5,6 +5,7 @@
 pub mod batch;
 pub mod bench;
 pub mod explore;
+pub mod hosts;
 pub mod output;
 pub mod resumable;
 pub mod signals;

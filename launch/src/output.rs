@@ -21,6 +21,9 @@ pub struct RunOutput<'a> {
     pub transport: &'static str,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub latency: Option<LatencyReport>,
+    /// Each worker host's share and figures, for runs across hosts.
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    pub hosts: &'a [crate::hosts::remote::HostReport],
 }
 
 impl<'a> RunOutput<'a> {
@@ -32,6 +35,7 @@ impl<'a> RunOutput<'a> {
             faults: &r.faults,
             transport: transport.name(),
             latency: with_latency.then(|| viz::latency::latency_report(&r.cycles)),
+            hosts: &r.hosts,
         }
     }
 
@@ -67,6 +71,24 @@ impl<'a> RunOutput<'a> {
             p.all_connected_ms, p.agent_rss_kib_median, p.agent_pss_kib_median, p.agent_fds_median,
             p.shared_memory_kib
         );
+        for h in self.hosts {
+            let _ = writeln!(
+                s,
+                "host {} (worker {}): {} robots, {} agent processes, {:.0} ms CPU, RSS {} KiB (median){}{}",
+                h.endpoint,
+                h.worker,
+                h.robots,
+                h.figures.agent_pids.len(),
+                h.figures.cpu_ms_agents,
+                h.figures.agent_rss_kib_median,
+                if h.figures.network.is_empty() {
+                    String::new()
+                } else {
+                    format!("; network: {}", h.figures.network.join("; "))
+                },
+                h.lost.as_deref().map(|l| format!("; LOST: {l}")).unwrap_or_default()
+            );
+        }
         if let (true, Some(l)) = (latency_table, &self.latency) {
             s.push_str(&viz::latency::latency_table(l));
         }

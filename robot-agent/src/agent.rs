@@ -19,6 +19,10 @@ pub struct AgentSetup {
     pub algorithm: Selection,
     #[serde(default)]
     pub transport: Transport,
+    /// zenoh: the router to connect to, when not the one in the run's folder (agents on a
+    /// worker host connect to their worker's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zenoh_router: Option<String>,
 }
 
 /// The first repeat of a hello (one sent before the world-server subscribed is lost) ...
@@ -254,6 +258,7 @@ mod tests {
             robots: 2,
             algorithm: Selection::new("two-teams", &params, ModelOptions::default()),
             transport: Transport::Iceoryx2,
+            zenoh_router: None,
         }
     }
 

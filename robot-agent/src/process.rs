@@ -32,7 +32,8 @@ pub fn serve_with_key(
     key: Key,
     mut adoption: Option<PendingAdoption>,
 ) -> anyhow::Result<()> {
-    let domain = Domain::for_run(&setup.run_id);
+    let mut domain = Domain::for_run(&setup.run_id);
+    domain.router = setup.zenoh_router.clone();
     let mut endpoint =
         messages::endpoint::open_agent(setup.transport, &domain, setup.robots, slot, &key)?;
     let link = endpoint.link();

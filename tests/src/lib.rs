@@ -57,6 +57,8 @@ pub fn scenario(robots: usize, apf: usize, seed: u64) -> TempFile {
 }
 
 /// A file in the temp folder, removed on drop.
+pub mod netns;
+
 pub mod tempfile_path {
     use std::path::PathBuf;
     use std::sync::atomic::{AtomicU64, Ordering};

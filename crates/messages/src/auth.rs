@@ -136,6 +136,25 @@ pub fn verify_binding(agent_key: &Key, slot: u32, binding: u128, tag: &[u8; 16])
     same(&binding_tag(agent_key, slot, binding), tag)
 }
 
+/// The key a worker host and its launchers share, from the secret they were both given (any
+/// length; a file's contents or an environment variable's value).
+pub fn host_key(secret: &[u8]) -> Key {
+    use sha2::Digest;
+    let mut h = Sha256::new();
+    h.update(b"robots host secret");
+    h.update(secret);
+    Key(h.finalize().into())
+}
+
+/// The tag of an order to a worker host (its bytes, which name the run and a counter).
+pub fn order_tag(host_key: &Key, body: &[u8]) -> [u8; 16] {
+    tag16(mac(host_key, &[b"robots host order", body]))
+}
+
+pub fn verify_order(host_key: &Key, body: &[u8], tag: &[u8; 16]) -> bool {
+    same(&order_tag(host_key, body), tag)
+}
+
 /// The tag of a control message (its bytes with the tag zeroed).
 pub fn control_tag(control_key: &Key, c: &ControlMsg) -> [u8; 16] {
     let mut c = *c;

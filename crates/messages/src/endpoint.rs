@@ -113,14 +113,16 @@ pub enum LauncherNode {
     Uds,
 }
 
+/// `peers`: the zenoh routers of the run's worker hosts (zenoh only; empty on one host).
 pub fn open_launcher(
     transport: Transport,
     domain: &Domain,
     robots: usize,
+    peers: &[String],
 ) -> Result<LauncherNode, BusError> {
     Ok(match transport {
         Transport::Iceoryx2 => LauncherNode::Iceoryx2(Bus::new(domain, Role::Launcher, robots)?),
-        Transport::Zenoh => LauncherNode::Zenoh(ZenohRouter::open(domain)?),
+        Transport::Zenoh => LauncherNode::Zenoh(ZenohRouter::open(domain, peers)?),
         Transport::Uds => LauncherNode::Uds,
     })
 }

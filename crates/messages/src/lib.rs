@@ -15,6 +15,7 @@ pub mod types;
 pub mod uds;
 pub mod wire;
 pub mod zenoh_bus;
+pub mod zenoh_hosts;
 
 pub use clock::{cpu_ms_self, monotonic_ns};
 pub use link::{AgentLink, InjectorLink, SchedulerLink, Transport, WorldLink};

@@ -41,6 +41,9 @@ fn err<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> BusErro
 pub struct Domain {
     pub prefix: String,
     pub root: PathBuf,
+    /// Where a zenoh client of the run connects, when not to the router in the run's folder:
+    /// the agents on a worker host connect to their worker's router.
+    pub router: Option<String>,
 }
 
 impl Domain {
@@ -50,6 +53,7 @@ impl Domain {
         Domain {
             prefix: format!("r{id}_"),
             root: PathBuf::from(format!("/dev/shm/robots-run-{id}/")),
+            router: None,
         }
     }
 

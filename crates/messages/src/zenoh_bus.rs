@@ -55,7 +55,7 @@ impl Keys {
     }
 }
 
-fn err<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> BusError + '_ {
+pub(crate) fn err<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> BusError + '_ {
     move |e| BusError {
         what: what.to_string(),
         detail: e.to_string(),
@@ -64,7 +64,7 @@ fn err<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> BusError + '_ {
 
 /// Runs a blocking zenoh call. zenoh's `wait` refuses to run inside a current-thread tokio
 /// runtime (the launcher's supervisor is one), so there it runs on a scoped thread of its own.
-fn blocking<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+pub(crate) fn blocking<T: Send>(f: impl FnOnce() -> T + Send) -> T {
     if tokio::runtime::Handle::try_current().is_err() {
         return f();
     }
@@ -84,7 +84,11 @@ fn socket_path(domain: &Domain) -> PathBuf {
 }
 
 /// A session configuration: no scouting of any kind; `mode` with these endpoints only.
-fn config(mode: &str, listen: &[String], connect: &[String]) -> Result<zenoh::Config, BusError> {
+pub(crate) fn config(
+    mode: &str,
+    listen: &[String],
+    connect: &[String],
+) -> Result<zenoh::Config, BusError> {
     let mut c = zenoh::Config::default();
     let list = |v: &[String]| {
         format!(
@@ -117,9 +121,9 @@ pub struct ZenohRouter {
 
 impl ZenohRouter {
     /// Listens on the run's endpoint (`router_endpoint`), a socket the run creates in its own
-    /// folder.
-    pub fn open(domain: &Domain) -> Result<ZenohRouter, BusError> {
-        let cfg = config("router", &[router_endpoint(domain)], &[])?;
+    /// folder, and connects to `peers` (the routers of the run's worker hosts).
+    pub fn open(domain: &Domain, peers: &[String]) -> Result<ZenohRouter, BusError> {
+        let cfg = config("router", &[router_endpoint(domain)], peers)?;
         let session = blocking(|| zenoh::open(cfg).wait()).map_err(err("zenoh router"))?;
         Ok(ZenohRouter {
             session: Some(session),
@@ -155,7 +159,11 @@ struct Client {
 
 impl Client {
     fn open(domain: &Domain) -> Result<Client, BusError> {
-        let cfg = config("client", &[], &[router_endpoint(domain)])?;
+        let router = domain
+            .router
+            .clone()
+            .unwrap_or_else(|| router_endpoint(domain));
+        let cfg = config("client", &[], &[router])?;
         let session = blocking(|| zenoh::open(cfg).wait()).map_err(err("zenoh session"))?;
         let (tx, rx) = channel();
         Ok(Client {

@@ -38,6 +38,19 @@ pub struct FaultEntry {
     /// How many times a probability trigger may fire (default 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub count: Option<u32>,
+    /// Network faults (`--hosts` runs): the worker host hit, by its place in the hosts file
+    /// (0 first; default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<u32>,
+    /// net-delay: the latency added each way; partition: how long the host is cut off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ms: Option<u64>,
+    /// net-delay: up to this much more, drawn per chunk of traffic (order kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jitter_ms: Option<u64>,
+    /// net-loss: the percentage of packets dropped each way.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub percent: Option<u32>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -60,6 +73,12 @@ pub enum FaultKind {
     CrashScheduler,
     /// SIGKILL the world-server, then start a new one that recovers from the journal.
     CrashWorldServer,
+    /// Added latency (with jitter) on one worker host's traffic.
+    NetDelay,
+    /// A percentage of one worker host's packets dropped.
+    NetLoss,
+    /// One worker host cut off from the others for a time, then healed.
+    Partition,
 }
 
 impl FaultKind {
@@ -74,10 +93,30 @@ impl FaultKind {
             FaultKind::DuplicateMove => "duplicate-move",
             FaultKind::CrashScheduler => "crash-scheduler",
             FaultKind::CrashWorldServer => "crash-world-server",
+            FaultKind::NetDelay => "net-delay",
+            FaultKind::NetLoss => "net-loss",
+            FaultKind::Partition => "partition",
         }
     }
 
-    const ALL: [FaultKind; 9] = [
+    /// A fault of the network between hosts (it needs `--hosts`).
+    pub fn is_network(self) -> bool {
+        matches!(
+            self,
+            FaultKind::NetDelay | FaultKind::NetLoss | FaultKind::Partition
+        )
+    }
+
+    /// A fault that hits no robot.
+    fn has_no_robot(self) -> bool {
+        self.is_network()
+            || matches!(
+                self,
+                FaultKind::CrashScheduler | FaultKind::CrashWorldServer
+            )
+    }
+
+    const ALL: [FaultKind; 12] = [
         FaultKind::CrashStop,
         FaultKind::CrashRestart,
         FaultKind::Pause,
@@ -87,6 +126,9 @@ impl FaultKind {
         FaultKind::DuplicateMove,
         FaultKind::CrashScheduler,
         FaultKind::CrashWorldServer,
+        FaultKind::NetDelay,
+        FaultKind::NetLoss,
+        FaultKind::Partition,
     ];
 }
 
@@ -103,16 +145,31 @@ pub enum Target {
     Random,
 }
 
+/// What a network fault does to its host's traffic.
+#[derive(Copy, Clone, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum NetFault {
+    Delay { ms: u64, jitter_ms: u64 },
+    Loss { percent: u32 },
+    Partition,
+}
+
 /// A validated fault.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct FaultSpec {
     pub kind: FaultKind,
     pub target: Target,
     pub trigger: Trigger,
+    /// How long the fault lasts (restarts, pauses, network faults; 0 for a network fault: the
+    /// rest of the run).
     pub delay_ms: u64,
     pub to: Option<Point>,
     pub with: Option<u32>,
     pub count: u32,
+    /// Network faults: the worker host, and what is done to its traffic.
+    #[serde(default)]
+    pub host: u32,
+    #[serde(default)]
+    pub net: Option<NetFault>,
 }
 
 impl FaultSpec {
@@ -125,7 +182,8 @@ impl FaultSpec {
         };
         FaultEntry {
             kind: self.kind.name().to_string(),
-            target: Some(match self.target {
+            // A network fault hits a host, and says which with `host`.
+            target: (!self.kind.is_network()).then(|| match self.target {
                 Target::Slot(s) => TargetEntry::Slot(s),
                 Target::Random => TargetEntry::Name("random".into()),
             }),
@@ -136,6 +194,20 @@ impl FaultSpec {
             to: self.to.map(|p| [p.x, p.y]),
             with: self.with,
             count: Some(self.count),
+            host: self.net.map(|_| self.host),
+            ms: match self.net {
+                Some(NetFault::Delay { ms, .. }) => Some(ms),
+                Some(NetFault::Partition) => Some(self.delay_ms),
+                _ => None,
+            },
+            jitter_ms: match self.net {
+                Some(NetFault::Delay { jitter_ms, .. }) => Some(jitter_ms),
+                _ => None,
+            },
+            percent: match self.net {
+                Some(NetFault::Loss { percent }) => Some(percent),
+                _ => None,
+            },
         }
     }
 }
@@ -156,12 +228,12 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
     };
     let target = match &entry.target {
         // A role fault has no robot target.
-        None if matches!(
-            kind,
-            FaultKind::CrashScheduler | FaultKind::CrashWorldServer
-        ) =>
-        {
-            Target::Slot(0)
+        None if kind.has_no_robot() => Target::Slot(0),
+        Some(_) if kind.is_network() => {
+            return bad(
+                "target",
+                "a network fault hits a host (`host = 0`), not a robot".into(),
+            )
         }
         None => return bad("target", "missing: a robot slot or \"random\"".into()),
         Some(TargetEntry::Slot(s)) if (*s as usize) < robots => Target::Slot(*s),
@@ -233,6 +305,10 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
     if count == 0 {
         return bad("count", "must be at least 1".into());
     }
+    let (net, delay_ms) = match network_fault(kind, entry, delay_ms)? {
+        Some((net, lasts)) => (Some(net), lasts),
+        None => (None, delay_ms),
+    };
     Ok(FaultSpec {
         kind,
         target,
@@ -241,7 +317,69 @@ pub fn validate(entry: &FaultEntry, robots: usize) -> Result<FaultSpec, (String,
         to,
         with: entry.with,
         count,
+        host: entry.host.unwrap_or(0),
+        net,
     })
+}
+
+/// The longest added latency and the longest partition accepted (a minute).
+pub const MAX_NET_FAULT_MS: u64 = 60_000;
+
+/// A network fault's effect and how long it lasts; `None` for other kinds (which must not
+/// name a host or a network field).
+fn network_fault(
+    kind: FaultKind,
+    e: &FaultEntry,
+    delay_ms: u64,
+) -> Result<Option<(NetFault, u64)>, (String, String)> {
+    let bad = |f: &str, m: String| Err((f.to_string(), m));
+    if !kind.is_network() {
+        for (field, given) in [
+            ("host", e.host.is_some()),
+            ("ms", e.ms.is_some()),
+            ("jitter_ms", e.jitter_ms.is_some()),
+            ("percent", e.percent.is_some()),
+        ] {
+            if given {
+                return bad(
+                    field,
+                    format!("only network faults take it, not {}", kind.name()),
+                );
+            }
+        }
+        return Ok(None);
+    }
+    let ms = |f: &str| match e.ms {
+        Some(ms) if ms > MAX_NET_FAULT_MS => {
+            Err((f.to_string(), format!("{ms} is above a minute")))
+        }
+        Some(ms) => Ok(ms),
+        None => Err((
+            f.to_string(),
+            format!("missing: {} needs `ms`", kind.name()),
+        )),
+    };
+    Ok(Some(match kind {
+        FaultKind::NetDelay => {
+            let jitter_ms = e.jitter_ms.unwrap_or(0);
+            if jitter_ms > MAX_NET_FAULT_MS {
+                return bad("jitter_ms", format!("{jitter_ms} is above a minute"));
+            }
+            (
+                NetFault::Delay {
+                    ms: ms("ms")?,
+                    jitter_ms,
+                },
+                delay_ms,
+            )
+        }
+        FaultKind::NetLoss => match e.percent {
+            Some(p @ 1..=100) => (NetFault::Loss { percent: p }, delay_ms),
+            Some(p) => return bad("percent", format!("{p} is not in 1..=100")),
+            None => return bad("percent", "missing: net-loss needs `percent`".into()),
+        },
+        _ => (NetFault::Partition, ms("ms")?),
+    }))
 }
 
 /// Parses `--fault kind:key=value:...`, e.g. `crash-restart:target=3:at_ms=500:delay_ms=200`.
@@ -258,6 +396,10 @@ pub fn parse_cli(s: &str) -> Result<FaultEntry, String> {
         to: None,
         with: None,
         count: None,
+        host: None,
+        ms: None,
+        jitter_ms: None,
+        percent: None,
     };
     for kv in parts {
         let (k, v) = kv
@@ -281,6 +423,10 @@ pub fn parse_cli(s: &str) -> Result<FaultEntry, String> {
             "delay_ms" => e.delay_ms = Some(num(v)?),
             "count" => e.count = Some(small(num(v)?)?),
             "with" => e.with = Some(small(num(v)?)?),
+            "host" => e.host = Some(small(num(v)?)?),
+            "ms" => e.ms = Some(num(v)?),
+            "jitter_ms" => e.jitter_ms = Some(num(v)?),
+            "percent" => e.percent = Some(small(num(v)?)?),
             "probability" => {
                 e.probability = Some(
                     v.parse()
@@ -448,6 +594,34 @@ mod tests {
         assert!(parse_cli("pause:target=1:at_ms=1:count=99999999999").is_err());
         assert!(parse_cli("pause:target").is_err());
         assert!(parse_cli("pause:bogus=1").is_err());
+    }
+
+    #[test]
+    fn every_kind_survives_its_file_form() {
+        for cli in [
+            "crash-restart:target=2:at_ms=100:delay_ms=50",
+            "crash-scheduler:after_moves=4",
+            "swap:target=1:with=3:probability=0.5:count=2",
+            "net-delay:host=1:ms=5:jitter_ms=2:at_ms=0:delay_ms=300",
+            "net-loss:percent=2:after_moves=9",
+            "partition:host=1:ms=500:at_ms=10",
+        ] {
+            let spec = validate(&entry(cli), 5).unwrap();
+            assert_eq!(validate(&spec.to_entry(), 5), Ok(spec), "{cli}");
+        }
+    }
+
+    #[test]
+    fn network_faults_name_their_missing_or_misplaced_field() {
+        for (cli, field) in [
+            ("net-delay:at_ms=0", "ms"),
+            ("net-loss:percent=0:at_ms=0", "percent"),
+            ("net-loss:target=3:percent=5:at_ms=0", "target"),
+            ("partition:ms=70000:at_ms=0", "ms"),
+            ("pause:target=1:at_ms=0:percent=5", "percent"),
+        ] {
+            assert_eq!(validate(&entry(cli), 5).unwrap_err().0, field, "{cli}");
+        }
     }
 
     #[test]

@@ -12,6 +12,7 @@ mod render;
 mod replay;
 mod run;
 mod sim;
+mod worker;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -57,6 +58,9 @@ enum Command {
     /// bound, unique movers, irregular decisions, terminal states and fair livelocks outside
     /// the goal; the counterexample as a run log. `--all-starts`: every start of a family.
     Explore(explore::Args),
+    /// Be a worker host for runs across hosts (`launch run --hosts`): listen on a zenoh
+    /// endpoint, run the agents a launcher with the host secret asks for, stop them at its end.
+    Worker(worker::Args),
 }
 
 /// An error that is the user's input, not a failed run: exit 2.
@@ -83,6 +87,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::Plot(a) => plot::run(a),
         Command::Replay(a) => replay::run(a),
         Command::Explore(a) => explore::run(a),
+        Command::Worker(a) => worker::run(a),
     }
 }
 

@@ -28,10 +28,16 @@ pub struct Args {
     /// keys as in a scenario's [[faults]] table.
     #[arg(long = "fault")]
     faults: Vec<String>,
-    /// `iceoryx2` (shared memory, the design), `uds` (Unix domain sockets, the peer) or
-    /// `zenoh` (through a zenoh router the run holds; the transport of `--hosts`).
-    #[arg(long, default_value = "iceoryx2")]
-    transport: messages::Transport,
+    /// `iceoryx2` (shared memory, the design; the default), `uds` (Unix domain sockets, the
+    /// peer) or `zenoh` (through a zenoh router the run holds; the transport of `--hosts`).
+    #[arg(long)]
+    transport: Option<messages::Transport>,
+    /// Run the agents on worker hosts (`launch worker`) named in this TOML file:
+    /// `[[workers]] endpoint = "tcp/HOST:PORT"` (with `robots = K` to fix a share) and
+    /// `secret_file = "..."` (else `ROBOTS_HOST_SECRET`). The world-server and the scheduler run
+    /// here; the run is over zenoh.
+    #[arg(long)]
+    hosts: Option<PathBuf>,
     /// Write a Chrome trace event file (Perfetto, chrome://tracing) of every cycle.
     #[arg(long)]
     trace: Option<PathBuf>,
@@ -119,14 +125,30 @@ pub fn run(a: Args) -> CliResult {
         )));
     }
     check_agent_programs(&scn, agent_command.as_deref()).map_err(super::InputError)?;
-    if let Some(why) = launch::supervisor::faults_refused_by(a.transport, &scn.faults) {
+    let transport = match (a.transport, &a.hosts) {
+        (None | Some(messages::Transport::Zenoh), Some(_)) => messages::Transport::Zenoh,
+        (Some(t), Some(_)) => {
+            return Err(super::InputError(anyhow::anyhow!(
+                "--hosts runs over zenoh, not --transport {}",
+                t.name()
+            )))
+        }
+        (t, None) => t.unwrap_or(messages::Transport::Iceoryx2),
+    };
+    let hosts = match &a.hosts {
+        Some(p) => Some(launch::hosts::HostsPlan::from_path(p, scn.robots())?),
+        None => None,
+    };
+    let host_count = hosts.as_ref().map_or(0, |h| h.workers.len());
+    if let Some(why) = launch::supervisor::faults_refused_by(transport, &scn.faults, host_count) {
         return Err(super::InputError(anyhow::anyhow!("{why}")));
     }
     let opts = RunOptions {
         agent_command,
         wall_limit: Duration::from_secs(a.wall_limit_s),
         stall: Duration::from_millis(a.stall_ms),
-        transport: a.transport,
+        transport,
+        hosts,
         trace_cycles: a.trace.is_some() || a.latency,
         watch: a.watch,
         progress: stderr_is_terminal(),
@@ -142,6 +164,10 @@ pub fn run(a: Args) -> CliResult {
         {
             return Err(super::InputError(e))
         }
+        // So is a worker that refuses the run (its secret, a fault it cannot apply).
+        Err(e) if e.downcast_ref::<launch::hosts::remote::Refused>().is_some() => {
+            return Err(super::InputError(e))
+        }
         Err(e) => return failed(e),
     };
     if let Some(path) = &a.log {
@@ -152,7 +178,7 @@ pub fn run(a: Args) -> CliResult {
         let doc = launch::output::chrome_trace_of(&result, labels);
         write_output(path, doc.to_string().as_bytes())?;
     }
-    let out = RunOutput::new(&result, a.transport, a.trace.is_some() || a.latency);
+    let out = RunOutput::new(&result, transport, a.trace.is_some() || a.latency);
     if a.json {
         super::print_json(&out);
     } else {

@@ -37,6 +37,16 @@ pub trait Processes {
     fn kill_world(&mut self) -> u32;
     /// The world-server's next incarnation (`incarnation`, announced to the readers first).
     fn restart_world(&mut self, control_floor: u64, incarnation: u32) -> anyhow::Result<u32>;
+    /// Does `net` to worker host `host`'s traffic for `lasts_ms` (0: the rest of the run); what
+    /// was done, in words.
+    fn network_fault(
+        &mut self,
+        _host: u32,
+        _net: scenario::faults::NetFault,
+        _lasts_ms: u64,
+    ) -> anyhow::Result<String> {
+        anyhow::bail!("network faults need a run across hosts (--hosts)")
+    }
 }
 
 /// One injected fault, as the report lists it.
@@ -392,6 +402,13 @@ impl Injector {
             FaultKind::DuplicateMove => {
                 self.control(link, messages::CONTROL_DUPLICATE_NEXT, on)?;
                 "its next move is delivered twice".to_string()
+            }
+            FaultKind::NetDelay | FaultKind::NetLoss | FaultKind::Partition => {
+                robot = None;
+                let Some(net) = f.spec.net else {
+                    return Ok(());
+                };
+                procs.network_fault(f.spec.host, net, f.spec.delay_ms)?
             }
         };
         info!(kind = f.spec.kind.name(), robot = f.slot, %effect, "fault injected");

@@ -67,6 +67,8 @@ pub struct RunOptions {
     pub agent_nice: i32,
     /// An agent command for every robot (`launch run --agent`), over the scenario's.
     pub agent_command: Option<Vec<String>>,
+    /// Run the agents on these worker hosts (`launch run --hosts`; zenoh only).
+    pub hosts: Option<crate::hosts::HostsPlan>,
 }
 
 impl RunOptions {
@@ -84,6 +86,7 @@ impl RunOptions {
             progress: false,
             agent_nice: DEFAULT_AGENT_NICE,
             agent_command: None,
+            hosts: None,
         }
     }
 }
@@ -138,6 +141,8 @@ pub struct MultiResult {
     pub log: RunLog,
     /// Every cycle that reached the world-server, when `trace_cycles` was asked for.
     pub cycles: Vec<model::cycle_trace::CycleRecord>,
+    /// Each worker host's share and figures (`--hosts` runs; empty otherwise).
+    pub hosts: Vec<crate::hosts::remote::HostReport>,
 }
 
 /// Bytes of the run's shared memory in `/dev/shm`.
@@ -151,23 +156,42 @@ fn domain_bytes(domain: &Domain) -> u64 {
         .sum()
 }
 
-/// Why `transport` cannot run these faults, if it cannot: iceoryx2 and zenoh re-admit restarted
-/// processes; the Unix-socket peer exists for comparison and does not.
+/// Why this run cannot carry out these faults, if it cannot: iceoryx2 and zenoh re-admit
+/// restarted processes (the Unix-socket peer exists for comparison and does not); network
+/// faults need worker hosts (`hosts` of them) and name one of them.
 pub fn faults_refused_by(
     transport: Transport,
     faults: &[scenario::faults::FaultSpec],
-) -> Option<&'static str> {
+    hosts: usize,
+) -> Option<String> {
     if faults.is_empty() {
         return None;
     }
-    match transport {
-        Transport::Iceoryx2 | Transport::Zenoh => None,
-        Transport::Uds => Some(
-            "fault injection needs the iceoryx2 transport: the Unix-socket peer exists for \
-             comparison and does not reconnect restarted processes (drop --transport uds or \
-             the faults)",
-        ),
+    if transport == Transport::Uds {
+        return Some(
+            "fault injection needs the iceoryx2 or zenoh transport: the Unix-socket peer exists \
+             for comparison and does not reconnect restarted processes (drop --transport uds or \
+             the faults)"
+                .into(),
+        );
     }
+    let net = faults.iter().find(|f| f.kind.is_network())?;
+    if hosts == 0 {
+        return Some(format!(
+            "{} is a network fault between hosts: it needs a run across hosts (--hosts)",
+            net.kind.name()
+        ));
+    }
+    faults
+        .iter()
+        .find(|f| f.kind.is_network() && f.host as usize >= hosts)
+        .map(|f| {
+            format!(
+                "{}: host {} does not exist (the hosts file names {hosts} workers, 0 first)",
+                f.kind.name(),
+                f.host
+            )
+        })
 }
 
 /// Runs a scenario as separate processes. The run's files (setup, journal, summaries) live in
@@ -183,7 +207,8 @@ pub async fn run_multiprocess(scn: &Scenario, opts: &RunOptions) -> anyhow::Resu
             );
         }
     }
-    if let Some(why) = faults_refused_by(opts.transport, &scn.faults) {
+    let hosts = opts.hosts.as_ref().map_or(0, |h| h.workers.len());
+    if let Some(why) = faults_refused_by(opts.transport, &scn.faults, hosts) {
         bail!("{why}");
     }
     // From here on SIGINT and SIGTERM only set a flag, which every step of start-up and the
@@ -253,6 +278,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         robots: scn.robots(),
         algorithm: selection,
         transport: opts.transport,
+        zenoh_router: None,
     };
     let launch = Launch {
         bin_dir: opts.bin_dir.clone(),
@@ -307,7 +333,21 @@ async fn supervise(
     let domain = files.domain().clone();
     // Under iceoryx2 the launcher creates every service with limits sized for N and holds them
     // for the run; the Unix-socket servers create their own sockets in the run's folder.
-    let node = messages::endpoint::open_launcher(opts.transport, &domain, n)?;
+    // Across hosts, every worker is claimed first: its answer says where the run's router
+    // connects to it (its endpoint, or the relay in front of it).
+    let workers = match &opts.hosts {
+        Some(plan) => Some(crate::hosts::remote::Workers::claim(
+            plan,
+            &files.id,
+            &scn.faults,
+        )?),
+        None => None,
+    };
+    let peers = workers
+        .as_ref()
+        .map(|w| w.router_peers())
+        .unwrap_or_default();
+    let node = messages::endpoint::open_launcher(opts.transport, &domain, n, &peers)?;
     let bus = match &node {
         LauncherNode::Iceoryx2(b) => Some(b),
         LauncherNode::Zenoh(_) | LauncherNode::Uds => None,
@@ -340,9 +380,13 @@ async fn supervise(
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let mut children = Children::start(launch, &mut |forked| {
-        bar.set_message(format!("starting: {forked} of {n} agents forked"));
-    })?;
+    let mut children = Children::start(
+        launch,
+        &mut |forked| {
+            bar.set_message(format!("starting: {forked} of {n} agents forked"));
+        },
+        workers,
+    )?;
     let mut figures = ProcessFigures {
         run_id: files.id.clone(),
         world_server_pid: children.world_pid(),
@@ -374,7 +418,7 @@ async fn supervise(
         &bar,
     )
     .await?;
-    sampler.sample(&children.agent_pids, domain_bytes(&domain));
+    sampler.sample(children.local_agent_pids(), domain_bytes(&domain));
     figures.agent_rss_kib_median = median_u64(&sampler.rss);
     figures.agent_pss_kib_median = median_u64(&sampler.pss);
     figures.agent_fds_median = median_u64(&sampler.fds);
@@ -399,6 +443,7 @@ async fn supervise(
         children.launch.world_setup.journal.clone(),
         children.launch.world_setup.trace.clone(),
     );
+    let hosts = std::mem::take(&mut children.host_reports);
     drop(children);
     let faults = std::mem::take(&mut injector.records);
     drop(link);
@@ -421,6 +466,7 @@ async fn supervise(
         faults,
         launch_paths,
     )
+    .map(|r| MultiResult { hosts, ..r })
 }
 
 /// Follows the run until the world-server ends it (or a signal or the last-resort deadline):
@@ -462,10 +508,10 @@ async fn watch_run(
     let ended = loop {
         tokio::select! {
             _ = &mut deadline => break Ended::TimedOut,
-            _ = sample.tick() => sampler.sample(&children.agent_pids, 0),
+            _ = sample.tick() => sampler.sample(children.local_agent_pids(), 0),
             _ = shm_sample.tick() => sampler.sample(&[], domain_bytes(domain)),
             _ = tick.tick() => {
-                if injector.all_connected && !sampler.census_settled() {
+                if injector.all_connected && !sampler.census_settled() && !children.is_remote() {
                     sampler.census(&children.agent_pids);
                 }
                 if crate::signals::stop_requested() {
@@ -574,6 +620,7 @@ fn collect(
         _ => Vec::new(),
     };
     Ok(MultiResult {
+        hosts: Vec::new(),
         cycles,
         report,
         processes: figures,

@@ -42,6 +42,10 @@ pub struct Children {
     pub agents: Vec<AgentProc>,
     pub agent_pids: Vec<u32>,
     world_restarts: u32,
+    /// The worker hosts that run the agents (`--hosts`), none when all run here.
+    remote: Option<crate::hosts::remote::Workers>,
+    /// Each worker host's figures, once stopped.
+    pub host_reports: Vec<crate::hosts::remote::HostReport>,
 }
 
 /// An agent process: forked by the hatchery, or started by the launcher (a restart).
@@ -52,6 +56,10 @@ pub enum AgentProc {
         pid: u32,
         pidfd: std::os::fd::OwnedFd,
         ended: bool,
+    },
+    /// On a worker host, which kills, restarts and watches it (`Children::remote`).
+    Remote {
+        pid: u32,
     },
 }
 
@@ -84,6 +92,7 @@ impl AgentProc {
         match self {
             AgentProc::Own(c) => c.id(),
             AgentProc::Hatched { pid, .. } => *pid,
+            AgentProc::Remote { pid } => *pid,
         }
     }
 
@@ -93,7 +102,7 @@ impl AgentProc {
                 let _ = c.kill();
             }
             AgentProc::Hatched { pid, ended, .. } if !*ended => signal(*pid, libc::SIGKILL),
-            AgentProc::Hatched { .. } => {}
+            AgentProc::Hatched { .. } | AgentProc::Remote { .. } => {}
         }
     }
 
@@ -108,6 +117,7 @@ impl AgentProc {
                 }
                 reap(*pid, 0);
             }
+            AgentProc::Remote { .. } => {}
         }
     }
 
@@ -120,6 +130,8 @@ impl AgentProc {
                 }
                 ended.then(|| reap(*pid, libc::WNOHANG))
             }
+            // Its worker stops it at the end; nothing here waits for it.
+            AgentProc::Remote { .. } => Some("on a worker host".into()),
         }
     }
 }
@@ -264,29 +276,52 @@ impl Launch {
     }
 
     pub fn spawn_agent(&self, slot: usize) -> anyhow::Result<Child> {
-        let input = self.inputs.get(slot).copied().unwrap_or_default();
         let incarnation = self.incarnations.get(slot).copied().unwrap_or(0);
-        let key = self.run_key.agent(slot as u32, incarnation);
-        let mut cmd = match self.commands.get(slot).and_then(|c| c.as_deref()) {
-            Some([program, args @ ..]) => {
-                let mut c = Command::new(program);
-                c.args(args);
-                c
-            }
-            _ => Command::new(self.bin("robot-agent")),
-        };
-        spawn(
-            cmd.env(messages::auth::AGENT_KEY_ENV, key.to_hex())
-                .arg("--setup")
-                .arg(&self.agent_json)
-                .arg("--slot")
-                .arg(slot.to_string())
-                .arg("--input")
-                .arg(input.0.to_string()),
-            "robot-agent",
-            self.agent_nice,
-        )
+        spawn_agent_process(&AgentCommand {
+            bin_dir: &self.bin_dir,
+            agent_json: &self.agent_json,
+            slot: slot as u32,
+            input: self.inputs.get(slot).copied().unwrap_or_default(),
+            key: &self.run_key.agent(slot as u32, incarnation),
+            command: self.commands.get(slot).and_then(|c| c.as_deref()),
+            nice: self.agent_nice,
+        })
     }
+}
+
+/// How to start one agent process: on the launcher's host, or on a worker host.
+pub struct AgentCommand<'a> {
+    pub bin_dir: &'a Path,
+    pub agent_json: &'a Path,
+    pub slot: u32,
+    pub input: algorithm::Input,
+    /// The slot's key (through the environment, never the command line).
+    pub key: &'a messages::auth::Key,
+    /// The researcher's own agent program, or `None` for `robot-agent`.
+    pub command: Option<&'a [String]>,
+    pub nice: i32,
+}
+
+pub fn spawn_agent_process(a: &AgentCommand) -> anyhow::Result<Child> {
+    let mut cmd = match a.command {
+        Some([program, args @ ..]) => {
+            let mut c = Command::new(program);
+            c.args(args);
+            c
+        }
+        _ => Command::new(a.bin_dir.join("robot-agent")),
+    };
+    spawn(
+        cmd.env(messages::auth::AGENT_KEY_ENV, a.key.to_hex())
+            .arg("--setup")
+            .arg(a.agent_json)
+            .arg("--slot")
+            .arg(a.slot.to_string())
+            .arg("--input")
+            .arg(a.input.0.to_string()),
+        "robot-agent",
+        a.nice,
+    )
 }
 
 impl Launch {
@@ -307,7 +342,12 @@ impl Launch {
 impl Children {
     /// Starts the world-server, then the scheduler, then every agent (forked by the hatchery).
     /// `forked` hears how many agents the hatchery has forked so far.
-    pub fn start(launch: Launch, forked: &mut dyn FnMut(usize)) -> anyhow::Result<Children> {
+    /// With `remote`, the agents are started on its worker hosts instead.
+    pub fn start(
+        launch: Launch,
+        forked: &mut dyn FnMut(usize),
+        remote: Option<crate::hosts::remote::Workers>,
+    ) -> anyhow::Result<Children> {
         if crate::signals::stop_requested() {
             anyhow::bail!("interrupted (SIGINT or SIGTERM) before the processes started");
         }
@@ -320,10 +360,53 @@ impl Children {
             agents: Vec::with_capacity(launch.inputs.len()),
             agent_pids: Vec::with_capacity(launch.inputs.len()),
             world_restarts: 0,
+            remote: None,
+            host_reports: Vec::new(),
             launch,
         };
-        children.hatch_agents(forked)?;
+        match remote {
+            Some(workers) => children.start_remote(workers)?,
+            None => children.hatch_agents(forked)?,
+        }
         Ok(children)
+    }
+
+    /// Has every worker host start its share of the agents.
+    fn start_remote(&mut self, mut workers: crate::hosts::remote::Workers) -> anyhow::Result<()> {
+        let setup = std::fs::read_to_string(&self.launch.agent_json)
+            .with_context(|| format!("reading {}", self.launch.agent_json.display()))?;
+        let l = &self.launch;
+        let pids = workers.start(
+            &setup,
+            |slot| crate::hosts::orders::AgentOrder {
+                slot,
+                input: l.inputs.get(slot as usize).map_or(0, |i| i.0),
+                key: l.run_key.agent(slot, 0).to_hex(),
+                command: l.commands.get(slot as usize).cloned().flatten(),
+            },
+            l.agent_nice,
+        );
+        // Held from here, so that a failed start still stops the agents that did start.
+        self.remote = Some(workers);
+        for pid in pids? {
+            self.agent_pids.push(pid);
+            self.agents.push(AgentProc::Remote { pid });
+        }
+        Ok(())
+    }
+
+    /// The pids of the agents on this host (those /proc can say something of).
+    pub fn local_agent_pids(&self) -> &[u32] {
+        if self.is_remote() {
+            &[]
+        } else {
+            &self.agent_pids
+        }
+    }
+
+    /// Whether the agents run on worker hosts.
+    pub fn is_remote(&self) -> bool {
+        self.remote.is_some()
     }
 
     /// Starts the hatchery and has it fork every agent: orders (slot, input, key) go to its
@@ -452,6 +535,9 @@ impl Children {
         self.hatchery = None;
         let _ = self.scheduler.wait();
         let _ = self.world.wait();
+        if let Some(w) = self.remote.as_mut() {
+            self.host_reports = w.stop();
+        }
         reap_orphans();
     }
 }
@@ -501,6 +587,9 @@ impl Processes for Children {
     }
 
     fn kill_agent(&mut self, slot: usize) -> u32 {
+        if let Some(w) = self.remote.as_mut() {
+            return w.kill(slot as u32);
+        }
         let pid = self.agent_pid(slot);
         if let Some(a) = self.agents.get_mut(slot) {
             kill_and_wait_agent(a);
@@ -516,6 +605,18 @@ impl Processes for Children {
         if let Some(i) = self.launch.incarnations.get_mut(slot) {
             *i += 1;
         }
+        if let Some(w) = self.remote.as_mut() {
+            let key = self
+                .launch
+                .run_key
+                .agent(slot as u32, self.launch.incarnations[slot]);
+            let pid = w.restart(slot as u32, &key)?;
+            if let Some(p) = self.agent_pids.get_mut(slot) {
+                *p = pid;
+                self.agents[slot] = AgentProc::Remote { pid };
+            }
+            return Ok(pid);
+        }
         let a = self.launch.spawn_agent(slot)?;
         let pid = a.id();
         if let Some(old) = self.agents.get_mut(slot) {
@@ -526,15 +627,36 @@ impl Processes for Children {
     }
 
     fn pause_agent(&mut self, slot: usize) {
-        signal(self.agent_pid(slot), libc::SIGSTOP);
+        match self.remote.as_mut() {
+            Some(w) => w.pause(slot as u32, true),
+            None => signal(self.agent_pid(slot), libc::SIGSTOP),
+        }
     }
 
     fn resume_agent(&mut self, slot: usize) {
-        signal(self.agent_pid(slot), libc::SIGCONT);
+        match self.remote.as_mut() {
+            Some(w) => w.pause(slot as u32, false),
+            None => signal(self.agent_pid(slot), libc::SIGCONT),
+        }
     }
 
     fn agent_exited(&mut self, slot: usize) -> Option<String> {
+        if let Some(w) = self.remote.as_ref() {
+            return w.ended(slot as u32);
+        }
         self.agents.get_mut(slot).and_then(AgentProc::exited)
+    }
+
+    fn network_fault(
+        &mut self,
+        host: u32,
+        net: scenario::faults::NetFault,
+        lasts_ms: u64,
+    ) -> anyhow::Result<String> {
+        match self.remote.as_mut() {
+            Some(w) => w.network(host, net, lasts_ms),
+            None => anyhow::bail!("network faults need a run across hosts (--hosts)"),
+        }
     }
 
     fn some_process_ended(&mut self) -> bool {
@@ -552,7 +674,8 @@ impl Processes for Children {
         };
         // SAFETY: si_pid is valid to read for a waitid result (0 when nothing ended).
         let child_ended = r == 0 && unsafe { info.si_pid() } != 0;
-        child_ended || self.a_hatched_agent_ended()
+        let remote_ended = self.remote.as_mut().is_some_and(|w| w.poll());
+        child_ended || remote_ended || self.a_hatched_agent_ended()
     }
 
     fn kill_scheduler(&mut self) -> u32 {

@@ -1,0 +1,406 @@
+//! A worker host's network faults on its own traffic: packet loss and partitions as nftables
+//! rules in one table of this worker's own (loopback untouched), and added latency by a relay
+//! the worker puts in front of its endpoint. It touches no rule, link or table it did not make.
+
+use rand::Rng;
+use scenario::faults::NetFault;
+use std::io::{Read, Write};
+use std::net::{Shutdown, TcpListener, TcpStream};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::channel;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tracing::{info, warn};
+
+/// The most a relay reads at once (one chunk, delayed as one).
+const RELAY_CHUNK: usize = 64 * 1024;
+/// How often the relay's accept loop looks at its stop flag.
+const RELAY_ACCEPT_POLL: Duration = Duration::from_millis(20);
+
+/// `tcp/HOST:PORT` → (HOST, PORT).
+pub fn tcp_address(endpoint: &str) -> Option<(String, u16)> {
+    let rest = endpoint.strip_prefix("tcp/")?;
+    let (host, port) = rest.rsplit_once(':')?;
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    Some((host.to_string(), port.parse().ok()?))
+}
+
+/// Where a process on this host reaches an endpoint that listens on every address.
+pub fn local_endpoint(endpoint: &str) -> String {
+    match tcp_address(endpoint) {
+        Some((h, p)) if h == "0.0.0.0" => format!("tcp/127.0.0.1:{p}"),
+        Some((h, p)) if h == "::" => format!("tcp/[::1]:{p}"),
+        _ => endpoint.to_string(),
+    }
+}
+
+/// Runs `nft -f -` with `script` on standard input.
+fn nft(script: &str) -> Result<(), String> {
+    let mut child = Command::new("nft")
+        .args(["-f", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("nft cannot be run here ({e}): install nftables"))?;
+    if let Some(mut stdin) = child.stdin.take() {
+        stdin
+            .write_all(script.as_bytes())
+            .map_err(|e| format!("writing to nft: {e}"))?;
+    }
+    let out = child
+        .wait_with_output()
+        .map_err(|e| format!("waiting for nft: {e}"))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "nft refused ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))
+    }
+}
+
+/// The faults in force on this worker's traffic, and how to undo them.
+pub struct HostNetwork {
+    /// This worker's own nftables table (named after its endpoint).
+    table: String,
+    loss: Option<u32>,
+    cut: bool,
+    /// When each fault in force ends by itself.
+    ends: Vec<(Instant, NetFault)>,
+    relay: Option<Relay>,
+}
+
+impl HostNetwork {
+    pub fn new(endpoint: &str) -> HostNetwork {
+        let name: String = endpoint
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .take(40)
+            .collect();
+        HostNetwork {
+            table: format!("robots_worker_{name}"),
+            loss: None,
+            cut: false,
+            ends: Vec::new(),
+            relay: None,
+        }
+    }
+
+    /// Whether these fault kinds can be applied here; the reason if not.
+    pub fn probe(&self, kinds: &[String]) -> Result<(), String> {
+        if kinds.iter().any(|k| k == "net-loss" || k == "partition") {
+            // Creating and deleting the table is what the faults will need.
+            nft(&format!(
+                "add table inet {t}\ndelete table inet {t}\n",
+                t = self.table
+            ))
+            .map_err(|e| format!("net-loss and partition need nftables and CAP_NET_ADMIN: {e}"))?;
+        }
+        Ok(())
+    }
+
+    /// Puts a delaying relay in front of `endpoint` (a TCP endpoint of this worker), on a port
+    /// of its own on the same address; the relay's endpoint.
+    pub fn start_relay(&mut self, endpoint: &str) -> Result<String, String> {
+        let (host, port) = tcp_address(endpoint)
+            .ok_or_else(|| format!("net-delay needs a tcp/HOST:PORT endpoint, not {endpoint}"))?;
+        let relay = Relay::start(&host, &local_endpoint(endpoint), port)?;
+        let at = relay.endpoint.clone();
+        self.relay = Some(relay);
+        Ok(at)
+    }
+
+    /// Applies a fault for `lasts_ms` (0: until cleared); what was done.
+    pub fn apply(&mut self, fault: NetFault, lasts_ms: u64) -> Result<String, String> {
+        let effect = match fault {
+            NetFault::Delay { ms, jitter_ms } => {
+                let relay = self
+                    .relay
+                    .as_ref()
+                    .ok_or("no relay was put in front of this worker")?;
+                relay.set(ms, jitter_ms);
+                format!("{ms} ms added each way (jitter up to {jitter_ms} ms) by the relay")
+            }
+            NetFault::Loss { percent } => {
+                self.loss = Some(percent);
+                self.write_rules()?;
+                format!("{percent} % of packets dropped each way (nftables)")
+            }
+            NetFault::Partition => {
+                self.cut = true;
+                self.write_rules()?;
+                "every packet to or from other hosts dropped (nftables)".to_string()
+            }
+        };
+        if lasts_ms > 0 {
+            self.ends
+                .push((Instant::now() + Duration::from_millis(lasts_ms), fault));
+        }
+        info!(%effect, lasts_ms, "network fault applied");
+        Ok(effect)
+    }
+
+    /// Undoes the faults whose time is up.
+    pub fn tick(&mut self) {
+        let now = Instant::now();
+        let (due, rest): (Vec<_>, Vec<_>) = std::mem::take(&mut self.ends)
+            .into_iter()
+            .partition(|(t, _)| *t <= now);
+        self.ends = rest;
+        for (_, f) in due {
+            self.undo(f);
+        }
+    }
+
+    fn undo(&mut self, f: NetFault) {
+        match f {
+            NetFault::Delay { .. } => {
+                if let Some(r) = &self.relay {
+                    r.set(0, 0);
+                }
+            }
+            NetFault::Loss { .. } => self.loss = None,
+            NetFault::Partition => self.cut = false,
+        }
+        if let Err(e) = self.write_rules() {
+            warn!("undoing a network fault: {e}");
+        }
+        info!(?f, "network fault ended");
+    }
+
+    /// The table as the faults in force want it (none: no table).
+    fn write_rules(&self) -> Result<(), String> {
+        // `add` then `delete` removes the table whether or not it exists, in one transaction.
+        let mut s = format!(
+            "add table inet {t}\ndelete table inet {t}\n",
+            t = self.table
+        );
+        let rule = if self.cut {
+            Some("drop".to_string())
+        } else {
+            self.loss
+                .map(|p| format!("numgen random mod 100 < {p} drop"))
+        };
+        if let Some(rule) = rule {
+            s.push_str(&format!(
+                "table inet {t} {{\n\
+                 chain input {{ type filter hook input priority 0; policy accept; iifname \"lo\" accept; {rule}; }}\n\
+                 chain output {{ type filter hook output priority 0; policy accept; oifname \"lo\" accept; {rule}; }}\n\
+                 }}\n",
+                t = self.table
+            ));
+        }
+        nft(&s)
+    }
+
+    /// Undoes every fault and stops the relay (the end of a run).
+    pub fn clear(&mut self) {
+        let had_rules = self.loss.is_some() || self.cut;
+        self.loss = None;
+        self.cut = false;
+        self.ends.clear();
+        if had_rules {
+            if let Err(e) = self.write_rules() {
+                warn!("removing this worker's nftables table: {e}");
+            }
+        }
+        self.relay = None;
+    }
+}
+
+impl Drop for HostNetwork {
+    fn drop(&mut self) {
+        self.clear();
+    }
+}
+
+/// The relay's delay, shared with its pumps: (ms, jitter ms).
+#[derive(Default)]
+struct DelaySetting {
+    ms: AtomicU64,
+    jitter_ms: AtomicU64,
+}
+
+/// A TCP relay that forwards every connection it accepts to the worker's own endpoint, each
+/// chunk after the delay in force (delivery order kept: a chunk never overtakes the one before).
+pub struct Relay {
+    pub endpoint: String,
+    delay: Arc<DelaySetting>,
+    stop: Arc<AtomicBool>,
+    /// Every socket the relay holds, shut down when it stops.
+    sockets: Arc<Mutex<Vec<TcpStream>>>,
+}
+
+impl Relay {
+    fn start(host: &str, target: &str, _port: u16) -> Result<Relay, String> {
+        let (th, tp) = tcp_address(target).ok_or("the relay's target is not tcp/HOST:PORT")?;
+        let listener = TcpListener::bind((host, 0))
+            .map_err(|e| format!("the relay cannot listen on {host}: {e}"))?;
+        let port = listener.local_addr().map_err(|e| e.to_string())?.port();
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| format!("the relay's listener: {e}"))?;
+        let endpoint = if host.contains(':') {
+            format!("tcp/[{host}]:{port}")
+        } else {
+            format!("tcp/{host}:{port}")
+        };
+        let delay = Arc::new(DelaySetting::default());
+        let stop = Arc::new(AtomicBool::new(false));
+        let sockets = Arc::new(Mutex::new(Vec::new()));
+        let (d, st, so) = (delay.clone(), stop.clone(), sockets.clone());
+        std::thread::spawn(move || accept_loop(listener, (th, tp), d, st, so));
+        info!(%endpoint, "relay started");
+        Ok(Relay {
+            endpoint,
+            delay,
+            stop,
+            sockets,
+        })
+    }
+
+    fn set(&self, ms: u64, jitter_ms: u64) {
+        self.delay.ms.store(ms, Ordering::Relaxed);
+        self.delay.jitter_ms.store(jitter_ms, Ordering::Relaxed);
+    }
+}
+
+impl Drop for Relay {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Ok(s) = self.sockets.lock() {
+            for sock in s.iter() {
+                let _ = sock.shutdown(Shutdown::Both);
+            }
+        }
+    }
+}
+
+fn accept_loop(
+    listener: TcpListener,
+    target: (String, u16),
+    delay: Arc<DelaySetting>,
+    stop: Arc<AtomicBool>,
+    sockets: Arc<Mutex<Vec<TcpStream>>>,
+) {
+    while !stop.load(Ordering::Relaxed) {
+        match listener.accept() {
+            Ok((inbound, _)) => {
+                let _ = inbound.set_nonblocking(false);
+                let Ok(outbound) = TcpStream::connect((target.0.as_str(), target.1)) else {
+                    warn!("the relay cannot reach its target");
+                    continue;
+                };
+                let _ = inbound.set_nodelay(true);
+                let _ = outbound.set_nodelay(true);
+                let clones = [&inbound, &outbound].map(|s| s.try_clone());
+                if let (Ok(list), [Ok(a), Ok(b)]) = (sockets.lock().as_mut(), clones) {
+                    list.push(a);
+                    list.push(b);
+                }
+                for (from, to) in [
+                    (inbound.try_clone(), outbound.try_clone()),
+                    (outbound.try_clone(), inbound.try_clone()),
+                ] {
+                    if let (Ok(from), Ok(to)) = (from, to) {
+                        pump(from, to, delay.clone());
+                    }
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(RELAY_ACCEPT_POLL)
+            }
+            Err(_) => std::thread::sleep(RELAY_ACCEPT_POLL),
+        }
+    }
+}
+
+/// One direction: a reader stamps each chunk with its delivery time, a writer delivers it then.
+fn pump(mut from: TcpStream, mut to: TcpStream, delay: Arc<DelaySetting>) {
+    let (tx, rx) = channel::<(Instant, Vec<u8>)>();
+    std::thread::spawn(move || {
+        let mut buf = vec![0u8; RELAY_CHUNK];
+        let mut last = Instant::now();
+        let mut rng = rand::thread_rng();
+        loop {
+            let n = match from.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => n,
+            };
+            let ms = delay.ms.load(Ordering::Relaxed);
+            let jitter = delay.jitter_ms.load(Ordering::Relaxed);
+            let extra = if jitter > 0 {
+                rng.gen_range(0..=jitter)
+            } else {
+                0
+            };
+            let at = (Instant::now() + Duration::from_millis(ms + extra)).max(last);
+            last = at;
+            if tx.send((at, buf[..n].to_vec())).is_err() {
+                break;
+            }
+        }
+    });
+    std::thread::spawn(move || {
+        for (at, chunk) in rx {
+            let now = Instant::now();
+            if at > now {
+                std::thread::sleep(at - now);
+            }
+            if to.write_all(&chunk).is_err() {
+                break;
+            }
+        }
+        let _ = to.shutdown(Shutdown::Write);
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_parse_and_wildcards_become_loopback() {
+        assert_eq!(
+            tcp_address("tcp/10.1.0.2:7447"),
+            Some(("10.1.0.2".into(), 7447))
+        );
+        assert_eq!(tcp_address("unixsock-stream/x"), None);
+        assert_eq!(local_endpoint("tcp/0.0.0.0:9"), "tcp/127.0.0.1:9");
+        assert_eq!(local_endpoint("tcp/10.1.0.2:9"), "tcp/10.1.0.2:9");
+    }
+
+    #[test]
+    fn the_relay_forwards_in_order_and_adds_the_delay_in_force() {
+        let server = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = server.local_addr().unwrap().port();
+        let echo = std::thread::spawn(move || {
+            let (mut s, _) = server.accept().unwrap();
+            let mut buf = [0u8; 4];
+            for _ in 0..2 {
+                s.read_exact(&mut buf).unwrap();
+                s.write_all(&buf).unwrap();
+            }
+        });
+        let relay = Relay::start("127.0.0.1", &format!("tcp/127.0.0.1:{port}"), port).unwrap();
+        let (_, rport) = tcp_address(&relay.endpoint).unwrap();
+        let mut c = TcpStream::connect(("127.0.0.1", rport)).unwrap();
+        let round_trip = |c: &mut TcpStream, msg: &[u8; 4]| {
+            let t = Instant::now();
+            c.write_all(msg).unwrap();
+            let mut back = [0u8; 4];
+            c.read_exact(&mut back).unwrap();
+            assert_eq!(&back, msg);
+            t.elapsed()
+        };
+        round_trip(&mut c, b"ping");
+        relay.set(30, 0);
+        // 30 ms each way: at least 60 ms for the round trip.
+        assert!(round_trip(&mut c, b"pong") >= Duration::from_millis(60));
+        echo.join().unwrap();
+    }
+}

@@ -1,0 +1,377 @@
+//! `launch worker`: a worker host's loop. It listens on its zenoh endpoint, opens each order
+//! with the host key (refusing any that does not verify, or repeats a counter), starts and
+//! supervises its share of a run's agents, carries out faults on them and on its own network,
+//! reports their pids, CPU and memory, and stops them when the run ends or its launcher goes.
+//! It decides nothing of the run: every order comes from the launcher.
+
+use crate::hosts::network::{local_endpoint, HostNetwork};
+use crate::hosts::orders::{
+    encode, open, AgentEnded, AgentOrder, Answer, Envelope, HostFigures, Order,
+};
+use crate::supervisor::processes::{
+    children_cpu_ms, median_u64, proc_mem_kib, spawn_agent_process, AgentCommand,
+};
+use crate::supervisor::run_files::{write_private_file, RunFiles};
+use anyhow::Context;
+use messages::auth::Key;
+use messages::zenoh_hosts::HostServer;
+use std::collections::{BTreeMap, HashSet};
+use std::path::PathBuf;
+use std::process::Child;
+use std::time::Duration;
+use tracing::{info, warn};
+
+/// How long the loop waits for an order before it looks at its agents and faults again.
+pub const WORKER_TICK: Duration = Duration::from_millis(10);
+/// How often the agents' memory is read.
+pub const WORKER_SAMPLE_EVERY: Duration = Duration::from_millis(200);
+/// The environment variable that may carry the host secret (never the command line).
+pub const HOST_SECRET_ENV: &str = "ROBOTS_HOST_SECRET";
+
+/// One run's share on this worker.
+struct WorkerRun {
+    id: String,
+    /// The last order's counter: a later order must carry a larger one.
+    counter: u64,
+    files: RunFiles,
+    agent_json: PathBuf,
+    nice: i32,
+    inputs: BTreeMap<u32, u32>,
+    commands: BTreeMap<u32, Option<Vec<String>>>,
+    agents: BTreeMap<u32, Child>,
+    /// Slots whose end was caused by an order or already reported.
+    quiet: HashSet<u32>,
+    pids: Vec<(u32, u32)>,
+    cpu_before_ms: f64,
+    network: Vec<String>,
+    /// Each agent's resident set when last read (KiB), and when the agents were last read.
+    rss_kib: BTreeMap<u32, u64>,
+    sampled: std::time::Instant,
+}
+
+pub struct Worker {
+    server: HostServer,
+    key: Key,
+    bin_dir: PathBuf,
+    listen: String,
+    run: Option<WorkerRun>,
+    /// Runs this worker has served: a start for one of them again is a copy.
+    served: HashSet<String>,
+    net: HostNetwork,
+}
+
+impl Worker {
+    /// Listens on `listen`; `secret` is the host secret shared with its launchers.
+    pub fn listen(listen: &str, secret: &[u8], bin_dir: PathBuf) -> anyhow::Result<Worker> {
+        let server =
+            HostServer::listen(listen).with_context(|| format!("listening on {listen}"))?;
+        Ok(Worker {
+            server,
+            key: messages::auth::host_key(secret),
+            bin_dir,
+            listen: listen.to_string(),
+            run: None,
+            served: HashSet::new(),
+            net: HostNetwork::new(listen),
+        })
+    }
+
+    pub fn id(&self) -> &str {
+        self.server.id()
+    }
+
+    /// Serves orders until SIGINT or SIGTERM.
+    pub fn serve(&mut self) -> anyhow::Result<()> {
+        while !crate::signals::stop_requested() {
+            if let Some(request) = self.server.next_order(WORKER_TICK) {
+                let answer = self.on_request(&request.body);
+                if let Answer::Refused(why) = &answer {
+                    warn!(%why, "an order was refused");
+                }
+                if let Err(e) = self.server.answer(request, encode(&answer)) {
+                    warn!("answering an order: {e}");
+                }
+            }
+            self.tick();
+        }
+        self.end_run();
+        Ok(())
+    }
+
+    /// Faults whose time is up, agents that ended, a launcher that went away.
+    fn tick(&mut self) {
+        self.net.tick();
+        let gone = self.server.launchers_gone();
+        if self.run.as_ref().is_some_and(|r| gone.contains(&r.id)) {
+            warn!("the run's launcher went away: stopping its agents");
+            self.end_run();
+        }
+        let Some(run) = self.run.as_mut() else {
+            return;
+        };
+        if run.sampled.elapsed() >= WORKER_SAMPLE_EVERY {
+            run.sampled = std::time::Instant::now();
+            for (slot, child) in &run.agents {
+                let (rss, _) = proc_mem_kib(child.id());
+                if rss > 0 {
+                    run.rss_kib.insert(*slot, rss);
+                }
+            }
+        }
+        let mut ended = Vec::new();
+        for (slot, child) in run.agents.iter_mut() {
+            if run.quiet.contains(slot) {
+                continue;
+            }
+            if let Ok(Some(status)) = child.try_wait() {
+                ended.push((*slot, status.to_string()));
+            }
+        }
+        for (slot, status) in ended {
+            run.quiet.insert(slot);
+            let event = AgentEnded {
+                run: run.id.clone(),
+                slot,
+                status,
+            };
+            if let Err(e) = self.server.publish_event(encode(&event)) {
+                warn!("reporting an agent's end: {e}");
+            }
+        }
+    }
+
+    fn on_request(&mut self, body: &[u8]) -> Answer {
+        let envelope = match open(&self.key, body) {
+            Ok(e) => e,
+            Err(e) => return Answer::Refused(e.to_string()),
+        };
+        match self.admit(&envelope) {
+            Ok(()) => {}
+            Err(why) => return Answer::Refused(why),
+        }
+        info!(order = envelope.order.name(), run = %envelope.run, "order");
+        match self.carry_out(envelope) {
+            Ok(a) => a,
+            Err(e) => Answer::Refused(format!("{e:#}")),
+        }
+    }
+
+    /// Whether an order that verified belongs here now: the first order of a run this worker
+    /// has not served while it is free, or a later order of its run with a larger counter.
+    fn admit(&mut self, e: &Envelope) -> Result<(), String> {
+        match &mut self.run {
+            Some(r) if r.id == e.run => {
+                if e.counter <= r.counter {
+                    return Err(format!(
+                        "order {} repeats or precedes order {} (a copy)",
+                        e.counter, r.counter
+                    ));
+                }
+                r.counter = e.counter;
+                Ok(())
+            }
+            Some(r) => Err(format!("this worker is busy with run {}", r.id)),
+            None if !matches!(e.order, Order::Probe { .. }) => {
+                Err(format!("run {} has not claimed this worker", e.run))
+            }
+            None if self.served.contains(&e.run) => {
+                Err(format!("run {} was already served here (a copy)", e.run))
+            }
+            None => Ok(()),
+        }
+    }
+
+    fn carry_out(&mut self, e: Envelope) -> anyhow::Result<Answer> {
+        Ok(match e.order {
+            Order::Probe { network_faults } => self.claim(&e.run, e.counter, &network_faults)?,
+            Order::Start {
+                setup,
+                agents,
+                nice,
+            } => self.start(&setup, agents, nice)?,
+            Order::Kill { slot } => Answer::Pid(self.kill(slot)),
+            Order::Restart { slot, key } => Answer::Pid(self.restart(slot, &key)?),
+            Order::Pause { slot } => Answer::Done(self.signal(slot, libc::SIGSTOP)),
+            Order::Resume { slot } => Answer::Done(self.signal(slot, libc::SIGCONT)),
+            Order::Network { fault, lasts_ms } => {
+                let effect = self
+                    .net
+                    .apply(fault, lasts_ms)
+                    .map_err(anyhow::Error::msg)?;
+                if let Some(r) = self.run.as_mut() {
+                    r.network.push(effect.clone());
+                }
+                Answer::Done(effect)
+            }
+            Order::Figures => Answer::Figures(self.figures(false)),
+            Order::Stop => {
+                let f = self.figures(true);
+                self.end_run();
+                Answer::Figures(f)
+            }
+        })
+    }
+
+    /// The first order of a run: checks it can apply the network faults it will be asked
+    /// for, puts the relay in front of its endpoint if one is needed, and is the run's.
+    fn claim(&mut self, run: &str, counter: u64, faults: &[String]) -> anyhow::Result<Answer> {
+        self.net.probe(faults).map_err(anyhow::Error::msg)?;
+        let connect = if faults.iter().any(|f| f == "net-delay") {
+            Some(
+                self.net
+                    .start_relay(&self.listen)
+                    .map_err(anyhow::Error::msg)?,
+            )
+        } else {
+            None
+        };
+        let files = RunFiles::create(&std::env::temp_dir())?;
+        self.served.insert(run.to_string());
+        self.run = Some(WorkerRun {
+            id: run.to_string(),
+            counter,
+            agent_json: files.work.join("agent-setup.json"),
+            files,
+            nice: 0,
+            inputs: BTreeMap::new(),
+            commands: BTreeMap::new(),
+            agents: BTreeMap::new(),
+            quiet: HashSet::new(),
+            pids: Vec::new(),
+            cpu_before_ms: children_cpu_ms(),
+            network: Vec::new(),
+            rss_kib: BTreeMap::new(),
+            sampled: std::time::Instant::now(),
+        });
+        Ok(Answer::Started {
+            pids: Vec::new(),
+            connect,
+        })
+    }
+
+    fn start(&mut self, setup: &str, agents: Vec<AgentOrder>, nice: i32) -> anyhow::Result<Answer> {
+        let mut setup: robot_agent::AgentSetup =
+            serde_json::from_str(setup).context("the run's agent setup")?;
+        setup.zenoh_router = Some(local_endpoint(&self.listen));
+        let bin_dir = self.bin_dir.clone();
+        let run = self.run.as_mut().context("no run")?;
+        write_private_file(&run.agent_json, &serde_json::to_vec(&setup)?)?;
+        run.nice = nice;
+        for a in agents {
+            let key = Key::from_hex(&a.key).context("an agent's key is not 64 hex digits")?;
+            run.inputs.insert(a.slot, a.input);
+            run.commands.insert(a.slot, a.command.clone());
+            let child = spawn_agent_process(&AgentCommand {
+                bin_dir: &bin_dir,
+                agent_json: &run.agent_json,
+                slot: a.slot,
+                input: algorithm::Input(a.input),
+                key: &key,
+                command: a.command.as_deref(),
+                nice,
+            })?;
+            run.pids.push((a.slot, child.id()));
+            run.agents.insert(a.slot, child);
+        }
+        info!(agents = run.agents.len(), "agents started");
+        Ok(Answer::Started {
+            pids: run.pids.clone(),
+            connect: None,
+        })
+    }
+
+    fn kill(&mut self, slot: u32) -> u32 {
+        let Some(run) = self.run.as_mut() else {
+            return 0;
+        };
+        run.quiet.insert(slot);
+        match run.agents.get_mut(&slot) {
+            Some(c) => {
+                let pid = c.id();
+                let _ = c.kill();
+                let _ = c.wait();
+                pid
+            }
+            None => 0,
+        }
+    }
+
+    fn restart(&mut self, slot: u32, key: &str) -> anyhow::Result<u32> {
+        let bin_dir = self.bin_dir.clone();
+        let run = self.run.as_mut().context("no run")?;
+        let key = Key::from_hex(key).context("the agent's key is not 64 hex digits")?;
+        let command = run.commands.get(&slot).cloned().flatten();
+        let child = spawn_agent_process(&AgentCommand {
+            bin_dir: &bin_dir,
+            agent_json: &run.agent_json,
+            slot,
+            input: algorithm::Input(run.inputs.get(&slot).copied().unwrap_or(0)),
+            key: &key,
+            command: command.as_deref(),
+            nice: run.nice,
+        })?;
+        let pid = child.id();
+        run.pids.push((slot, pid));
+        run.quiet.remove(&slot);
+        if let Some(mut old) = run.agents.insert(slot, child) {
+            let _ = old.kill();
+            let _ = old.wait();
+        }
+        Ok(pid)
+    }
+
+    fn signal(&mut self, slot: u32, sig: libc::c_int) -> String {
+        let pid = self
+            .run
+            .as_ref()
+            .and_then(|r| r.agents.get(&slot))
+            .map_or(0, |c| c.id());
+        if pid != 0 {
+            // SAFETY: signalling a child process of ours.
+            unsafe { libc::kill(pid as i32, sig) };
+        }
+        format!("signal {sig} to pid {pid}")
+    }
+
+    fn figures(&mut self, stopping: bool) -> HostFigures {
+        let Some(run) = self.run.as_mut() else {
+            return HostFigures::default();
+        };
+        let rss: Vec<u64> = run.rss_kib.values().copied().collect();
+        if stopping {
+            for c in run.agents.values_mut() {
+                let _ = c.kill();
+            }
+            for c in run.agents.values_mut() {
+                let _ = c.wait();
+            }
+        }
+        HostFigures {
+            agent_pids: run.pids.clone(),
+            cpu_ms_agents: children_cpu_ms() - run.cpu_before_ms,
+            agent_rss_kib_median: median_u64(&rss),
+            network: run.network.clone(),
+        }
+    }
+
+    /// Stops the run's agents, undoes its network faults and removes its files.
+    fn end_run(&mut self) {
+        self.net.clear();
+        if let Some(mut run) = self.run.take() {
+            for c in run.agents.values_mut() {
+                let _ = c.kill();
+            }
+            for c in run.agents.values_mut() {
+                let _ = c.wait();
+            }
+            run.files.remove();
+            info!(run = %run.id, "run ended on this worker");
+        }
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.end_run();
+    }
+}
