@@ -7,7 +7,7 @@ use std::collections::{HashMap, HashSet};
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::Command;
-use swarm_tests::netns::{namespaces, TestNet, WorkerProc};
+use swarm_tests::netns::{namespaces, test_net, worker_in, NamespaceNet, WorkerInNamespace};
 use swarm_tests::*;
 
 /// The worker's port inside each test namespace (each namespace has its own ports).
@@ -94,17 +94,17 @@ fn a_secret_on_the_command_line_is_not_accepted_and_one_others_can_read_is_refus
 
 /// A test network of three hosts: the launcher in host 0, a worker in each of hosts 1 and 2.
 struct ThreeHosts {
-    workers: Vec<WorkerProc>,
+    workers: Vec<WorkerInNamespace>,
     hosts: TempFile,
     _secret: TempFile,
-    net: TestNet,
+    net: NamespaceNet,
 }
 
 fn three_hosts() -> Option<ThreeHosts> {
-    let net = TestNet::new(3)?;
+    let net = test_net(3)?;
     let secret = secret_file("net.secret", "namespaced-secret-0123456789");
-    let workers: Vec<WorkerProc> = (1..3)
-        .map(|h| WorkerProc::start(&net, h, WORKER_PORT, &secret.0))
+    let workers: Vec<WorkerInNamespace> = (1..3)
+        .map(|h| worker_in(&net, h, WORKER_PORT, &secret.0))
         .collect();
     let endpoints: Vec<&str> = workers.iter().map(|w| w.endpoint.as_str()).collect();
     let hosts = hosts_file(&secret.0, &endpoints);
@@ -277,4 +277,85 @@ fn a_network_fault_needs_hosts_and_a_host_that_exists() {
         "net-loss:at_ms=0".as_ref(),
     ]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("percent"));
+}
+
+#[test]
+fn a_worker_lost_mid_run_is_reported_with_its_robots_crash_stopped() {
+    let secret = secret_file("lost.secret", "the-worker-secret-0123456789");
+    let (kept, kept_at, _l1) = worker_on_loopback(&secret.0);
+    let (mut lost, lost_at, lost_log) = worker_on_loopback(&secret.0);
+    let hosts = hosts_file(&secret.0, &[&kept_at, &lost_at]);
+    let mut slowed = two_teams(16, 5, 9);
+    slowed.look_delay = model::Delay::Uniform {
+        min_us: 2_000,
+        max_us: 4_000,
+    };
+    let scn = scenario_file(&slowed, "lost.toml");
+    let run = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(&scn.0)
+        .args(["--json", "--hosts"])
+        .arg(&hosts.0)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The worker's agents run once it has answered the start order.
+    let pids_of_lost = || -> Vec<u32> {
+        let me = lost.id();
+        std::fs::read_dir("/proc")
+            .unwrap()
+            .flatten()
+            .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+            .filter(|p| {
+                std::fs::read_to_string(format!("/proc/{p}/stat"))
+                    .ok()
+                    .and_then(|s| {
+                        s.rsplit(')')
+                            .next()?
+                            .split_whitespace()
+                            .nth(1)?
+                            .parse()
+                            .ok()
+                    })
+                    == Some(me)
+            })
+            .collect()
+    };
+    wait_until(|| pids_of_lost().len() == 8, "the lost worker's agents");
+    let agents = pids_of_lost();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    lost.kill().unwrap();
+    lost.wait().unwrap();
+    let out = run.wait_with_output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("ended {} after {} ms", v["outcome"], v["wall_ms"]);
+    assert_eq!(v["outcome"], "stuck", "{v}");
+    assert!(
+        v["reason"].as_str().unwrap().contains("crash-stopped"),
+        "{v}"
+    );
+    assert!(v["hosts"][0].get("lost").is_none(), "{v}");
+    assert!(
+        v["hosts"][1]["lost"].as_str().unwrap().contains(&lost_at),
+        "{v}\n{}",
+        std::fs::read_to_string(&lost_log.0).unwrap_or_default()
+    );
+    // The lost worker's agents died with it.
+    wait_until(
+        || {
+            agents.iter().all(|p| {
+                std::fs::read_to_string(format!("/proc/{p}/stat")).map_or(true, |s| {
+                    s.rsplit(')')
+                        .next()
+                        .unwrap_or("")
+                        .trim_start()
+                        .starts_with('Z')
+                })
+            })
+        },
+        "the lost worker's agents to end",
+    );
+    let mut kept = kept;
+    let _ = kept.kill();
+    let _ = kept.wait();
 }

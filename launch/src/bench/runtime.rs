@@ -9,7 +9,7 @@ use messages::floor::FloorMode;
 use messages::Transport;
 use model::Delay;
 use scenario::{generate, GenSpec};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use sim::{run_in_process, SimOptions};
 use std::fmt::Write;
 use std::path::PathBuf;
@@ -25,10 +25,12 @@ pub struct BenchOptions {
     pub bin_dir: PathBuf,
     /// The `launch` executable (it runs the floor's pong side).
     pub launch_exe: PathBuf,
+    /// Run the points' agents on these worker hosts (`launch bench-point --hosts`).
+    pub hosts: Option<crate::hosts::HostsPlan>,
 }
 
 /// One (N, transport) point of the sweep.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RuntimeRow {
     pub robots: usize,
     pub transport: String,
@@ -80,6 +82,9 @@ pub struct BenchResult {
     /// iceoryx2 runs with cycle tracing off: cycles/s against the traced rows.
     pub untraced: Vec<RuntimeRow>,
     pub in_process: Vec<InProcessRow>,
+    /// Why the zenoh rows across namespaces are missing, when they are.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub not_measured: Option<String>,
 }
 
 /// The sweep's scenario: the default algorithm with a quarter of the robots in its first
@@ -165,6 +170,7 @@ async fn runtime_point_of(
             transport,
             trace_cycles,
             agent_command: agent_command.map(<[String]>::to_vec),
+            hosts: opts.hosts.clone(),
             ..RunOptions::for_scenario(&scn, opts.bin_dir.clone())
         };
         let r = run_multiprocess(&scn, &run)
@@ -240,6 +246,16 @@ pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
         runtime: Vec::new(),
         untraced: Vec::new(),
         in_process: Vec::new(),
+        not_measured: None,
+    };
+    // zenoh between two hosts made of network namespaces, where this machine allows it.
+    let across = match AcrossNamespaces::make(opts) {
+        Ok(a) => Some(a),
+        Err(e) => {
+            tracing::warn!("zenoh across namespaces not measured: {e}");
+            result.not_measured = Some(e);
+            None
+        }
     };
     for mode in [FloorMode::Blocking, FloorMode::BusyPoll] {
         tracing::info!(mode = mode.name(), "floor ping-pong");
@@ -249,6 +265,10 @@ pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
         for t in [Transport::Iceoryx2, Transport::Uds, Transport::Zenoh] {
             tracing::info!(robots = n, transport = t.name(), "runtime point");
             result.runtime.push(runtime_point(opts, n, t, true).await?);
+        }
+        if let Some(a) = &across {
+            tracing::info!(robots = n, "runtime point, zenoh across two namespaces");
+            result.runtime.push(a.point(opts, n)?);
         }
         tracing::info!(robots = n, "runtime point, tracing off");
         result
@@ -267,6 +287,84 @@ pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
         result.floor_after.push(floor(opts, mode).await?);
     }
     Ok(result)
+}
+
+/// The transport name of the rows across namespaces.
+pub const ACROSS_NAMESPACES: &str = "zenoh-2ns";
+
+/// Two hosts on this machine: the launcher's namespace and a worker's, on one bridge, with
+/// the host secret and the hosts file in a private folder of the bench's own.
+struct AcrossNamespaces {
+    // Dropped in this order: the worker, then the network, then the folder.
+    _worker: crate::hosts::netns::WorkerInNamespace,
+    net: crate::hosts::netns::NamespaceNet,
+    hosts_file: PathBuf,
+    folder: RunFiles,
+}
+
+impl AcrossNamespaces {
+    fn make(opts: &BenchOptions) -> Result<AcrossNamespaces, String> {
+        use crate::supervisor::run_files::write_private_file;
+        let folder = RunFiles::create(&std::env::temp_dir()).map_err(|e| e.to_string())?;
+        let net = crate::hosts::netns::NamespaceNet::make(2)?;
+        let secret = folder.work.join("host.secret");
+        let key = messages::auth::Key::random().to_hex();
+        write_private_file(&secret, key.as_bytes()).map_err(|e| e.to_string())?;
+        let worker = crate::hosts::netns::WorkerInNamespace::start(
+            &net,
+            1,
+            7447,
+            &opts.launch_exe,
+            &secret,
+            &folder.work,
+        )?;
+        let hosts_file = folder.work.join("hosts.toml");
+        let text = format!(
+            "secret_file = {:?}\n[[workers]]\nendpoint = {:?}\n",
+            secret.display().to_string(),
+            worker.endpoint
+        );
+        write_private_file(&hosts_file, text.as_bytes()).map_err(|e| e.to_string())?;
+        Ok(AcrossNamespaces {
+            _worker: worker,
+            net,
+            hosts_file,
+            folder,
+        })
+    }
+
+    /// One point, measured by a `launch bench-point` in the launcher's namespace.
+    fn point(&self, opts: &BenchOptions, n: usize) -> anyhow::Result<RuntimeRow> {
+        let out = self
+            .net
+            .command(0, &opts.launch_exe)
+            .args(["bench-point", "--robots", &n.to_string()])
+            .args(["--seconds", &opts.seconds.to_string(), "--hosts"])
+            .arg(&self.hosts_file)
+            .output()
+            .context("running bench-point in the launcher's namespace")?;
+        if !out.status.success() {
+            anyhow::bail!(
+                "bench-point across namespaces failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        let mut row: RuntimeRow =
+            serde_json::from_slice(&out.stdout).context("bench-point's row")?;
+        row.transport = ACROSS_NAMESPACES.into();
+        Ok(row)
+    }
+}
+
+impl Drop for AcrossNamespaces {
+    fn drop(&mut self) {
+        self.folder.remove();
+    }
+}
+
+/// One point over zenoh with the agents on `opts.hosts` (`launch bench-point`).
+pub async fn hosts_point(opts: &BenchOptions, n: usize) -> anyhow::Result<RuntimeRow> {
+    runtime_point(opts, n, Transport::Zenoh, true).await
 }
 
 /// The one table `launch bench` prints, with the ratios.
@@ -433,6 +531,24 @@ pub fn sweep_table(r: &BenchResult) -> String {
             uds.map_or(f64::NAN, |u| x.cycles_per_s / u.cycles_per_s),
             inproc.map_or(f64::NAN, |i| i.cycles_per_s / x.cycles_per_s),
         );
+        for name in ["zenoh", ACROSS_NAMESPACES] {
+            if let Some(z) = r
+                .runtime
+                .iter()
+                .find(|z| z.robots == x.robots && z.transport == name)
+            {
+                let _ = writeln!(
+                    out,
+                    "  N={:<5} {name} / iceoryx2 p50 latency {:.2}   iceoryx2 / {name} cycles/s {:.2}",
+                    x.robots,
+                    z.latency.p50_us / x.latency.p50_us,
+                    x.cycles_per_s / z.cycles_per_s
+                );
+            }
+        }
+    }
+    if let Some(why) = &r.not_measured {
+        let _ = writeln!(out, "  zenoh across namespaces not measured: {why}");
     }
     out
 }

@@ -42,6 +42,36 @@ pub struct Args {
     threads: Option<usize>,
 }
 
+/// One runtime point with the agents on worker hosts (run by `launch bench` inside a
+/// namespace): the row as JSON.
+#[derive(clap::Args)]
+pub struct PointArgs {
+    #[arg(long)]
+    robots: usize,
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+    #[arg(long)]
+    hosts: std::path::PathBuf,
+}
+
+pub fn point(a: PointArgs) -> CliResult {
+    let exe = std::env::current_exe()
+        .map_err(|e| InputError(anyhow::anyhow!("locating the launch executable: {e}")))?;
+    let opts = BenchOptions {
+        sizes: vec![a.robots],
+        seconds: a.seconds,
+        floor_rounds: 0,
+        bin_dir: bin_dir()?,
+        launch_exe: exe,
+        hosts: Some(launch::hosts::HostsPlan::from_path(&a.hosts, a.robots)?),
+    };
+    match tokio_runtime()?.block_on(launch::bench::runtime::hosts_point(&opts, a.robots)) {
+        Ok(row) => super::print_json(&row),
+        Err(e) => return failed(e),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 #[derive(clap::Args)]
 pub struct PongArgs {
     #[arg(long)]
@@ -88,6 +118,7 @@ pub fn run(a: Args) -> CliResult {
         floor_rounds: a.floor_rounds,
         bin_dir: bin_dir()?,
         launch_exe: exe,
+        hosts: None,
     };
     if let Some(py) = &a.python {
         return match tokio_runtime()?.block_on(launch::bench::runtime::python_sweep(&opts, py)) {

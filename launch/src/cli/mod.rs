@@ -44,6 +44,9 @@ enum Command {
     /// The pong side of the bench's floor ping-pong (started by `launch bench`).
     #[command(hide = true)]
     FloorPong(bench::PongArgs),
+    /// One bench point with the agents on worker hosts (started by `launch bench`).
+    #[command(hide = true)]
+    BenchPoint(bench::PointArgs),
     /// Draw a run log: a self-contained HTML player (`--out`) and/or one frame as SVG (`--svg`).
     Render(render::Args),
     /// Run a sweep (algorithm × robots × generator axes × spread × policy × runtime × seeded
@@ -82,6 +85,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::Algorithms(a) => algorithms::run(a),
         Command::Bench(a) => bench::run(a),
         Command::FloorPong(a) => bench::pong(a),
+        Command::BenchPoint(a) => bench::point(a),
         Command::Render(a) => render::run(a),
         Command::Batch(a) => batch::run(a),
         Command::Plot(a) => plot::run(a),

@@ -3,6 +3,7 @@
 //! network faults, and the launcher's side of its workers. The world-server and the scheduler
 //! stay with the launcher; nothing here decides a rule of the model.
 
+pub mod netns;
 pub mod network;
 pub mod orders;
 pub mod remote;

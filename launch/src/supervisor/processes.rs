@@ -165,15 +165,16 @@ pub fn adopt_orphans() {
 /// reaped; a child of the launcher that is not the run's (a benchmark's peer) is not waited for.
 const ORPHAN_REAP_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
 
-/// Reaps the orphaned agents left: every child that has ended, until none is left or the
-/// timeout passes.
-fn reap_orphans() {
+/// Reaps the orphaned agents left: every child that has ended; with `unreported` (agents
+/// the hatchery forked but never named), until none is left or the timeout passes. Without,
+/// nothing is waited for: a child that is not the run's (a bench's worker) may live on.
+fn reap_orphans(unreported: bool) {
     let deadline = std::time::Instant::now() + ORPHAN_REAP_TIMEOUT;
     loop {
         let mut status = 0;
         // SAFETY: reaps any ended child without blocking; -1 (ECHILD) when none is left.
         let r = unsafe { libc::waitpid(-1, &mut status, libc::WNOHANG) };
-        if r < 0 || (r == 0 && std::time::Instant::now() >= deadline) {
+        if r < 0 || (r == 0 && (!unreported || std::time::Instant::now() >= deadline)) {
             break;
         }
         if r == 0 {
@@ -538,7 +539,8 @@ impl Children {
         if let Some(w) = self.remote.as_mut() {
             self.host_reports = w.stop();
         }
-        reap_orphans();
+        let unreported = self.remote.is_none() && self.agents.len() < self.launch.inputs.len();
+        reap_orphans(unreported);
     }
 }
 
