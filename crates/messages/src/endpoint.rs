@@ -3,8 +3,9 @@
 //! it holds no message logic (that is each transport's module) and no process loop.
 
 use crate::auth::{binding_tag, Key};
+use crate::link::BusError;
 use crate::link::{AgentLink, SchedulerLink, Transport, WorldLink};
-use crate::transport::{Bus, BusError, Domain, Role};
+use crate::transport::{Bus, Domain, Role};
 use crate::uds::{UdsAgent, UdsScheduler, UdsWorld};
 use crate::zenoh_bus::{ZenohAgent, ZenohRouter, ZenohScheduler, ZenohWorld};
 

@@ -18,6 +18,6 @@ pub mod zenoh_bus;
 pub mod zenoh_hosts;
 
 pub use clock::{cpu_ms_self, monotonic_ns};
-pub use link::{AgentLink, InjectorLink, SchedulerLink, Transport, WorldLink};
-pub use transport::{Bus, BusError, Domain, Role};
+pub use link::{AgentLink, BusError, InjectorLink, SchedulerLink, Transport, WorldLink};
+pub use transport::{Bus, Domain, Role};
 pub use types::*;

@@ -2,8 +2,8 @@
 //! process loops' state types can be driven and inspected by unit tests without processes or
 //! shared memory. Same semantics as the real transports (latest snapshot, queued messages).
 
+use crate::link::BusError;
 use crate::link::{AgentLink, InjectorLink, SchedulerLink, WorldLink};
-use crate::transport::BusError;
 use crate::types::*;
 use std::cell::RefCell;
 use std::collections::VecDeque;

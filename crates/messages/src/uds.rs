@@ -3,8 +3,8 @@
 //! It exists to be measured against (`launch bench`); it carries no fault control for restarts.
 
 use crate::auth::{self, Key};
+use crate::link::BusError;
 use crate::link::{AgentLink, InjectorLink, SchedulerLink, WorldLink};
-use crate::transport::BusError;
 use crate::types::*;
 use std::collections::{HashMap, VecDeque};
 use std::io::{ErrorKind, Read, Write};

@@ -3,8 +3,9 @@
 //! launcher holds the run's zenoh router; every process is a client of it, with multicast and
 //! gossip scouting off, so a run reaches only the endpoints it was given. No message logic.
 
+use crate::link::BusError;
 use crate::link::{AgentLink, InjectorLink, SchedulerLink, WorldLink};
-use crate::transport::{BusError, Domain};
+use crate::transport::Domain;
 use crate::types::*;
 use crate::wire::{bytes_of, encode_snapshot, read_many, read_one, take_snapshot};
 use std::collections::VecDeque;
@@ -83,6 +84,11 @@ fn socket_path(domain: &Domain) -> PathBuf {
     domain.root().join("zenoh.sock")
 }
 
+/// How many clients a router handshakes with at once, and holds: a run's every process, with
+/// room (the most robots a run starts is bounded by `supervisor::limits`).
+pub const ROUTER_ACCEPT_PENDING: usize = 8192;
+pub const ROUTER_MAX_SESSIONS: usize = 20_000;
+
 /// A session configuration: no scouting of any kind; `mode` with these endpoints only.
 pub(crate) fn config(
     mode: &str,
@@ -108,6 +114,17 @@ pub(crate) fn config(
     ] {
         c.insert_json5(key, &value)
             .map_err(err("zenoh configuration"))?;
+    }
+    if mode == "router" {
+        // Every agent of a run connects at once: zenoh's defaults (100 links pending, 1,000
+        // sessions) refused the rest of 256 agents starting on one worker.
+        for (key, value) in [
+            ("transport/unicast/accept_pending", ROUTER_ACCEPT_PENDING),
+            ("transport/unicast/max_sessions", ROUTER_MAX_SESSIONS),
+        ] {
+            c.insert_json5(key, &value.to_string())
+                .map_err(err("zenoh configuration"))?;
+        }
     }
     Ok(c)
 }

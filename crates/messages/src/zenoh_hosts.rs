@@ -4,7 +4,7 @@
 //! Payloads are opaque bytes here: what an order says, its signature and what it does belong
 //! to the launcher (`launch::hosts`).
 
-use crate::transport::BusError;
+use crate::link::BusError;
 use crate::zenoh_bus::{blocking, config, err};
 use std::sync::mpsc::{channel, Receiver};
 use std::time::Duration;

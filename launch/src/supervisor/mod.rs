@@ -11,7 +11,7 @@ pub mod run_files;
 use anyhow::{bail, Context};
 use injector::{FaultRecord, Injector};
 use messages::endpoint::LauncherNode;
-use messages::link::IceoryxInjector;
+use messages::transport::IceoryxInjector;
 use messages::uds::UdsInjector;
 use messages::zenoh_bus::ZenohInjector;
 use messages::{Domain, InjectorLink, Transport};

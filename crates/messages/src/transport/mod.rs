@@ -1,5 +1,10 @@
-//! Service names, limits and the per-run domain (its own prefix and root path), and typed port
-//! bundles per role. The launcher creates every service with limits sized for N; the others open.
+//! The iceoryx2 transport: service names, limits and the per-run domain (its own prefix and
+//! root path), typed port bundles per role, and their role links (`links`). The launcher
+//! creates every service with limits sized for N; the others open.
+
+mod links;
+pub use crate::link::BusError;
+pub use links::IceoryxInjector;
 
 use crate::types::*;
 use iceoryx2::config::Config;
@@ -13,19 +18,11 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use std::path::{Path as StdPath, PathBuf};
 use std::time::Duration;
-use thiserror::Error;
 
 pub type Svc = ipc::Service;
 
 /// How long opening a service waits for another process that is still creating it.
 pub const SERVICE_CREATION_TIMEOUT: Duration = Duration::from_secs(5);
-
-#[derive(Debug, Error)]
-#[error("{what}: {detail}")]
-pub struct BusError {
-    pub what: String,
-    pub detail: String,
-}
 
 fn err<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> BusError {
     let what = what.into();
