@@ -41,7 +41,8 @@ fn scenario_with(
     )
 }
 
-/// The transports that re-admit restarted processes: every restart test runs over each.
+/// The transports that carry faults (they re-admit restarted processes): every fault test runs
+/// over each.
 const FAULT_TRANSPORTS: [&str; 2] = ["iceoryx2", "zenoh"];
 
 fn uniform(min_us: u64, max_us: u64) -> Option<Delay> {
@@ -179,107 +180,118 @@ fn crash_stop_of_the_robot_that_must_move_is_reported_stuck() {
     let faults = format!("[[faults]]\nkind = \"crash-stop\"\ntarget = {mover}\nat_ms = 0\n");
     let slow = uniform(20000, 40000);
     let scn = scenario_with(10, 3, 6, slow, &faults);
-    let (v, code) = run_json(&scn.0, &[]);
-    assert_eq!(code, 1, "{v}");
-    assert_eq!(v["outcome"], "stuck", "{v}");
-    let reason = v["reason"].as_str().unwrap();
-    assert!(
-        reason.contains("every robot stays") && reason.contains("crash-stopped"),
-        "{reason}"
-    );
-    assert_eq!(v["faults"][0]["kind"], "crash-stop");
+    for transport in FAULT_TRANSPORTS {
+        let (v, code) = run_json(&scn.0, &["--transport", transport]);
+        assert_eq!(code, 1, "{v}");
+        assert_eq!(v["outcome"], "stuck", "{v}");
+        let reason = v["reason"].as_str().unwrap();
+        assert!(
+            reason.contains("every robot stays") && reason.contains("crash-stopped"),
+            "{reason}"
+        );
+        assert_eq!(v["faults"][0]["kind"], "crash-stop");
+    }
 }
 
 #[test]
 fn duplicated_moves_are_applied_once_and_lost_moves_are_null_moves() {
-    let faults = r#"
-[[faults]]
-kind = "duplicate-move"
-target = "random"
-probability = 0.2
-count = 15
-[[faults]]
-kind = "drop-move"
-target = "random"
-probability = 0.2
-count = 5
-"#;
-    let scn = scenario_with(9, 3, 12, None, faults);
-    let log = TempFile::empty("dup.log");
-    let (v, code) = run_json(&scn.0, &["--log", log.0.to_str().unwrap()]);
-    assert_eq!(code, 0, "{v}");
-    check_run(&v, 9);
-    let fired = v["faults"].as_array().unwrap();
-    let dups = fired
-        .iter()
-        .filter(|f| f["kind"] == "duplicate-move")
-        .count() as u64;
-    let drops = fired.iter().filter(|f| f["kind"] == "drop-move").count() as u64;
-    assert_eq!((dups, drops), (15, 5), "{v}");
-    // A duplicated landing after the first is refused (two duplicate faults on one robot
-    // before its next landing make one duplicate); each lost move became a null move.
-    assert!(
-        v["integrity"]["refused_moves"].as_u64().unwrap() >= 1,
-        "{v}"
-    );
-    assert_eq!(
-        v["integrity"]["dropped_moves"].as_u64().unwrap(),
-        drops,
-        "{v}"
-    );
-    // The log replays: every applied move was applied exactly once, in the same order.
-    replay_agrees(&log.0);
+    for transport in FAULT_TRANSPORTS {
+        let faults = r#"
+    [[faults]]
+    kind = "duplicate-move"
+    target = "random"
+    probability = 0.2
+    count = 15
+    [[faults]]
+    kind = "drop-move"
+    target = "random"
+    probability = 0.2
+    count = 5
+    "#;
+        let scn = scenario_with(9, 3, 12, None, faults);
+        let log = TempFile::empty("dup.log");
+        let (v, code) = run_json(
+            &scn.0,
+            &["--log", log.0.to_str().unwrap(), "--transport", transport],
+        );
+        assert_eq!(code, 0, "{v}");
+        check_run(&v, 9);
+        let fired = v["faults"].as_array().unwrap();
+        let dups = fired
+            .iter()
+            .filter(|f| f["kind"] == "duplicate-move")
+            .count() as u64;
+        let drops = fired.iter().filter(|f| f["kind"] == "drop-move").count() as u64;
+        assert_eq!((dups, drops), (15, 5), "{v}");
+        // A duplicated landing after the first is refused (two duplicate faults on one robot
+        // before its next landing make one duplicate); each lost move became a null move.
+        assert!(
+            v["integrity"]["refused_moves"].as_u64().unwrap() >= 1,
+            "{v}"
+        );
+        assert_eq!(
+            v["integrity"]["dropped_moves"].as_u64().unwrap(),
+            drops,
+            "{v}"
+        );
+        // The log replays: every applied move was applied exactly once, in the same order.
+        replay_agrees(&log.0);
+    }
 }
 
 #[test]
 fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
-    let faults = "[[faults]]\nkind = \"teleport\"\ntarget = 0\nat_ms = 20\nto = [40, 40]\n\
-                  [[faults]]\nkind = \"swap\"\ntarget = 1\nwith = 2\nat_ms = 60\n";
-    let scn = scenario_with(10, 3, 14, None, faults);
-    let log = TempFile::empty("teleport.log");
-    let (v, code) = run_json(
-        &scn.0,
-        &[
-            "--log",
-            log.0.to_str().unwrap(),
-            "--stall-ms",
-            "2000",
-            "--wall-limit-s",
-            "20",
-        ],
-    );
-    assert!(code == 0 || code == 1, "{v}");
-    // The algorithm is not self-stabilising: after a transient fault any outcome is possible,
-    // collisions included. What must hold: the outcome is the one the recorded run reached.
-    // Replaying its log in-process gives its final configuration, which must be the reported
-    // one, and the goal and collisions there decide the outcome.
-    let run_log = model::runlog::read_run_log(&log.0).unwrap();
-    let frames = viz::frames::run_frames(&run_log).unwrap();
-    let last = frames.positions_at(frames.len() - 1);
-    let reported: Vec<[i64; 2]> = v["final"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|f| [f["at"][0].as_i64().unwrap(), f["at"][1].as_i64().unwrap()])
-        .collect();
-    assert_eq!(
-        last.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
-        reported,
-        "{v}"
-    );
-    let collided = frames.steps.iter().any(|s| s.collision);
-    let outcome = v["outcome"].as_str().unwrap();
-    assert_eq!(outcome == "collision", collided, "{v}");
-    if outcome == "success" {
-        assert!(frames.goal_reached, "{v}");
+    for transport in FAULT_TRANSPORTS {
+        let faults = "[[faults]]\nkind = \"teleport\"\ntarget = 0\nat_ms = 20\nto = [40, 40]\n\
+                      [[faults]]\nkind = \"swap\"\ntarget = 1\nwith = 2\nat_ms = 60\n";
+        let scn = scenario_with(10, 3, 14, None, faults);
+        let log = TempFile::empty("teleport.log");
+        let (v, code) = run_json(
+            &scn.0,
+            &[
+                "--log",
+                log.0.to_str().unwrap(),
+                "--stall-ms",
+                "2000",
+                "--wall-limit-s",
+                "20",
+                "--transport",
+                transport,
+            ],
+        );
+        assert!(code == 0 || code == 1, "{v}");
+        // The algorithm is not self-stabilising: after a transient fault any outcome is possible,
+        // collisions included. What must hold: the outcome is the one the recorded run reached.
+        // Replaying its log in-process gives its final configuration, which must be the reported
+        // one, and the goal and collisions there decide the outcome.
+        let run_log = model::runlog::read_run_log(&log.0).unwrap();
+        let frames = viz::frames::run_frames(&run_log).unwrap();
+        let last = frames.positions_at(frames.len() - 1);
+        let reported: Vec<[i64; 2]> = v["final"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| [f["at"][0].as_i64().unwrap(), f["at"][1].as_i64().unwrap()])
+            .collect();
+        assert_eq!(
+            last.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+            reported,
+            "{v}"
+        );
+        let collided = frames.steps.iter().any(|s| s.collision);
+        let outcome = v["outcome"].as_str().unwrap();
+        assert_eq!(outcome == "collision", collided, "{v}");
+        if outcome == "success" {
+            assert!(frames.goal_reached, "{v}");
+        }
+        assert_eq!(v["integrity"]["teleports"], 2, "{v}");
+        let faults = v["faults"].as_array().unwrap();
+        assert_eq!(faults.len(), 2, "{v}");
+        let after = faults[0]["configuration_after"].as_array().unwrap();
+        assert_eq!(after.len(), 10);
+        assert_eq!(after[0], serde_json::json!([40, 40]), "{v}");
+        replay_agrees(&log.0);
     }
-    assert_eq!(v["integrity"]["teleports"], 2, "{v}");
-    let faults = v["faults"].as_array().unwrap();
-    assert_eq!(faults.len(), 2, "{v}");
-    let after = faults[0]["configuration_after"].as_array().unwrap();
-    assert_eq!(after.len(), 10);
-    assert_eq!(after[0], serde_json::json!([40, 40]), "{v}");
-    replay_agrees(&log.0);
 }
 
 /// Starts a slowed 8-robot run over `transport` and waits until its processes run; returns
