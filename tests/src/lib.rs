@@ -174,6 +174,32 @@ pub fn run_processes_of(launcher: u32) -> Vec<u32> {
         .collect()
 }
 
+/// Reads a run log and asserts that no cycle landed twice; the steps (moves that were not
+/// null) its landings applied, to be compared with the report's moves.
+pub fn steps_landed_once(log: &Path) -> u64 {
+    let run_log = model::runlog::read_run_log(log).expect("a run log");
+    let mut looks = std::collections::HashMap::new();
+    let mut landed = std::collections::HashSet::new();
+    let mut steps = 0u64;
+    for e in &run_log.events {
+        match e {
+            model::ScheduleEvent::Look {
+                cycle, world_move, ..
+            } => {
+                looks.insert((cycle.robot, cycle.seq), *world_move);
+            }
+            model::ScheduleEvent::Land { cycles, .. } => {
+                for c in cycles {
+                    assert!(landed.insert((c.robot, c.seq)), "cycle {c:?} landed twice");
+                    steps += u64::from(!looks[&(c.robot, c.seq)].is_stay());
+                }
+            }
+            _ => {}
+        }
+    }
+    steps
+}
+
 /// A generated two-team scenario, as a value.
 pub fn two_teams(robots: usize, apf: usize, seed: u64) -> scenario::Scenario {
     let spec = scenario::GenSpec::new("two-teams", robots, seed).axis("apf", apf as i64);

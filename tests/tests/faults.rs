@@ -348,6 +348,14 @@ fn forged_restart() -> messages::ControlMsg {
     }
 }
 
+/// The run succeeded, and refused every forged move and a forged control message.
+fn intruder_was_refused(v: &serde_json::Value) {
+    assert_eq!(v["outcome"], "success", "{v}");
+    let i = &v["integrity"];
+    assert!(i["forged_moves"].as_u64().unwrap() >= 20, "{v}");
+    assert!(i["forged_control"].as_u64().unwrap() >= 1, "{v}");
+}
+
 #[test]
 fn a_hijack_attempt_over_iceoryx2_is_refused_and_reported_and_the_run_succeeds() {
     let (child, id) = start_slow_run("iceoryx2");
@@ -383,10 +391,7 @@ fn a_hijack_attempt_over_iceoryx2_is_refused_and_reported_and_the_run_succeeds()
     let v = finished_report(child);
     drop((idle, ports, control));
     drop(bus);
-    assert_eq!(v["outcome"], "success", "{v}");
-    let i = &v["integrity"];
-    assert!(i["forged_moves"].as_u64().unwrap() >= 20, "{v}");
-    assert!(i["forged_control"].as_u64().unwrap() >= 1, "{v}");
+    intruder_was_refused(&v);
 }
 
 #[test]
@@ -412,10 +417,7 @@ fn a_hijack_attempt_over_unix_sockets_is_refused_and_the_run_succeeds() {
     }
     let v = finished_report(child);
     drop(intruder);
-    assert_eq!(v["outcome"], "success", "{v}");
-    let i = &v["integrity"];
-    assert!(i["forged_moves"].as_u64().unwrap() >= 20, "{v}");
-    assert!(i["forged_control"].as_u64().unwrap() >= 1, "{v}");
+    intruder_was_refused(&v);
 }
 
 #[test]
@@ -441,10 +443,7 @@ fn a_hijack_attempt_over_zenoh_is_refused_and_reported_and_the_run_succeeds() {
     }
     let v = finished_report(child);
     drop((intruder, injector));
-    assert_eq!(v["outcome"], "success", "{v}");
-    let i = &v["integrity"];
-    assert!(i["forged_moves"].as_u64().unwrap() >= 20, "{v}");
-    assert!(i["forged_control"].as_u64().unwrap() >= 1, "{v}");
+    intruder_was_refused(&v);
 }
 
 #[test]
@@ -517,27 +516,11 @@ fn the_world_server_killed_mid_run_recovers_from_its_journal() {
         );
         // The journal shows every applied move exactly once: no cycle lands twice, and the steps it
         // records are exactly the moves the run made.
-        let run_log = model::runlog::read_run_log(&log.0).unwrap();
-        let mut looks = HashMap::new();
-        let mut landed = std::collections::HashSet::new();
-        let mut steps = 0u64;
-        for e in &run_log.events {
-            match e {
-                ScheduleEvent::Look {
-                    cycle, world_move, ..
-                } => {
-                    looks.insert((cycle.robot, cycle.seq), *world_move);
-                }
-                ScheduleEvent::Land { cycles, .. } => {
-                    for c in cycles {
-                        assert!(landed.insert((c.robot, c.seq)), "cycle {c:?} landed twice");
-                        steps += u64::from(!looks[&(c.robot, c.seq)].is_stay());
-                    }
-                }
-                _ => {}
-            }
-        }
-        assert_eq!(steps, v["moves"].as_u64().unwrap(), "{v}");
+        assert_eq!(
+            steps_landed_once(&log.0),
+            v["moves"].as_u64().unwrap(),
+            "{v}"
+        );
         replay_agrees(&log.0);
     }
 }

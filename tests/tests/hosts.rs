@@ -2,8 +2,6 @@
 //! pairs and a bridge, a launcher in one and `launch worker`s in others, 40 robots across them,
 //! with network faults; and a worker that refuses a launcher without the host secret.
 
-use model::ScheduleEvent;
-use std::collections::{HashMap, HashSet};
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::Command;
@@ -154,29 +152,10 @@ impl ThreeHosts {
     }
 }
 
-/// Every cycle lands at most once, and the steps the journal records are the run's moves.
+/// Every cycle lands at most once, the steps the journal records are the run's moves, and
+/// the log replays.
 fn applied_once(log: &Path, moves: u64) {
-    let run_log = model::runlog::read_run_log(log).unwrap();
-    let mut looks = HashMap::new();
-    let mut landed = HashSet::new();
-    let mut steps = 0u64;
-    for e in &run_log.events {
-        match e {
-            ScheduleEvent::Look {
-                cycle, world_move, ..
-            } => {
-                looks.insert((cycle.robot, cycle.seq), *world_move);
-            }
-            ScheduleEvent::Land { cycles, .. } => {
-                for c in cycles {
-                    assert!(landed.insert((c.robot, c.seq)), "cycle {c:?} landed twice");
-                    steps += u64::from(!looks[&(c.robot, c.seq)].is_stay());
-                }
-            }
-            _ => {}
-        }
-    }
-    assert_eq!(steps, moves);
+    assert_eq!(steps_landed_once(log), moves);
     let out = launch(["replay".as_ref(), log.as_os_str()]);
     assert!(
         out.status.success(),

@@ -149,15 +149,20 @@ impl ZenohRouter {
     }
 }
 
+/// Undeclares `declarations`, then closes `session`: both block, so off the caller's runtime,
+/// like every call.
+pub(crate) fn close<T: Send>(declarations: T, session: Option<Session>) {
+    blocking(move || {
+        drop(declarations);
+        if let Some(s) = session {
+            let _ = s.close().wait();
+        }
+    });
+}
+
 impl Drop for ZenohRouter {
     fn drop(&mut self) {
-        // Closing (and dropping) a session blocks: off the caller's runtime, like every call.
-        if let Some(session) = self.session.take() {
-            blocking(move || {
-                let _ = session.close().wait();
-                drop(session);
-            });
-        }
+        close((), self.session.take());
         // The socket is this run's own (in the run's folder, created by this router).
         let _ = std::fs::remove_file(&self.socket);
     }
@@ -243,16 +248,7 @@ impl Client {
 
 impl Drop for Client {
     fn drop(&mut self) {
-        // Undeclaring and closing block: off the caller's runtime, like every call.
-        let subscribers = std::mem::take(&mut self._subscribers);
-        let session = self.session.take();
-        blocking(move || {
-            drop(subscribers);
-            if let Some(s) = session {
-                let _ = s.close().wait();
-                drop(s);
-            }
-        });
+        close(std::mem::take(&mut self._subscribers), self.session.take());
     }
 }
 

@@ -5,7 +5,7 @@
 //! to the launcher (`launch::hosts`).
 
 use crate::link::BusError;
-use crate::zenoh_bus::{blocking, config, err};
+use crate::zenoh_bus::{blocking, close, config, err};
 use std::sync::mpsc::{channel, Receiver};
 use std::time::Duration;
 use zenoh::liveliness::LivelinessToken;
@@ -139,14 +139,7 @@ impl HostServer {
 
 impl Drop for HostServer {
     fn drop(&mut self) {
-        let declared = self.declared.take();
-        let session = self.session.take();
-        blocking(move || {
-            drop(declared);
-            if let Some(s) = session {
-                let _ = s.close().wait();
-            }
-        });
+        close(self.declared.take(), self.session.take());
     }
 }
 
@@ -273,13 +266,6 @@ impl HostClient {
 
 impl Drop for HostClient {
     fn drop(&mut self) {
-        let declared = self.declared.take();
-        let session = self.session.take();
-        blocking(move || {
-            drop(declared);
-            if let Some(s) = session {
-                let _ = s.close().wait();
-            }
-        });
+        close(self.declared.take(), self.session.take());
     }
 }

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The zenoh endpoint to listen on, e.g. `tcp/10.0.0.2:7447` (launchers connect to it).
+    /// The zenoh endpoint to listen on, e.g. `tcp/worker1.lab:7447` (launchers connect to it).
     #[arg(long)]
     listen: String,
     /// The host secret's file (owner-only, 16 bytes at least); else `ROBOTS_HOST_SECRET`.

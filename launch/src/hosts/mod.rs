@@ -10,7 +10,7 @@ pub mod remote;
 pub mod worker;
 
 use serde::Deserialize;
-use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -64,40 +64,26 @@ pub enum HostsError {
     },
 }
 
-/// Reads a small file without following a link; refuses one that others may read when
-/// `private` (a secret).
-pub fn read_small_file(path: &Path, private: bool) -> Result<Vec<u8>, String> {
-    use std::io::Read;
-    let f = std::fs::OpenOptions::new()
-        .read(true)
-        .custom_flags(libc::O_NOFOLLOW)
-        .open(path)
-        .map_err(|e| format!("cannot be read: {e}"))?;
-    let meta = f.metadata().map_err(|e| e.to_string())?;
-    if !meta.is_file() {
-        return Err("is not a regular file".into());
+/// A secret file: itself (not a link to it), readable by its owner only.
+fn read_secret_file(path: &Path) -> Result<Vec<u8>, String> {
+    let meta = std::fs::symlink_metadata(path).map_err(|e| format!("cannot be read: {e}"))?;
+    if meta.file_type().is_symlink() {
+        return Err("is a symbolic link: name the secret file itself".into());
     }
-    if private && meta.mode() & 0o077 != 0 {
+    if meta.mode() & 0o077 != 0 {
         return Err(format!(
             "holds a secret but others may read it (mode {:o}): chmod 600 it",
             meta.mode() & 0o777
         ));
     }
-    let mut bytes = Vec::new();
-    f.take(MAX_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| e.to_string())?;
-    if bytes.len() as u64 > MAX_FILE_BYTES {
-        return Err("is larger than 1 MiB".into());
-    }
-    Ok(bytes)
+    model::input_file::read_regular_file(path, MAX_FILE_BYTES).map_err(|e| e.to_string())
 }
 
 /// The host secret: a file's contents (trailing newline dropped), or the environment's.
 pub fn secret_from(file: Option<&Path>) -> Result<Vec<u8>, String> {
     let secret = match file {
         Some(p) => {
-            let mut b = read_small_file(p, true).map_err(|e| format!("{}: {e}", p.display()))?;
+            let mut b = read_secret_file(p).map_err(|e| format!("{}: {e}", p.display()))?;
             while b.last().is_some_and(|c| c.is_ascii_whitespace()) {
                 b.pop();
             }
@@ -118,12 +104,12 @@ impl HostsPlan {
     /// evenly over those without, in the file's order).
     pub fn from_path(path: &Path, robots: usize) -> Result<HostsPlan, HostsError> {
         let file = || path.to_path_buf();
-        let text = read_small_file(path, false)
-            .and_then(|b| String::from_utf8(b).map_err(|_| "is not UTF-8".into()))
-            .map_err(|detail| HostsError::File {
+        let text = model::input_file::read_regular_text(path, MAX_FILE_BYTES).map_err(|e| {
+            HostsError::File {
                 file: file(),
-                detail,
-            })?;
+                detail: e.to_string(),
+            }
+        })?;
         let t: HostsFileToml = toml::from_str(&text).map_err(|e| HostsError::File {
             file: file(),
             detail: e.to_string(),
@@ -232,9 +218,9 @@ mod tests {
         let p = write(
             &d,
             "h.toml",
-            "secret_file = \"s\"\n[[workers]]\nendpoint = \"tcp/10.0.0.2:1\"\n\
-             [[workers]]\nendpoint = \"tcp/10.0.0.3:1\"\nrobots = 3\n\
-             [[workers]]\nendpoint = \"tcp/10.0.0.4:1\"\n",
+            "secret_file = \"s\"\n[[workers]]\nendpoint = \"tcp/127.0.0.2:1\"\n\
+             [[workers]]\nendpoint = \"tcp/127.0.0.3:1\"\nrobots = 3\n\
+             [[workers]]\nendpoint = \"tcp/127.0.0.4:1\"\n",
             0o644,
         );
         let plan = HostsPlan::from_path(&p, 10).unwrap();
@@ -253,19 +239,19 @@ mod tests {
         for (text, field) in [
             ("secret_file = \"s\"\n", "workers"),
             (
-                "secret_file = \"s\"\n[[workers]]\nendpoint = \"udp/1.2.3.4:5\"\n",
+                "secret_file = \"s\"\n[[workers]]\nendpoint = \"udp/127.0.0.5:5\"\n",
                 "workers[0].endpoint",
             ),
             (
-                "secret_file = \"s\"\n[[workers]]\nendpoint = \"tcp/1.2.3.4:5\"\nrobots = 99\n",
+                "secret_file = \"s\"\n[[workers]]\nendpoint = \"tcp/127.0.0.5:5\"\nrobots = 99\n",
                 "workers[].robots",
             ),
             (
-                "secret_file = \"open\"\n[[workers]]\nendpoint = \"tcp/1.2.3.4:5\"\n",
+                "secret_file = \"open\"\n[[workers]]\nendpoint = \"tcp/127.0.0.5:5\"\n",
                 "secret_file",
             ),
             (
-                "[[workers]]\nendpoint = \"tcp/1.2.3.4:5\"\nport = 3\n",
+                "[[workers]]\nendpoint = \"tcp/127.0.0.5:5\"\nport = 3\n",
                 "port",
             ),
         ] {

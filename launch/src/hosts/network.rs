@@ -106,9 +106,9 @@ impl HostNetwork {
     /// Puts a delaying relay in front of `endpoint` (a TCP endpoint of this worker), on a port
     /// of its own on the same address; the relay's endpoint.
     pub fn start_relay(&mut self, endpoint: &str) -> Result<String, String> {
-        let (host, port) = tcp_address(endpoint)
+        let (host, _) = tcp_address(endpoint)
             .ok_or_else(|| format!("net-delay needs a tcp/HOST:PORT endpoint, not {endpoint}"))?;
-        let relay = Relay::start(&host, &local_endpoint(endpoint), port)?;
+        let relay = Relay::start(&host, &local_endpoint(endpoint))?;
         let at = relay.endpoint.clone();
         self.relay = Some(relay);
         Ok(at)
@@ -236,7 +236,7 @@ pub struct Relay {
 }
 
 impl Relay {
-    fn start(host: &str, target: &str, _port: u16) -> Result<Relay, String> {
+    fn start(host: &str, target: &str) -> Result<Relay, String> {
         let (th, tp) = tcp_address(target).ok_or("the relay's target is not tcp/HOST:PORT")?;
         let listener = TcpListener::bind((host, 0))
             .map_err(|e| format!("the relay cannot listen on {host}: {e}"))?;
@@ -366,12 +366,12 @@ mod tests {
     #[test]
     fn endpoints_parse_and_wildcards_become_loopback() {
         assert_eq!(
-            tcp_address("tcp/10.1.0.2:7447"),
-            Some(("10.1.0.2".into(), 7447))
+            tcp_address("tcp/127.0.0.2:7447"),
+            Some(("127.0.0.2".into(), 7447))
         );
         assert_eq!(tcp_address("unixsock-stream/x"), None);
         assert_eq!(local_endpoint("tcp/0.0.0.0:9"), "tcp/127.0.0.1:9");
-        assert_eq!(local_endpoint("tcp/10.1.0.2:9"), "tcp/10.1.0.2:9");
+        assert_eq!(local_endpoint("tcp/127.0.0.2:9"), "tcp/127.0.0.2:9");
     }
 
     #[test]
@@ -386,7 +386,7 @@ mod tests {
                 s.write_all(&buf).unwrap();
             }
         });
-        let relay = Relay::start("127.0.0.1", &format!("tcp/127.0.0.1:{port}"), port).unwrap();
+        let relay = Relay::start("127.0.0.1", &format!("tcp/127.0.0.1:{port}")).unwrap();
         let (_, rport) = tcp_address(&relay.endpoint).unwrap();
         let mut c = TcpStream::connect(("127.0.0.1", rport)).unwrap();
         let round_trip = |c: &mut TcpStream, msg: &[u8; 4]| {

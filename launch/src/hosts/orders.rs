@@ -81,11 +81,14 @@ pub struct HostFigures {
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub enum Answer {
-    /// Probe: (no pids yet) where the launcher's router connects for the run's traffic, when
-    /// not the worker's endpoint (its relay); start: (slot, pid) of each agent.
+    /// Probe: where the launcher's router connects for the run's traffic, when not the
+    /// worker's endpoint (its relay).
+    Claimed {
+        connect: Option<String>,
+    },
+    /// Start: (slot, pid) of each agent.
     Started {
         pids: Vec<(u32, u32)>,
-        connect: Option<String>,
     },
     Pid(u32),
     Done(String),

@@ -105,7 +105,7 @@ impl Workers {
                 .map(|f| f.kind.name().to_string())
                 .collect();
             match workers.order(h, Order::Probe { network_faults }, ORDER_TIMEOUT)? {
-                Answer::Started { connect, .. } => {
+                Answer::Claimed { connect } => {
                     if let Some(c) = connect {
                         workers.hosts[h].connect = c;
                     }
@@ -175,7 +175,7 @@ impl Workers {
                 nice,
             };
             match self.order(h, order, START_TIMEOUT)? {
-                Answer::Started { pids: p, .. } => {
+                Answer::Started { pids: p } => {
                     for (slot, pid) in p {
                         if let Some(x) = pids.get_mut(slot as usize) {
                             *x = pid;

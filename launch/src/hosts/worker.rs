@@ -243,10 +243,7 @@ impl Worker {
             rss_kib: BTreeMap::new(),
             sampled: std::time::Instant::now(),
         });
-        Ok(Answer::Started {
-            pids: Vec::new(),
-            connect,
-        })
+        Ok(Answer::Claimed { connect })
     }
 
     fn start(&mut self, setup: &str, agents: Vec<AgentOrder>, nice: i32) -> anyhow::Result<Answer> {
@@ -276,7 +273,6 @@ impl Worker {
         info!(agents = run.agents.len(), "agents started");
         Ok(Answer::Started {
             pids: run.pids.clone(),
-            connect: None,
         })
     }
 
@@ -339,12 +335,7 @@ impl Worker {
         };
         let rss: Vec<u64> = run.rss_kib.values().copied().collect();
         if stopping {
-            for c in run.agents.values_mut() {
-                let _ = c.kill();
-            }
-            for c in run.agents.values_mut() {
-                let _ = c.wait();
-            }
+            stop_agents(&mut run.agents);
         }
         HostFigures {
             agent_pids: run.pids.clone(),
@@ -358,15 +349,20 @@ impl Worker {
     fn end_run(&mut self) {
         self.net.clear();
         if let Some(mut run) = self.run.take() {
-            for c in run.agents.values_mut() {
-                let _ = c.kill();
-            }
-            for c in run.agents.values_mut() {
-                let _ = c.wait();
-            }
+            stop_agents(&mut run.agents);
             run.files.remove();
             info!(run = %run.id, "run ended on this worker");
         }
+    }
+}
+
+/// SIGKILL to every agent first, then waits for each, so that they end side by side.
+fn stop_agents(agents: &mut BTreeMap<u32, Child>) {
+    for c in agents.values_mut() {
+        let _ = c.kill();
+    }
+    for c in agents.values_mut() {
+        let _ = c.wait();
     }
 }
 
