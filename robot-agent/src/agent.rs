@@ -38,6 +38,9 @@ pub enum Wake {
     Idle,
     /// A move was computed and sent.
     Moved,
+    /// An activation came again (the scheduler had no word of our answer yet): the answer
+    /// already computed for that cycle was sent again, not a second Look.
+    Repeated,
     /// The final snapshot arrived: the run is over.
     Finished,
 }
@@ -57,6 +60,10 @@ pub struct Agent {
     hello_gap_ns: u64,
     /// The proof of this agent's slot carried by every message (`auth::binding_tag`).
     proof: [u8; 16],
+    /// The answer sent for the latest cycle: a re-sent activation of that cycle gets it again.
+    /// The world takes one answer per cycle, so a second Look could only be refused (at
+    /// N = 4096, 37 % of the agents' Looks were such repeats); nothing of it reaches Compute.
+    answered: Option<MoveMsg>,
 }
 
 impl Agent {
@@ -84,6 +91,7 @@ impl Agent {
             next_hello_ns: 0,
             hello_gap_ns: HELLO_REPEAT_FIRST_NS,
             proof,
+            answered: None,
         })
     }
 
@@ -178,6 +186,10 @@ impl Agent {
             }
             return Ok(Wake::Idle);
         };
+        if let Some(again) = self.answered.filter(|m| m.seq == act.seq) {
+            link.send_move(again)?;
+            return Ok(Wake::Repeated);
+        }
         // Look: the newest snapshot (re-read so that the Look is as fresh as possible).
         if let Some(h) = link.latest_snapshot(&mut self.cells)? {
             self.header = h;
@@ -216,7 +228,7 @@ impl Agent {
         };
         let compute_end_ns = monotonic_ns();
         debug!(slot = self.slot, seq = act.seq, version = self.header.version, mv = %a.world_move, label = a.decision.label.0, "computed");
-        link.send_move(MoveMsg {
+        let answer = MoveMsg {
             slot: self.slot,
             pid: self.pid,
             kind: MOVE_KIND_MOVE,
@@ -236,7 +248,9 @@ impl Agent {
             compute_end_ns,
             sent_ns: monotonic_ns(),
             tag: self.proof,
-        })?;
+        };
+        link.send_move(answer)?;
+        self.answered = Some(answer);
         Ok(Wake::Moved)
     }
 }
@@ -324,6 +338,23 @@ mod tests {
             (MOVE_KIND_MOVE, 9, 7, 2, 5)
         );
         assert_eq!(m.tag, [1; 16], "every message carries the proof");
+        // The same cycle activated again (our answer's note was not seen yet): the same answer
+        // again, without a second Look; a new cycle gets a Look of its own.
+        let again = Activation {
+            seq: 9,
+            frame: 5,
+            ..Default::default()
+        };
+        sched.activate(0, again).unwrap();
+        assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Repeated);
+        let (m2, _) = *hub.0.borrow().moves.back().unwrap();
+        let stamps = |m: &MoveMsg| (m.seq, m.frame, m.dir, m.compute_start_ns, m.sent_ns);
+        assert_eq!(stamps(&m2), stamps(&m), "the first answer, sent again");
+        let next = Activation { seq: 10, ..again };
+        sched.activate(0, next).unwrap();
+        assert_eq!(a.on_wake(&mut link).unwrap(), Wake::Moved);
+        let (m3, _) = *hub.0.borrow().moves.back().unwrap();
+        assert_eq!((m3.seq, m3.frame), (10, 5));
         world
             .publish_snapshot(
                 SnapshotHeader {

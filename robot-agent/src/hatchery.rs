@@ -95,6 +95,20 @@ fn wait_ready(ready: libc::c_int) {
     }
 }
 
+/// Puts the hatchery, and so every agent it forks, in a session of its own. Where the kernel
+/// groups the scheduling of each session (`/proc/sys/kernel/sched_autogroup_enabled`), the
+/// agents then share one CPU weight between them: thousands of runnable agents, niced or not,
+/// would otherwise take all but a fraction of a percent of the CPU from the world-server and
+/// the scheduler (the serial stages), and at N = 4096 the first landing waited for the whole
+/// first wave of Looks. Elsewhere it only changes the session. Ctrl-C reaches the launcher,
+/// which stops every agent itself.
+fn own_scheduling_group() {
+    // SAFETY: setsid has no memory effects; it fails only for a process-group leader.
+    if unsafe { libc::setsid() } < 0 {
+        tracing::debug!("setsid: {}", std::io::Error::last_os_error());
+    }
+}
+
 /// Reads orders from standard input until it closes, forking one agent per order and writing
 /// `slot pid` for each to standard output; then returns (the process ends, which opens the
 /// agents to the launcher, not to a hatchery that lingers).
@@ -104,6 +118,7 @@ pub fn hatch(setup: &AgentSetup) -> anyhow::Result<()> {
     if unsafe { libc::pipe2(ready.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
         anyhow::bail!("pipe failed: {}", std::io::Error::last_os_error());
     }
+    own_scheduling_group();
     let mut setting_up = 0usize;
     let hatchery = std::process::id();
     let mut stdin = std::io::stdin().lock();

@@ -204,6 +204,44 @@ fn interrupted_run_stops_everything_and_leaves_no_shared_memory() {
     }
 }
 
+/// A signal while the hatchery is still forking agents (1,000 of them take about a second
+/// here): every agent forked so far, reported to the launcher or not, is stopped, and the run's
+/// shared memory removed. (The launcher once died of SIGPIPE there, writing orders to the
+/// hatchery it had just killed, and left the agents and their files behind.)
+#[test]
+fn a_run_interrupted_while_its_agents_start_stops_them_all() {
+    let scn = scenario(1000, 20, 11);
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        let child = Command::new(bin_dir().join("launch"))
+            .arg("run")
+            .arg(&scn.0)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        wait_until(
+            || run_processes_of(pid).len() >= 40,
+            "the first agents of the run",
+        );
+        // SAFETY: signalling our own child process.
+        unsafe { libc::kill(pid as i32, signal) };
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains("interrupted"), "{stderr}");
+        wait_until(
+            || run_processes_of(pid).is_empty(),
+            "the run's processes to end",
+        );
+        assert!(
+            domain_entries_of(pid).is_empty(),
+            "left behind: {} entries",
+            domain_entries_of(pid).len()
+        );
+    }
+}
+
 #[test]
 fn a_killed_launchers_run_dies_and_is_cleaned_by_the_next_run() {
     let scn = slow_scenario("slow-kill.toml");

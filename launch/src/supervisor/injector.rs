@@ -12,6 +12,22 @@ use serde::Serialize;
 use std::time::{Duration, Instant};
 use tracing::{debug, info, warn};
 
+/// How a process of the run ended.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ProcessEnd {
+    /// In words (`exit status: 1`, `signal: 9`).
+    pub status: String,
+    /// It exited with status 0: an agent or a scheduler does so only once it has seen the end
+    /// of the run (which the injector may not have seen yet).
+    pub clean: bool,
+}
+
+impl std::fmt::Display for ProcessEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.status)
+    }
+}
+
 /// What the injector may do to the run's processes.
 pub trait Processes {
     fn agent_pid(&self, slot: usize) -> u32;
@@ -23,8 +39,8 @@ pub trait Processes {
     fn restart_agent(&mut self, slot: usize) -> anyhow::Result<u32>;
     fn pause_agent(&mut self, slot: usize);
     fn resume_agent(&mut self, slot: usize);
-    /// The agent's exit status, if it has ended.
-    fn agent_exited(&mut self, slot: usize) -> Option<String>;
+    /// How the agent ended, if it has.
+    fn agent_exited(&mut self, slot: usize) -> Option<ProcessEnd>;
     /// Whether some process may have ended since it was last asked (`agent_exited` is then
     /// asked of every agent): one system call instead of one per agent each tick.
     fn some_process_ended(&mut self) -> bool {
@@ -33,7 +49,7 @@ pub trait Processes {
     fn kill_scheduler(&mut self) -> u32;
     /// `control_floor`: the highest control counter sent so far (copies are refused).
     fn restart_scheduler(&mut self, restart: u64, control_floor: u64) -> anyhow::Result<u32>;
-    fn scheduler_exited(&mut self) -> Option<String>;
+    fn scheduler_exited(&mut self) -> Option<ProcessEnd>;
     fn kill_world(&mut self) -> u32;
     /// The world-server's next incarnation (`incarnation`, announced to the readers first).
     fn restart_world(&mut self, control_floor: u64, incarnation: u32) -> anyhow::Result<u32>;
@@ -239,6 +255,10 @@ impl Injector {
             return Ok(());
         }
         self.notice_exits(link, procs)?;
+        if self.finished {
+            self.pending.clear();
+            return Ok(());
+        }
         let mut firings = std::mem::take(&mut self.pending);
         firings.extend(
             self.plan
@@ -271,6 +291,11 @@ impl Injector {
                 continue;
             }
             if let Some(status) = procs.agent_exited(slot) {
+                if status.clean {
+                    // It saw the final snapshot before we did: the run is over, not faulty.
+                    self.finished = true;
+                    return Ok(());
+                }
                 warn!(slot, %status, "an agent exited by itself; treating it as crash-stopped");
                 self.alive[slot] = false;
                 self.send(
@@ -299,6 +324,10 @@ impl Injector {
             .any(|(_, l)| matches!(l, Later::RestartScheduler { .. }));
         if !scheduler_restart_pending {
             if let Some(status) = procs.scheduler_exited() {
+                if status.clean {
+                    self.finished = true;
+                    return Ok(());
+                }
                 warn!(%status, "the scheduler exited by itself; restarting it");
                 link.remove_dead()?;
                 self.scheduler_restarts += 1;
@@ -487,6 +516,8 @@ mod tests {
     struct Fake {
         log: Vec<String>,
         exited: Vec<usize>,
+        /// The agents that exited with status 0 (after the final snapshot).
+        finished: Vec<usize>,
     }
 
     impl Processes for Fake {
@@ -510,8 +541,17 @@ mod tests {
         fn resume_agent(&mut self, slot: usize) {
             self.log.push(format!("resume {slot}"));
         }
-        fn agent_exited(&mut self, slot: usize) -> Option<String> {
-            self.exited.contains(&slot).then(|| "exit status: 3".into())
+        fn agent_exited(&mut self, slot: usize) -> Option<ProcessEnd> {
+            let clean = self.finished.contains(&slot);
+            (clean || self.exited.contains(&slot)).then(|| ProcessEnd {
+                status: if clean {
+                    "exit status: 0"
+                } else {
+                    "exit status: 3"
+                }
+                .into(),
+                clean,
+            })
         }
         fn kill_scheduler(&mut self) -> u32 {
             self.log.push("kill scheduler".into());
@@ -521,7 +561,7 @@ mod tests {
             self.log.push("restart scheduler".into());
             Ok(8)
         }
-        fn scheduler_exited(&mut self) -> Option<String> {
+        fn scheduler_exited(&mut self) -> Option<ProcessEnd> {
             None
         }
         fn kill_world(&mut self) -> u32 {
@@ -633,5 +673,30 @@ mod tests {
         assert_eq!(inj.records[0].kind, "unexpected-exit");
         let c = hub.0.borrow_mut().controls_to_world.pop_front().unwrap();
         assert_eq!((c.kind, c.slot), (messages::CONTROL_CRASHED, 1));
+    }
+
+    #[test]
+    fn an_agent_that_exits_after_the_final_snapshot_ends_the_injection_not_the_robot() {
+        let hub = MemoryHub::new(2);
+        let mut link = hub.injector();
+        let mut procs = Fake {
+            finished: vec![0],
+            ..Default::default()
+        };
+        let mut inj = Injector::new(
+            plan(&["crash-stop:target=1:at_ms=0"], 2),
+            vec![Point::new(0, 0); 2],
+            false,
+            &Key([1; 32]),
+        );
+        inj.step(&mut link, &mut procs).unwrap();
+        inj.step(&mut link, &mut procs).unwrap();
+        assert!(inj.records.is_empty(), "{:?}", inj.records);
+        assert!(
+            procs.log.is_empty(),
+            "no fault fired after the end: {:?}",
+            procs.log
+        );
+        assert!(hub.0.borrow().controls_to_world.is_empty());
     }
 }

@@ -216,6 +216,7 @@ pub async fn run_multiprocess(scn: &Scenario, opts: &RunOptions) -> anyhow::Resu
     // memory removed.
     crate::signals::stop_flag();
     processes::adopt_orphans();
+    crate::signals::watch_children();
     let started = Instant::now();
     let start_ns = messages::monotonic_ns();
     let granted = limits::check_and_raise(scn.robots())?;

@@ -3,7 +3,7 @@
 //! killing, pausing and restarting them for faults, and what /proc says of them. It decides no
 //! fault and no outcome.
 
-use crate::supervisor::injector::Processes;
+use crate::supervisor::injector::{ProcessEnd, Processes};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -121,9 +121,9 @@ impl AgentProc {
         }
     }
 
-    fn exited(&mut self) -> Option<String> {
+    fn exited(&mut self) -> Option<ProcessEnd> {
         match self {
-            AgentProc::Own(c) => exited(c),
+            AgentProc::Own(c) => exited_how(c),
             AgentProc::Hatched { pid, pidfd, ended } => {
                 if !*ended {
                     *ended = pidfd_ended(pidfd, 0);
@@ -131,26 +131,94 @@ impl AgentProc {
                 ended.then(|| reap(*pid, libc::WNOHANG))
             }
             // Its worker stops it at the end; nothing here waits for it.
-            AgentProc::Remote { .. } => Some("on a worker host".into()),
+            AgentProc::Remote { .. } => Some(ProcessEnd {
+                status: "on a worker host".into(),
+                clean: false,
+            }),
         }
     }
 }
 
+/// Reads the hatchery's `slot pid` lines, one per forked agent. On failure (an interruption
+/// too) it also says whether the hatchery was seen leading a process group of its own (so
+/// that the group may be killed as a whole).
+fn read_forked(
+    lines: &mut impl Iterator<Item = std::io::Result<String>>,
+    n: usize,
+    count: usize,
+    hatchery: libc::pid_t,
+    forked: &mut dyn FnMut(usize),
+) -> Result<Vec<Option<u32>>, (anyhow::Error, bool)> {
+    let mut by_slot: Vec<Option<u32>> = vec![None; n];
+    let mut group = false;
+    for k in 0..count {
+        if k % 64 == 0 {
+            forked(k);
+        }
+        let fail = |e: anyhow::Error| (e, group);
+        if crate::signals::stop_requested() {
+            return Err(fail(anyhow::anyhow!("interrupted (SIGINT or SIGTERM) while starting the agents; every process was stopped and the run's shared memory removed")));
+        }
+        let line = match lines.next().transpose() {
+            Ok(Some(line)) => line,
+            Ok(None) => {
+                return Err(fail(anyhow::anyhow!(
+                    "the hatchery ended before forking every agent"
+                )))
+            }
+            Err(e) => return Err(fail(e.into())),
+        };
+        // The hatchery makes its session before it forks anyone.
+        // SAFETY: getpgid only reads the process group of a pid.
+        group = group || unsafe { libc::getpgid(hatchery) } == hatchery;
+        let mut it = line.split_whitespace().map(str::parse::<u32>);
+        let (Some(Ok(slot)), Some(Ok(pid))) = (it.next(), it.next()) else {
+            return Err((
+                anyhow::anyhow!("the hatchery said {line:?}, not `slot pid`"),
+                group,
+            ));
+        };
+        if let Some(s) = by_slot.get_mut(slot as usize) {
+            *s = Some(pid);
+        }
+    }
+    Ok(by_slot)
+}
+
+/// Leaves SIGPIPE pending in the calling thread instead of delivering it: a write to a closed
+/// pipe then fails with EPIPE (the launcher otherwise ends on SIGPIPE, as a Unix tool should
+/// when its reader goes away).
+fn block_sigpipe_in_this_thread() {
+    // SAFETY: a signal set built on the stack and a mask change for this thread only.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGPIPE);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+    }
+}
+
+fn signal_group(group: libc::pid_t, sig: libc::c_int) {
+    // SAFETY: signalling a process group whose leader is our unreaped child.
+    unsafe { libc::kill(-group, sig) };
+}
+
 /// Reaps a hatched agent (our child once its hatchery has ended) and says how it ended.
-fn reap(pid: u32, flags: libc::c_int) -> String {
+fn reap(pid: u32, flags: libc::c_int) -> ProcessEnd {
     let mut status = 0;
     // SAFETY: waitpid on one pid with a valid status pointer.
     let r = unsafe { libc::waitpid(pid as libc::pid_t, &mut status, flags) };
-    if r != pid as libc::pid_t {
-        return "ended".into();
-    }
-    if libc::WIFEXITED(status) {
-        format!("exit status: {}", libc::WEXITSTATUS(status))
+    let (status, clean) = if r != pid as libc::pid_t {
+        ("ended".into(), false)
+    } else if libc::WIFEXITED(status) {
+        let code = libc::WEXITSTATUS(status);
+        (format!("exit status: {code}"), code == 0)
     } else if libc::WIFSIGNALED(status) {
-        format!("signal: {}", libc::WTERMSIG(status))
+        (format!("signal: {}", libc::WTERMSIG(status)), false)
     } else {
-        "ended".into()
-    }
+        ("ended".into(), false)
+    };
+    ProcessEnd { status, clean }
 }
 
 /// Makes this process the reaper of its orphaned descendants: the agents the hatchery forked
@@ -239,8 +307,15 @@ fn kill_and_wait(child: &mut Child) {
 }
 
 fn exited(child: &mut Child) -> Option<String> {
+    exited_how(child).map(|e| e.status)
+}
+
+fn exited_how(child: &mut Child) -> Option<ProcessEnd> {
     match child.try_wait() {
-        Ok(Some(status)) => Some(status.to_string()),
+        Ok(Some(status)) => Some(ProcessEnd {
+            status: status.to_string(),
+            clean: status.success(),
+        }),
         _ => None,
     }
 }
@@ -436,34 +511,36 @@ impl Children {
                 robot_agent::hatchery::order(slot as u32, input, &key)
             })
             .collect();
+        let hatchery_pid = hatchery.id() as libc::pid_t;
         self.hatchery = Some(hatchery);
         let writer = std::thread::spawn(move || -> std::io::Result<()> {
+            // A hatchery killed mid-way (an interrupted start-up) must make this write fail,
+            // not end the launcher before it has cleaned up: SIGPIPE is left pending in this
+            // thread and the write returns EPIPE.
+            block_sigpipe_in_this_thread();
             for r in &records {
                 orders.write_all(r)?;
             }
             orders.flush()
             // Dropping `orders` closes the pipe: the hatchery then only reaps.
         });
+        // Kept open until the hatchery is gone, so that it never writes into a closed pipe.
         let mut lines = std::io::BufReader::new(pids).lines();
-        let mut by_slot: Vec<Option<u32>> = vec![None; n];
-        for k in 0..hatched.len() {
-            if k % 64 == 0 {
-                forked(k);
+        let by_slot = match read_forked(&mut lines, n, hatched.len(), hatchery_pid, forked) {
+            Ok(by_slot) => by_slot,
+            Err((e, group)) => {
+                // Every agent forked so far is in the hatchery's group (it made a session of
+                // its own), reported or not; the hatchery is not reaped yet, so the group's id
+                // is still its own. Agents with commands of their own are killed one by one.
+                if group {
+                    signal_group(hatchery_pid, libc::SIGKILL);
+                }
+                for c in own.iter_mut().flatten() {
+                    kill_and_wait(c);
+                }
+                return Err(e);
             }
-            if crate::signals::stop_requested() {
-                anyhow::bail!("interrupted (SIGINT or SIGTERM) while starting the agents; every process was stopped and the run's shared memory removed");
-            }
-            let Some(line) = lines.next().transpose()? else {
-                anyhow::bail!("the hatchery ended before forking every agent");
-            };
-            let mut it = line.split_whitespace().map(str::parse::<u32>);
-            let (Some(Ok(slot)), Some(Ok(pid))) = (it.next(), it.next()) else {
-                anyhow::bail!("the hatchery said {line:?}, not `slot pid`");
-            };
-            if let Some(s) = by_slot.get_mut(slot as usize) {
-                *s = Some(pid);
-            }
-        }
+        };
         writer
             .join()
             .map_err(|_| anyhow::anyhow!("the hatchery's order thread panicked"))?
@@ -642,9 +719,12 @@ impl Processes for Children {
         }
     }
 
-    fn agent_exited(&mut self, slot: usize) -> Option<String> {
+    fn agent_exited(&mut self, slot: usize) -> Option<ProcessEnd> {
         if let Some(w) = self.remote.as_ref() {
-            return w.ended(slot as u32);
+            return w.ended(slot as u32).map(|status| ProcessEnd {
+                status,
+                clean: false,
+            });
         }
         self.agents.get_mut(slot).and_then(AgentProc::exited)
     }
@@ -662,6 +742,13 @@ impl Processes for Children {
     }
 
     fn some_process_ended(&mut self) -> bool {
+        let remote_ended = self.remote.as_mut().is_some_and(|w| w.poll());
+        // Every process of the run is our child by now (the hatchery has ended, and we reap its
+        // orphans): with SIGCHLD watched, none ended unless it arrived. Looking at every child
+        // at every tick cost 15 % of a CPU at N = 4096.
+        if !crate::signals::child_may_have_ended() {
+            return remote_ended;
+        }
         // SAFETY: an all-zero siginfo is a valid value to write into.
         let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
         // SAFETY: waitid with WNOWAIT only looks: it reaps nothing, so each child's own
@@ -676,7 +763,6 @@ impl Processes for Children {
         };
         // SAFETY: si_pid is valid to read for a waitid result (0 when nothing ended).
         let child_ended = r == 0 && unsafe { info.si_pid() } != 0;
-        let remote_ended = self.remote.as_mut().is_some_and(|w| w.poll());
         child_ended || remote_ended || self.a_hatched_agent_ended()
     }
 
@@ -702,8 +788,8 @@ impl Processes for Children {
         Ok(self.scheduler.id())
     }
 
-    fn scheduler_exited(&mut self) -> Option<String> {
-        exited(&mut self.scheduler)
+    fn scheduler_exited(&mut self) -> Option<ProcessEnd> {
+        exited_how(&mut self.scheduler)
     }
 
     fn kill_world(&mut self) -> u32 {
@@ -799,10 +885,22 @@ impl AgentSampler {
         }
     }
 
-    /// Counts the descriptors of every agent (a directory listing each, a few ms per thousand).
+    /// Counts the descriptors of every agent (a directory listing each: 0.1 ms under load, so
+    /// 0.4 s of CPU at N = 4096); a later read counts again only the agents whose count was not
+    /// the most common one (re-reading all of them at every tick took a fifth of the CPU of the
+    /// run's first seconds at N = 4096).
     pub fn census(&mut self, pids: &[u32]) {
-        self.census = Some(pids.iter().map(|&p| proc_fds(p)).collect());
         self.census_reads += 1;
+        let Some(counts) = self.census.as_mut().filter(|c| c.len() == pids.len()) else {
+            self.census = Some(pids.iter().map(|&p| proc_fds(p)).collect());
+            return;
+        };
+        let usual = most_common(counts);
+        for (count, &pid) in counts.iter_mut().zip(pids) {
+            if *count != usual {
+                *count = proc_fds(pid);
+            }
+        }
     }
 
     /// A census was read and every live agent had the same count, or it was read
@@ -839,9 +937,52 @@ impl AgentSampler {
     }
 }
 
+/// The value that occurs most often among the non-zero ones (0 if none).
+fn most_common(v: &[u64]) -> u64 {
+    let mut counts: std::collections::HashMap<u64, usize> = std::collections::HashMap::new();
+    for &x in v.iter().filter(|&&x| x > 0) {
+        *counts.entry(x).or_default() += 1;
+    }
+    counts
+        .into_iter()
+        .max_by_key(|&(x, c)| (c, std::cmp::Reverse(x)))
+        .map_or(0, |(x, _)| x)
+}
+
 /// The median of the values sampled (0 = never sampled).
 pub fn median_u64(v: &[u64]) -> u64 {
     let mut v: Vec<u64> = v.iter().copied().filter(|&x| x > 0).collect();
     v.sort_unstable();
     v.get(v.len() / 2).copied().unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_most_common_count_ignores_agents_never_counted() {
+        assert_eq!(most_common(&[22, 0, 0, 0, 22, 19]), 22);
+        assert_eq!(
+            most_common(&[19, 22]),
+            19,
+            "a tie goes to the smaller count"
+        );
+        assert_eq!(most_common(&[0, 0]), 0);
+    }
+
+    #[test]
+    fn a_census_counts_again_only_the_agents_off_the_usual_count() {
+        let me = std::process::id();
+        let mut s = AgentSampler::new(4);
+        s.census(&[me; 4]);
+        let mine = s.census.as_ref().unwrap()[0];
+        assert!(mine > 0);
+        assert_eq!(s.census.as_deref(), Some(&[mine; 4][..]));
+        // Three agents at a usual count (7, made up) and one off it: only that one is read.
+        s.census = Some(vec![7, 7, 7, 1]);
+        s.census(&[me; 4]);
+        assert_eq!(s.census.as_deref(), Some(&[7, 7, 7, mine][..]));
+        assert_eq!(s.census_reads, 2);
+    }
 }
