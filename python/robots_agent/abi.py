@@ -9,12 +9,11 @@ import ctypes
 #: their names, so a client of another release finds no service.
 ICEORYX2_VERSION = "0.10.0"
 #: The version of this ABI (the `robots::` type names and the layouts below).
-ABI_VERSION = 1
+ABI_VERSION = 2
 
 # Service names.
 SNAPSHOT = "robots/snapshot"
 MOVES = "robots/moves"
-WORLD_INBOX = "robots/world-inbox"
 
 #: Cells per chunk entry of the snapshot blackboard.
 SNAPSHOT_CHUNK_CELLS = 256

@@ -1,6 +1,6 @@
 """A robot's link to a run, over the same shared memory as the Rust agents: the snapshot
-blackboard (read), the activation mailbox file (read, futex wait), the moves service (publish)
-and the world-server's inbox event (notify). Owns the iceoryx2 calls and the mailbox layout;
+blackboard (read), the activation mailbox file (read, futex wait; and the world-server's
+doorbell, rung after each move) and the moves service (publish). Owns the iceoryx2 calls and the mailbox layout;
 it decides nothing."""
 
 import ctypes
@@ -19,6 +19,7 @@ _libc.syscall.restype = ctypes.c_long
 #: which aarch64 and riscv64 use).
 _SYS_FUTEX = {"x86_64": 202, "aarch64": 98, "riscv64": 98}.get(platform.machine())
 _FUTEX_WAIT = 0
+_FUTEX_WAKE = 1
 
 
 class _Timespec(ctypes.Structure):
@@ -39,10 +40,11 @@ def domain_config(run_id: str):
 
 class Mailboxes:
     """The mailbox file: line 0 the directory (word 0: the world-server's incarnation), line
-    k + 1 agent k's sequence word (also its futex) and its `Activation`, under a seqlock."""
+    k + 1 agent k's sequence word (also its futex) and its `Activation`, under a seqlock, and
+    the last line the world-server's doorbell (word 0: a ring counter, also its futex)."""
 
     def __init__(self, path: str, robots: int):
-        size = (robots + 1) * abi.MAILBOX_LINE_BYTES
+        size = (robots + 2) * abi.MAILBOX_LINE_BYTES
         fd = os.open(path, os.O_RDWR | os.O_NOFOLLOW)
         try:
             if os.fstat(fd).st_size != size:
@@ -81,6 +83,25 @@ class Mailboxes:
             if struct.unpack_from("<I", self.map, at)[0] == before:
                 return before, abi.Activation.from_buffer_copy(raw)
         return None
+
+    def ring_world(self):
+        """Rings the world-server's doorbell. Python has no atomic add: two robots ringing at
+        once may count one ring, which still changes the counter (all the world-server looks
+        at); each ring comes after its move was published, so no move waits past the next one
+        or the world-server's own timeout."""
+        at = (self.robots + 1) * abi.MAILBOX_LINE_BYTES
+        rings = struct.unpack_from("<I", self.map, at)[0]
+        struct.pack_into("<I", self.map, at, (rings + 1) & 0xFFFFFFFF)
+        if _SYS_FUTEX is not None:
+            _libc.syscall(
+                _SYS_FUTEX,
+                ctypes.c_void_p(self._base + at),
+                _FUTEX_WAKE,
+                ctypes.c_uint32(1),
+                None,
+                None,
+                0,
+            )
 
     def wait(self, k: int, seen: int, timeout_s: float) -> int:
         """Sleeps until agent k's sequence differs from `seen`, a nudge, or the timeout."""
@@ -128,8 +149,6 @@ class Link:
             .open()
         )
         self.publisher = moves.publisher_builder().create()
-        inbox = self.node.service_builder(iox2.ServiceName.new(abi.WORLD_INBOX)).event().open()
-        self.notifier = inbox.notifier_builder().create()
         self.chunks_per_incarnation = -(-(2 * robots + 2) // abi.SNAPSHOT_CHUNK_CELLS) + 1
         self.incarnation = None
         self.head = None
@@ -203,4 +222,4 @@ class Link:
     def send_move(self, msg):
         self.publisher.update_connections()
         self.publisher.send_copy(msg)
-        self.notifier.notify()
+        self.mailboxes.ring_world()

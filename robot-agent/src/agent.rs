@@ -25,6 +25,18 @@ pub struct AgentSetup {
     pub zenoh_router: Option<String>,
 }
 
+impl AgentSetup {
+    /// The run's algorithm, configured: the same for every agent, so the hatchery makes it once
+    /// and its children inherit it (0.13 ms of CPU per agent otherwise, 0.5 s at N = 4096).
+    pub fn robogram(&self) -> anyhow::Result<Arc<dyn Robogram>> {
+        let (_, configured) = self
+            .algorithm
+            .configure()
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(configured.robogram)
+    }
+}
+
 /// The first repeat of a hello (one sent before the world-server subscribed is lost) ...
 pub const HELLO_REPEAT_FIRST_NS: u64 = 100_000_000;
 /// ... and the longest gap between repeats: the gap doubles up to it, so that thousands of
@@ -67,22 +79,20 @@ pub struct Agent {
 }
 
 impl Agent {
-    /// `proof`: `auth::binding_tag` of the agent's key for its slot and its link's binding.
+    /// `robogram`: the run's algorithm (`AgentSetup::robogram`); `proof`: `auth::binding_tag`
+    /// of the agent's key for its slot and its link's binding.
     pub fn new(
         setup: &AgentSetup,
+        robogram: Arc<dyn Robogram>,
         slot: u32,
         input: Input,
         proof: [u8; 16],
-    ) -> anyhow::Result<Agent> {
-        let (_, configured) = setup
-            .algorithm
-            .configure()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        Ok(Agent {
+    ) -> Agent {
+        Agent {
             slot,
             input,
             pid: std::process::id(),
-            robogram: configured.robogram,
+            robogram,
             model: setup.algorithm.model,
             cells: Vec::new(),
             header: SnapshotHeader::default(),
@@ -92,7 +102,7 @@ impl Agent {
             hello_gap_ns: HELLO_REPEAT_FIRST_NS,
             proof,
             answered: None,
-        })
+        }
     }
 
     fn hello(&self) -> MoveMsg {
@@ -158,6 +168,12 @@ impl Agent {
                 }
                 return Ok(Wake::Idle);
             }
+        }
+        // Over iceoryx2 the run's end is one word away: thousands of agents activated when the
+        // run ended need not copy the final snapshot to see it.
+        if link.snapshot_header()?.is_some_and(|h| h.finished == 1) {
+            info!(slot = self.slot, "run over; exiting");
+            return Ok(Wake::Finished);
         }
         if let Some(h) = link.latest_snapshot(&mut self.cells)? {
             self.header = h;
@@ -280,7 +296,8 @@ mod tests {
     fn an_agent_hellos_until_activated_then_answers_with_its_cycle_and_exits_at_the_end() {
         let hub = MemoryHub::new(1);
         let mut link = hub.agent(0, 5);
-        let mut a = Agent::new(&setup(), 0, Input(0), [1; 16]).unwrap();
+        let setup = setup();
+        let mut a = Agent::new(&setup, setup.robogram().unwrap(), 0, Input(0), [1; 16]);
         a.greet(&mut link).unwrap();
         let hellos = |hub: &MemoryHub| {
             hub.0

@@ -8,8 +8,10 @@
 use crate::agent::AgentSetup;
 use crate::process::serve_with_key;
 use algorithm::Input;
+use algorithm::Robogram;
 use messages::auth::Key;
 use std::io::{Read, Write};
+use std::sync::Arc;
 
 /// One order from the launcher: a fixed-size record `slot input key-hex`, space-padded and
 /// ending in a newline, so that the hatchery reads exactly one order at a time and no child
@@ -42,6 +44,7 @@ fn parse(rec: &[u8; ORDER_BYTES]) -> anyhow::Result<(u32, Input, Key)> {
 /// launcher. Started by hand (no launcher), it dies with nobody.
 fn become_agent(
     setup: &AgentSetup,
+    robogram: Arc<dyn Robogram>,
     order: (u32, Input, Key),
     hatchery: u32,
     ready: [libc::c_int; 2],
@@ -61,7 +64,7 @@ fn become_agent(
     let _span = tracing::info_span!("robot-agent", slot).entered();
     let served = messages::lifecycle::PendingAdoption::after_fork(hatchery, ready[1])
         .map_err(anyhow::Error::from)
-        .and_then(|adoption| serve_with_key(setup, slot, input, key, Some(adoption)));
+        .and_then(|adoption| serve_with_key(setup, robogram, slot, input, key, Some(adoption)));
     match served {
         Ok(()) => 0,
         Err(e) => {
@@ -119,6 +122,7 @@ pub fn hatch(setup: &AgentSetup) -> anyhow::Result<()> {
         anyhow::bail!("pipe failed: {}", std::io::Error::last_os_error());
     }
     own_scheduling_group();
+    let robogram = setup.robogram()?;
     let mut setting_up = 0usize;
     let hatchery = std::process::id();
     let mut stdin = std::io::stdin().lock();
@@ -140,7 +144,8 @@ pub fn hatch(setup: &AgentSetup) -> anyhow::Result<()> {
         // child may run any code after the fork.
         let pid = unsafe { libc::fork() };
         if pid == 0 {
-            std::process::exit(become_agent(setup, (slot, input, key), hatchery, ready));
+            let order = (slot, input, key);
+            std::process::exit(become_agent(setup, robogram, order, hatchery, ready));
         }
         if pid < 0 {
             anyhow::bail!("fork failed: {}", std::io::Error::last_os_error());

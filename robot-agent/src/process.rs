@@ -3,9 +3,11 @@
 
 use crate::agent::{Agent, AgentSetup, Wake};
 use algorithm::Input;
+use algorithm::Robogram;
 use messages::auth::{binding_tag, Key, AGENT_KEY_ENV};
 use messages::lifecycle::PendingAdoption;
 use messages::*;
+use std::sync::Arc;
 use std::time::Duration;
 
 /// How long one wait lasts. Over iceoryx2 no wake-up is lost (a doorbell counts its rings) and
@@ -20,13 +22,14 @@ pub fn serve(setup: &AgentSetup, slot: u32, input: Input) -> anyhow::Result<()> 
     let key = Key::from_env(AGENT_KEY_ENV).ok_or_else(|| {
         anyhow::anyhow!("no agent key in {AGENT_KEY_ENV}: agents are started by `launch run`")
     })?;
-    serve_with_key(setup, slot, input, key, None)
+    serve_with_key(setup, setup.robogram()?, slot, input, key, None)
 }
 
 /// `serve` with the agent's key given (the hatchery's children get it from their order, and
 /// their tie to the launcher is made once the hatchery hands them over: `adoption`).
 pub fn serve_with_key(
     setup: &AgentSetup,
+    robogram: Arc<dyn Robogram>,
     slot: u32,
     input: Input,
     key: Key,
@@ -38,7 +41,7 @@ pub fn serve_with_key(
         messages::endpoint::open_agent(setup.transport, &domain, setup.robots, slot, &key)?;
     let link = endpoint.link();
     let proof = binding_tag(&key, slot, link.binding());
-    let mut agent = Agent::new(setup, slot, input, proof)?;
+    let mut agent = Agent::new(setup, robogram, slot, input, proof);
     agent.greet(link)?;
     if let Some(a) = adoption.as_mut() {
         a.set_up();

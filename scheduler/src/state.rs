@@ -17,6 +17,9 @@ use tracing::{debug, info};
 pub const RESEND_NS: u64 = 500_000_000;
 /// A landing with no answer for this long frees its robot (the world applies a cycle once).
 pub const LANDING_TIMEOUT_NS: u64 = 1_000_000_000;
+/// The re-sends and landing timeouts are looked at no more often than this: they look at every
+/// robot, and at N = 4096 doing so at every turn of the loop was a tenth of the scheduler's CPU.
+pub const TICK_EVERY_NS: u64 = 5_000_000;
 /// The longest wait between two looks at the timers and the re-sends.
 pub const MAX_WAIT: Duration = Duration::from_millis(50);
 /// Timers due sooner than this are not waited for (a wake-up costs more).
@@ -76,6 +79,8 @@ pub struct Scheduler {
     land_us: u64,
     sent: u64,
     pid: u32,
+    /// When `tick` last looked at every robot.
+    last_tick_ns: u64,
 }
 
 impl Scheduler {
@@ -111,6 +116,7 @@ impl Scheduler {
             land_us: 0,
             sent: 0,
             pid: std::process::id(),
+            last_tick_ns: 0,
             setup,
         }
     }
@@ -402,6 +408,10 @@ impl Scheduler {
 
     /// Landing timeouts and re-sent activations: a lost message costs time, never the run.
     pub fn tick(&mut self, link: &mut dyn SchedulerLink, now: u64) -> anyhow::Result<()> {
+        if now.saturating_sub(self.last_tick_ns) < TICK_EVERY_NS {
+            return Ok(());
+        }
+        self.last_tick_ns = now;
         for r in 0..self.n {
             let sent = self.landing_sent[r];
             if sent != 0 && now.saturating_sub(sent) > LANDING_TIMEOUT_NS {

@@ -368,7 +368,7 @@ fn a_hijack_attempt_over_iceoryx2_is_refused_and_reported_and_the_run_succeeds()
     for seq in 0..20u64 {
         // "Slot 3 restarted", then a hello and moves for slot 3 from our own port.
         messages::transport::send(&control.control, forged_restart()).unwrap();
-        messages::transport::notify(&control.world).unwrap();
+        control.mailboxes.ring_world();
         messages::transport::notify(&control.scheduler).unwrap();
         let hello = messages::MoveMsg {
             slot: 3,
@@ -385,7 +385,7 @@ fn a_hijack_attempt_over_iceoryx2_is_refused_and_reported_and_the_run_succeeds()
             ..Default::default()
         };
         messages::transport::send(&ports.moves, forged).unwrap();
-        messages::transport::notify(&ports.world).unwrap();
+        ports.mailboxes.ring_world();
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     let v = finished_report(child);

@@ -5,7 +5,10 @@
 //! per agent (20,480 at N = 4096, above this machine's hard limit of 20,000); the mailboxes
 //! cost one mapping whatever N, and a restarted scheduler simply goes on writing. The first
 //! line is a directory: the world-server's current incarnation, which readers of the snapshot
-//! follow. Owns the file's layout, the lock and the futex calls; nothing of the rules.
+//! follow. The last line is the world-server's doorbell: a counter that whoever sends it
+//! something rings (the agents after each move), whose futex wakes it; it replaces an iceoryx2
+//! event service that cost every agent a service and a notifier (0.27 ms of CPU each to open).
+//! Owns the file's layout, the lock and the futex calls; nothing of the rules.
 
 use crate::types::Activation;
 use std::os::unix::fs::OpenOptionsExt;
@@ -81,11 +84,16 @@ fn futex(word: &AtomicU32, op: libc::c_int, val: u32, timeout: Option<&libc::tim
     };
 }
 
+/// The directory line, one line per agent, the doorbell line.
+fn file_len(count: usize) -> usize {
+    (count + 2) * LINE_BYTES
+}
+
 impl Mailboxes {
     /// Creates the mailbox file of `count` agents (it must not exist; links are not followed)
     /// and maps it.
     pub fn create(path: &Path, count: usize) -> std::io::Result<Mailboxes> {
-        let len = (count + 1) * LINE_BYTES;
+        let len = file_len(count);
         let file = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
@@ -103,7 +111,7 @@ impl Mailboxes {
 
     /// Maps the mailbox file of `count` agents (a regular file of exactly that size).
     pub fn open(path: &Path, count: usize) -> std::io::Result<Mailboxes> {
-        let len = (count + 1) * LINE_BYTES;
+        let len = file_len(count);
         let file = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
@@ -218,6 +226,33 @@ impl Mailboxes {
             .is_some_and(|w| w.load(Ordering::Acquire) == world.wrapping_add(1))
     }
 
+    fn doorbell(&self) -> &AtomicU32 {
+        // SAFETY: the first word of the last line of the mapping, only accessed atomically.
+        unsafe { &*(self.base.add((self.count + 1) * LINE_BYTES) as *const AtomicU32) }
+    }
+
+    /// Rings the world-server's doorbell: after a message to it has been sent.
+    pub fn ring_world(&self) {
+        let bell = self.doorbell();
+        bell.fetch_add(1, Ordering::Release);
+        futex(bell, libc::FUTEX_WAKE, 1, None);
+    }
+
+    /// How many times the world-server's doorbell has rung (wrapping).
+    pub fn world_rings(&self) -> u32 {
+        self.doorbell().load(Ordering::Acquire)
+    }
+
+    /// Sleeps until the doorbell rings again after `seen` rings, or `timeout` (a signal counts
+    /// as a spurious wake-up); returns the rings now.
+    pub fn wait_world(&self, seen: u32, timeout: Duration) -> u32 {
+        let bell = self.doorbell();
+        if bell.load(Ordering::Acquire) == seen {
+            futex(bell, libc::FUTEX_WAIT, seen, Some(&timespec(timeout)));
+        }
+        bell.load(Ordering::Acquire)
+    }
+
     /// Agent `k`'s sequence word now.
     pub fn sequence(&self, k: usize) -> u32 {
         self.line(k).map_or(0, |(s, _)| s.load(Ordering::Acquire))
@@ -238,13 +273,16 @@ impl Mailboxes {
             return 0;
         };
         if seq.load(Ordering::Acquire) == seen {
-            let ts = libc::timespec {
-                tv_sec: timeout.as_secs() as libc::time_t,
-                tv_nsec: timeout.subsec_nanos() as libc::c_long,
-            };
-            futex(seq, libc::FUTEX_WAIT, seen, Some(&ts));
+            futex(seq, libc::FUTEX_WAIT, seen, Some(&timespec(timeout)));
         }
         seq.load(Ordering::Acquire)
+    }
+}
+
+fn timespec(d: Duration) -> libc::timespec {
+    libc::timespec {
+        tv_sec: d.as_secs() as libc::time_t,
+        tv_nsec: d.subsec_nanos() as libc::c_long,
     }
 }
 
@@ -330,6 +368,33 @@ mod tests {
         boxes.set_incarnation(Incarnation::World, 2);
         assert_eq!(boxes.incarnation(Incarnation::World), 2);
         assert_eq!(boxes.sequence(0), 0, "the directory is not a mailbox");
+        let _ = std::fs::remove_file(&path);
+    }
+
+    #[test]
+    fn a_ring_wakes_the_world_and_no_ring_is_missed() {
+        let path = std::env::temp_dir().join(format!("mailboxes-bell-{}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let boxes = Mailboxes::create(&path, 2).unwrap();
+        let world = Mailboxes::open(&path, 2).unwrap();
+        let seen = world.world_rings();
+        let waiter = std::thread::spawn(move || world.wait_world(seen, Duration::from_secs(10)));
+        std::thread::sleep(Duration::from_millis(50));
+        boxes.post(1, &activation(3));
+        boxes.ring_world();
+        assert_eq!(waiter.join().unwrap(), seen.wrapping_add(1));
+        // A ring before the wait: the wait returns at once.
+        let world = Mailboxes::open(&path, 2).unwrap();
+        let seen = world.world_rings();
+        boxes.ring_world();
+        let t = std::time::Instant::now();
+        assert_eq!(
+            world.wait_world(seen, Duration::from_secs(10)),
+            seen.wrapping_add(1)
+        );
+        assert!(t.elapsed() < Duration::from_secs(5));
+        // The bell is not any agent's line.
+        assert_eq!((boxes.sequence(0), boxes.read(1).unwrap().1.seq), (0, 3));
         let _ = std::fs::remove_file(&path);
     }
 }

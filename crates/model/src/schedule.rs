@@ -141,6 +141,9 @@ impl Demon {
 
     /// The next step, given each robot's phase and how many cycles each has completed.
     pub fn next(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step {
+        if self.policy == Policy::Async {
+            return self.next_async(phases);
+        }
         let alive: Vec<Slot> = phases
             .iter()
             .enumerate()
@@ -172,12 +175,25 @@ impl Demon {
                     robots: chosen.into_iter().map(|r| (r, self.frame())).collect(),
                 }
             }
-            Policy::Async => {
-                let r = selectable[self.rng.gen_range(0..selectable.len())];
-                self.act(r, phases)
-            }
+            Policy::Async => unreachable!("ASYNC steps are chosen by next_async"),
             Policy::AsyncAdversarial => self.adversarial(&alive, &selectable, phases, cycles_done),
         }
+    }
+
+    /// ASYNC: a robot drawn uniformly among those that can act (idle or pending). The same draw
+    /// as picking from the list of them, without building it: the scheduler asks once per step,
+    /// and at N = 4096 two lists per step were a third of its CPU.
+    fn next_async(&mut self, phases: &[RobotPhase]) -> Step {
+        let can_act = |p: &RobotPhase| !matches!(p, RobotPhase::Gone | RobotPhase::Busy);
+        let count = phases.iter().filter(|p| can_act(p)).count();
+        if count == 0 {
+            return Step::Idle;
+        }
+        let k = self.rng.gen_range(0..count);
+        let Some(r) = phases.iter().enumerate().filter(|(_, p)| can_act(p)).nth(k) else {
+            unreachable!("the k-th of {count} robots that can act exists");
+        };
+        self.act(r.0 as Slot, phases)
     }
 
     fn act(&mut self, r: Slot, phases: &[RobotPhase]) -> Step {
@@ -248,6 +264,46 @@ mod tests {
         let mut b = Demon::new(Policy::Async, 9, 0.5, &Iso::ALL);
         for _ in 0..100 {
             assert_eq!(a.next(&phases, &cycles), b.next(&phases, &cycles));
+        }
+    }
+
+    proptest::proptest! {
+        /// The ASYNC draw without a list is the draw from the list of robots that can act (the
+        /// way every earlier run log was made: the same seed must give the same schedule).
+        #[test]
+        fn the_async_draw_is_the_draw_from_the_list(
+            seed in 0u64..1000,
+            codes in proptest::collection::vec(0u8..4, 1..40),
+        ) {
+            let phases: Vec<RobotPhase> = codes
+                .iter()
+                .map(|c| match c {
+                    0 => RobotPhase::Idle,
+                    1 => RobotPhase::Pending { step: true },
+                    2 => RobotPhase::Busy,
+                    _ => RobotPhase::Gone,
+                })
+                .collect();
+            let mut demon = Demon::new(Policy::Async, seed, 0.5, &Iso::ALL);
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            for _ in 0..5 {
+                let selectable: Vec<Slot> = (0..phases.len() as Slot)
+                    .filter(|&r| !matches!(phases[r as usize], RobotPhase::Busy | RobotPhase::Gone))
+                    .collect();
+                let expected = if selectable.is_empty() {
+                    Step::Idle
+                } else {
+                    let r = selectable[rng.gen_range(0..selectable.len())];
+                    match phases[r as usize] {
+                        RobotPhase::Idle => Step::Look {
+                            robot: r,
+                            frame: Iso::ALL[rng.gen_range(0..Iso::ALL.len() as u8) as usize],
+                        },
+                        _ => Step::Land { robot: r },
+                    }
+                };
+                proptest::prop_assert_eq!(demon.next(&phases, &[]), expected);
+            }
         }
     }
 

@@ -105,8 +105,9 @@ pub struct ProcessFigures {
     pub agent_rss_kib_median: u64,
     pub agent_pss_kib_median: u64,
     pub agent_fds_median: u64,
-    /// The fewest and the most descriptors any agent held, counted for every agent once all had
-    /// connected (0 when the run ended before that).
+    /// The fewest and the most descriptors any agent held, counted once all had connected for
+    /// every agent, or above `processes::CENSUS_EVERY_AGENT_UP_TO` agents for that many spread
+    /// over the slots (0 when the run ended before that).
     pub agent_fds_min: u64,
     pub agent_fds_max: u64,
     pub shared_memory_kib: u64,

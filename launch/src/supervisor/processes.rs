@@ -885,20 +885,25 @@ impl AgentSampler {
         }
     }
 
-    /// Counts the descriptors of every agent (a directory listing each: 0.1 ms under load, so
-    /// 0.4 s of CPU at N = 4096); a later read counts again only the agents whose count was not
-    /// the most common one (re-reading all of them at every tick took a fifth of the CPU of the
-    /// run's first seconds at N = 4096).
+    /// Counts the descriptors of every agent, or above `CENSUS_EVERY_AGENT_UP_TO` agents of a
+    /// sample spread evenly over the slots (a directory listing each: 0.1 ms under load, so
+    /// 0.4 s of CPU at N = 4096, taken from the run's first wave of Looks). A later read counts
+    /// again only the agents whose count was not the most common one (re-reading all of them at
+    /// every tick took a fifth of the CPU of the run's first seconds at N = 4096).
     pub fn census(&mut self, pids: &[u32]) {
         self.census_reads += 1;
         let Some(counts) = self.census.as_mut().filter(|c| c.len() == pids.len()) else {
-            self.census = Some(pids.iter().map(|&p| proc_fds(p)).collect());
+            let mut counts = vec![0; pids.len()];
+            for i in census_sample(pids.len()) {
+                counts[i] = proc_fds(pids[i]);
+            }
+            self.census = Some(counts);
             return;
         };
         let usual = most_common(counts);
-        for (count, &pid) in counts.iter_mut().zip(pids) {
-            if *count != usual {
-                *count = proc_fds(pid);
+        for i in census_sample(pids.len()) {
+            if counts[i] != usual {
+                counts[i] = proc_fds(pids[i]);
             }
         }
     }
@@ -935,6 +940,16 @@ impl AgentSampler {
         }
         self.cursor += 1;
     }
+}
+
+/// Up to this many agents, the census counts every agent's descriptors; above, as many agents
+/// spread evenly over the slots (the test at N = 512 counts every agent).
+pub const CENSUS_EVERY_AGENT_UP_TO: usize = 1024;
+
+/// The slots the census reads among `n`.
+fn census_sample(n: usize) -> impl Iterator<Item = usize> {
+    let k = n.min(CENSUS_EVERY_AGENT_UP_TO);
+    (0..k).map(move |j| j * n / k)
 }
 
 /// The value that occurs most often among the non-zero ones (0 if none).
@@ -984,5 +999,14 @@ mod tests {
         s.census(&[me; 4]);
         assert_eq!(s.census.as_deref(), Some(&[7, 7, 7, mine][..]));
         assert_eq!(s.census_reads, 2);
+    }
+
+    #[test]
+    fn a_large_census_reads_an_even_sample_of_every_part_of_the_slots() {
+        let all: Vec<usize> = census_sample(CENSUS_EVERY_AGENT_UP_TO).collect();
+        assert_eq!(all, (0..CENSUS_EVERY_AGENT_UP_TO).collect::<Vec<_>>());
+        let some: Vec<usize> = census_sample(4096).collect();
+        assert_eq!(some.len(), CENSUS_EVERY_AGENT_UP_TO);
+        assert_eq!((some[0], some[1], some[some.len() - 1]), (0, 4, 4092));
     }
 }

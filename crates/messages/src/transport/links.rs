@@ -26,8 +26,12 @@ fn next_value<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy>(
 
 impl WorldLink for WorldPorts {
     fn wait(&mut self, timeout: Duration) -> Result<(), BusError> {
-        wait(&self.inbox, timeout)?;
-        drain(&self.inbox)?;
+        // A ring since the last wake-up: what it announced is waiting, take it now.
+        if self.mailboxes.world_rings() == self.rings_seen {
+            self.mailboxes.wait_world(self.rings_seen, timeout);
+        }
+        // Read after the wake-up: a ring that comes later is seen at the next wait.
+        self.rings_seen = self.mailboxes.world_rings();
         Ok(())
     }
     fn next_control(&mut self) -> Result<Option<ControlMsg>, BusError> {
@@ -92,7 +96,8 @@ impl SchedulerLink for SchedulerPorts {
         publish_land(&self.land, header, entries)
     }
     fn wake_world(&mut self) -> Result<(), BusError> {
-        notify(&self.world)
+        self.mailboxes.ring_world();
+        Ok(())
     }
     fn wake_all_agents(&mut self) -> Result<(), BusError> {
         for k in 0..self.robots {
@@ -132,7 +137,8 @@ impl AgentLink for AgentPorts {
     }
     fn send_move(&mut self, m: MoveMsg) -> Result<(), BusError> {
         send(&self.moves, m)?;
-        notify(&self.world)
+        self.mailboxes.ring_world();
+        Ok(())
     }
     fn binding(&self) -> u128 {
         self.moves.id().value()
@@ -154,7 +160,7 @@ pub struct IceoryxInjector<'a> {
 impl InjectorLink for IceoryxInjector<'_> {
     fn control(&mut self, c: ControlMsg) -> Result<(), BusError> {
         send(&self.ports.control, c)?;
-        notify(&self.ports.world)?;
+        self.ports.mailboxes.ring_world();
         notify(&self.ports.scheduler)
     }
     fn next_note(&mut self) -> Result<Option<WorldNote>, BusError> {

@@ -94,7 +94,6 @@ pub enum Role {
 
 pub const SNAPSHOT: &str = "robots/snapshot";
 pub const MOVES: &str = "robots/moves";
-pub const WORLD_INBOX: &str = "robots/world-inbox";
 pub const LAND: &str = "robots/land";
 pub const NOTES: &str = "robots/notes";
 pub const SCHEDULER_INBOX: &str = "robots/scheduler-inbox";
@@ -148,7 +147,8 @@ pub struct WorldPorts {
     pub moves: Subscriber<Svc, MoveMsg, ()>,
     pub land: Subscriber<Svc, [LandEntry], LandHeader>,
     pub notes: Publisher<Svc, WorldNote, ()>,
-    pub inbox: Listener<Svc>,
+    /// Rings seen on the world-server's doorbell (`Mailboxes::ring_world`) when it last woke.
+    pub rings_seen: u32,
     pub scheduler: Notifier<Svc>,
     /// Where the world acknowledges each agent's hello (`Mailboxes::acknowledge_hello`).
     pub mailboxes: crate::mailbox::Mailboxes,
@@ -161,8 +161,7 @@ pub struct SchedulerPorts {
     pub land: Publisher<Svc, [LandEntry], LandHeader>,
     pub notes: Subscriber<Svc, WorldNote, ()>,
     pub inbox: Listener<Svc>,
-    pub world: Notifier<Svc>,
-    /// Every agent's mailbox: a post wakes that agent alone.
+    /// Every agent's mailbox: a post wakes that agent alone; and the world-server's doorbell.
     pub mailboxes: crate::mailbox::Mailboxes,
     pub robots: usize,
 }
@@ -175,7 +174,6 @@ pub struct AgentPorts {
     pub waited: u32,
     pub handed: Option<u32>,
     pub moves: Publisher<Svc, MoveMsg, ()>,
-    pub world: Notifier<Svc>,
 }
 
 impl Bus {
@@ -428,10 +426,7 @@ impl Bus {
 
     /// The launcher: create every service of the run with explicit limits.
     pub fn create_services(&self) -> Result<Services, BusError> {
-        let events = vec![
-            self.event(WORLD_INBOX, true, true)?,
-            self.event(SCHEDULER_INBOX, false, true)?,
-        ];
+        let events = vec![self.event(SCHEDULER_INBOX, false, true)?];
         let mailboxes = crate::mailbox::Mailboxes::create(&self.mailboxes, self.robots)
             .map_err(err(format!("creating {}", self.mailboxes.display())))?;
         Ok(Services {
@@ -471,11 +466,6 @@ impl Bus {
                 .create()
                 .map_err(err("land subscriber"))?,
             notes,
-            inbox: self
-                .event(WORLD_INBOX, true, false)?
-                .listener_builder()
-                .create()
-                .map_err(err("world inbox"))?,
             scheduler: self
                 .event(SCHEDULER_INBOX, false, false)?
                 .notifier_builder()
@@ -483,6 +473,7 @@ impl Bus {
                 .map_err(err("scheduler notifier"))?,
             mailboxes: self.open_mailboxes()?,
             incarnation,
+            rings_seen: 0,
         };
         ports
             .notes
@@ -516,11 +507,6 @@ impl Bus {
                 .listener_builder()
                 .create()
                 .map_err(err("scheduler inbox"))?,
-            world: self
-                .event(WORLD_INBOX, true, false)?
-                .notifier_builder()
-                .create()
-                .map_err(err("world notifier"))?,
             mailboxes,
             robots: self.robots,
         })
@@ -552,11 +538,6 @@ impl Bus {
                 .publisher_builder()
                 .create()
                 .map_err(err("moves publisher"))?,
-            world: self
-                .event(WORLD_INBOX, true, false)?
-                .notifier_builder()
-                .create()
-                .map_err(err("world notifier"))?,
         };
         ports
             .moves
@@ -575,7 +556,8 @@ pub struct InjectorPorts {
     pub notes: Option<Subscriber<Svc, WorldNote, ()>>,
     /// The latest snapshot tells when the run is over.
     pub snapshot: SnapshotReader,
-    pub world: Notifier<Svc>,
+    /// Where the world-server's doorbell is.
+    pub mailboxes: crate::mailbox::Mailboxes,
     pub scheduler: Notifier<Svc>,
 }
 
@@ -598,11 +580,7 @@ impl Bus {
                 .map_err(err("control publisher"))?,
             notes,
             snapshot: self.snapshot_reader()?,
-            world: self
-                .event(WORLD_INBOX, true, false)?
-                .notifier_builder()
-                .create()
-                .map_err(err("world notifier"))?,
+            mailboxes: self.open_mailboxes()?,
             scheduler: self
                 .event(SCHEDULER_INBOX, false, false)?
                 .notifier_builder()
