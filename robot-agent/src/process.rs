@@ -53,7 +53,9 @@ pub fn serve_with_key(
             a.check()?;
         }
         if agent.on_wake(link)? == Wake::Finished {
-            return Ok(());
+            break;
         }
     }
+    endpoint.end_of_run();
+    Ok(())
 }

@@ -23,7 +23,11 @@ pub fn serve(setup: WorldSetup) -> anyhow::Result<WorldSummary> {
     let domain = Domain::for_run(&setup.run_id);
     let mut endpoint =
         messages::endpoint::open_world(setup.transport, &domain, n, setup.incarnation)?;
-    run(setup, key, endpoint.link())
+    let summary = run(setup, key, endpoint.link());
+    if summary.is_ok() {
+        endpoint.end_of_run();
+    }
+    summary
 }
 
 /// The loop over any link.

@@ -20,6 +20,17 @@ impl<L: ?Sized> Endpoint<L> {
     pub fn link(&mut self) -> &mut L {
         &mut self.link
     }
+
+    /// At the end of the run, leaves the node and its ports to the process's exit instead of
+    /// taking them apart (unmapping, unlinking, releasing every port's slot): the launcher
+    /// removes the run's whole domain afterwards. At N = 4096 the agents' own clean-up was
+    /// most of the two seconds they took to leave. Other transports close as usual (a zenoh
+    /// session flushes what it still holds).
+    pub fn end_of_run(self) {
+        if self._node.is_some() {
+            std::mem::forget(self);
+        }
+    }
 }
 
 /// The world-server's link (`incarnation` counts its restarts within the run).

@@ -56,6 +56,8 @@ pub enum AgentProc {
         pid: u32,
         pidfd: std::os::fd::OwnedFd,
         ended: bool,
+        /// How it ended, once reaped (asked again, it is not reaped twice).
+        end: Option<ProcessEnd>,
     },
     /// On a worker host, which kills, restarts and watches it (`Children::remote`).
     Remote {
@@ -111,11 +113,19 @@ impl AgentProc {
             AgentProc::Own(c) => {
                 let _ = c.wait();
             }
-            AgentProc::Hatched { pid, pidfd, ended } => {
+            AgentProc::Hatched {
+                pid,
+                pidfd,
+                ended,
+                end,
+            } => {
+                if end.is_some() {
+                    return;
+                }
                 if !*ended {
                     *ended = pidfd_ended(pidfd, -1);
                 }
-                reap(*pid, 0);
+                *end = Some(reap(*pid, 0));
             }
             AgentProc::Remote { .. } => {}
         }
@@ -124,11 +134,19 @@ impl AgentProc {
     fn exited(&mut self) -> Option<ProcessEnd> {
         match self {
             AgentProc::Own(c) => exited_how(c),
-            AgentProc::Hatched { pid, pidfd, ended } => {
-                if !*ended {
+            AgentProc::Hatched {
+                pid,
+                pidfd,
+                ended,
+                end,
+            } => {
+                if end.is_none() && !*ended {
                     *ended = pidfd_ended(pidfd, 0);
                 }
-                ended.then(|| reap(*pid, libc::WNOHANG))
+                if end.is_none() && *ended {
+                    *end = Some(reap(*pid, libc::WNOHANG));
+                }
+                end.clone()
             }
             // Its worker stops it at the end; nothing here waits for it.
             AgentProc::Remote { .. } => Some(ProcessEnd {
@@ -565,6 +583,7 @@ impl Children {
                 pid,
                 pidfd,
                 ended: false,
+                end: None,
             });
         }
         Ok(())
