@@ -98,17 +98,30 @@ fn wait_ready(ready: libc::c_int) {
     }
 }
 
-/// Puts the hatchery, and so every agent it forks, in a session of its own. Where the kernel
-/// groups the scheduling of each session (`/proc/sys/kernel/sched_autogroup_enabled`), the
-/// agents then share one CPU weight between them: thousands of runnable agents, niced or not,
-/// would otherwise take all but a fraction of a percent of the CPU from the world-server and
-/// the scheduler (the serial stages), and at N = 4096 the first landing waited for the whole
-/// first wave of Looks. Elsewhere it only changes the session. Ctrl-C reaches the launcher,
-/// which stops every agent itself.
-fn own_scheduling_group() {
-    // SAFETY: setsid has no memory effects; it fails only for a process-group leader.
-    if unsafe { libc::setsid() } < 0 {
-        tracing::debug!("setsid: {}", std::io::Error::last_os_error());
+/// From this many agents on, the hatchery (and so every agent it forks) has a session of its own.
+/// Where the kernel groups the scheduling of each session (`sched_autogroup_enabled`), the
+/// agents then share one CPU weight between them. At N = 4096 the first wave makes every agent
+/// runnable at once, and, niced or not, they took all but a fraction of a percent of the CPU from
+/// the world-server and the scheduler: the first landing waited for the whole wave (moves landed
+/// within an 8 s wall limit in 2 runs of 4 without the session, 8 of 8 with it). Below, a group
+/// of their own costs the agents: at N = 256 and 1000 (`launch bench`, side by side) 27 % and
+/// 37 % fewer cycles/s, the servers taking half the CPU when both groups are busy.
+pub const AGENTS_IN_A_SESSION_FROM: usize = 2048;
+
+/// Makes the hatchery lead a process group of its own (so the launcher can stop every agent it
+/// forked, reported or not, at once), in a session of its own from `AGENTS_IN_A_SESSION_FROM`
+/// agents on. Ctrl-C reaches the launcher, which stops every agent itself.
+fn own_process_group(robots: usize) {
+    // SAFETY: setsid and setpgid have no memory effects; setsid fails only for a group leader.
+    let failed = unsafe {
+        if robots >= AGENTS_IN_A_SESSION_FROM {
+            libc::setsid() < 0
+        } else {
+            libc::setpgid(0, 0) < 0
+        }
+    };
+    if failed {
+        tracing::debug!("own process group: {}", std::io::Error::last_os_error());
     }
 }
 
@@ -121,7 +134,7 @@ pub fn hatch(setup: &AgentSetup) -> anyhow::Result<()> {
     if unsafe { libc::pipe2(ready.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
         anyhow::bail!("pipe failed: {}", std::io::Error::last_os_error());
     }
-    own_scheduling_group();
+    own_process_group(setup.robots);
     let robogram = setup.robogram()?;
     let mut setting_up = 0usize;
     let hatchery = std::process::id();

@@ -239,6 +239,11 @@ fn in_process_point(n: usize, activations: u64) -> anyhow::Result<InProcessRow> 
     })
 }
 
+/// zenoh rows only up to this many agents: at N = 4096 the run's router closed agents'
+/// transports ("Unable to push non droppable network message") and the point had not finished
+/// after 5 minutes (2026-12-18).
+pub const ZENOH_ROWS_UP_TO: usize = 1024;
+
 pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
     let mut result = BenchResult {
         floor: Vec::new(),
@@ -263,10 +268,14 @@ pub async fn runtime_sweep(opts: &BenchOptions) -> anyhow::Result<BenchResult> {
     }
     for &n in &opts.sizes {
         for t in [Transport::Iceoryx2, Transport::Uds, Transport::Zenoh] {
+            if t == Transport::Zenoh && n > ZENOH_ROWS_UP_TO {
+                tracing::warn!(robots = n, "no zenoh rows above N = {ZENOH_ROWS_UP_TO}");
+                continue;
+            }
             tracing::info!(robots = n, transport = t.name(), "runtime point");
             result.runtime.push(runtime_point(opts, n, t, true).await?);
         }
-        if let Some(a) = &across {
+        if let Some(a) = across.as_ref().filter(|_| n <= ZENOH_ROWS_UP_TO) {
             tracing::info!(robots = n, "runtime point, zenoh across two namespaces");
             result.runtime.push(a.point(opts, n)?);
         }
@@ -549,6 +558,9 @@ pub fn sweep_table(r: &BenchResult) -> String {
     }
     if let Some(why) = &r.not_measured {
         let _ = writeln!(out, "  zenoh across namespaces not measured: {why}");
+    }
+    if r.runtime.iter().any(|x| x.robots > ZENOH_ROWS_UP_TO) {
+        let _ = writeln!(out, "  zenoh rows only up to N = {ZENOH_ROWS_UP_TO}");
     }
     out
 }

@@ -186,7 +186,7 @@ fn read_forked(
             }
             Err(e) => return Err(fail(e.into())),
         };
-        // The hatchery makes its session before it forks anyone.
+        // The hatchery makes its process group before it forks anyone.
         // SAFETY: getpgid only reads the process group of a pid.
         group = group || unsafe { libc::getpgid(hatchery) } == hatchery;
         let mut it = line.split_whitespace().map(str::parse::<u32>);
@@ -547,8 +547,8 @@ impl Children {
         let by_slot = match read_forked(&mut lines, n, hatched.len(), hatchery_pid, forked) {
             Ok(by_slot) => by_slot,
             Err((e, group)) => {
-                // Every agent forked so far is in the hatchery's group (it made a session of
-                // its own), reported or not; the hatchery is not reaped yet, so the group's id
+                // Every agent forked so far is in the hatchery's process group, reported or
+                // not; the hatchery is not reaped yet, so the group's id
                 // is still its own. Agents with commands of their own are killed one by one.
                 if group {
                     signal_group(hatchery_pid, libc::SIGKILL);
