@@ -103,7 +103,7 @@ fn wait_ready(ready: libc::c_int) {
 /// agents then share one CPU weight between them. At N = 4096 the first wave makes every agent
 /// runnable at once, and, niced or not, they took all but a fraction of a percent of the CPU from
 /// the world-server and the scheduler: the first landing waited for the whole wave (moves landed
-/// within an 8 s wall limit in 2 runs of 4 without the session, 8 of 8 with it). Below, a group
+/// within an 8 s wall limit in 2 runs of 4 without the session, 13 of 14 with it). Below, a group
 /// of their own costs the agents: at N = 256 and 1000 (`launch bench`, side by side) 27 % and
 /// 37 % fewer cycles/s, the servers taking half the CPU when both groups are busy.
 pub const AGENTS_IN_A_SESSION_FROM: usize = 2048;

@@ -173,18 +173,16 @@ fn read_forked(
         if k % 64 == 0 {
             forked(k);
         }
-        let fail = |e: anyhow::Error| (e, group);
         if crate::signals::stop_requested() {
-            return Err(fail(anyhow::anyhow!("interrupted (SIGINT or SIGTERM) while starting the agents; every process was stopped and the run's shared memory removed")));
+            return Err((anyhow::anyhow!("interrupted (SIGINT or SIGTERM) while starting the agents; every process was stopped and the run's shared memory removed"), group));
         }
         let line = match lines.next().transpose() {
             Ok(Some(line)) => line,
             Ok(None) => {
-                return Err(fail(anyhow::anyhow!(
-                    "the hatchery ended before forking every agent"
-                )))
+                let e = anyhow::anyhow!("the hatchery ended before forking every agent");
+                return Err((e, group));
             }
-            Err(e) => return Err(fail(e.into())),
+            Err(e) => return Err((e.into(), group)),
         };
         // The hatchery makes its process group before it forks anyone.
         // SAFETY: getpgid only reads the process group of a pid.
@@ -548,8 +546,8 @@ impl Children {
             Ok(by_slot) => by_slot,
             Err((e, group)) => {
                 // Every agent forked so far is in the hatchery's process group, reported or
-                // not; the hatchery is not reaped yet, so the group's id
-                // is still its own. Agents with commands of their own are killed one by one.
+                // not; the hatchery is not reaped yet, so the group's id is still its own.
+                // Agents with commands of their own are killed one by one.
                 if group {
                     signal_group(hatchery_pid, libc::SIGKILL);
                 }
