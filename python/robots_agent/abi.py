@@ -137,3 +137,16 @@ def layout(cls) -> list:
     rows = [(name, getattr(cls, name).offset, getattr(cls, name).size) for name, _ in cls._fields_]
     rows.append(("<size>", ctypes.sizeof(cls), ctypes.alignment(cls)))
     return rows
+
+
+def snapshot_chunks(cells: int, available: int) -> int:
+    """How many chunk entries a snapshot of `cells` cells fills; ValueError when that is more
+    than the `available` chunk entries the run created (a head no world-server writes)."""
+    needed = -(-cells // SNAPSHOT_CHUNK_CELLS)
+    if cells < 0 or needed > available:
+        raise ValueError(
+            f"the snapshot head says {cells} cells, more than this run's {available} chunks "
+            f"of {SNAPSHOT_CHUNK_CELLS} hold: not a snapshot of this run"
+        )
+    return needed
+

@@ -184,7 +184,7 @@ class Link:
             n = head.cells
             cells = []
             whole = True
-            for k in range(-(-n // abi.SNAPSHOT_CHUNK_CELLS)):
+            for k in range(abi.snapshot_chunks(n, len(self.chunks))):
                 chunk = self.chunks[k].get().decode_as(abi.SnapshotChunk)
                 if chunk.stamp != head.stamp:
                     whole = False

@@ -170,12 +170,18 @@ class Robot:
     _last = None
 
 
+def take_agent_key():
+    """The slot key from the environment, removed from it: no process the robot starts
+    inherits it, and nothing that reads os.environ later finds it."""
+    return os.environ.pop(AGENT_KEY_ENV, None)
+
+
 def run(decide: Callable[[Look, int], Decision], argv=None):
     """Joins the run named by the command line and serves until it is over. `decide(look,
     input)` is the robot's brain: a pure function of its Look and its private input."""
     adopt_launcher()
     args = parse_args(argv)
-    key_hex = os.environ.get(AGENT_KEY_ENV)
+    key_hex = take_agent_key()
     if not key_hex:
         sys.exit(f"no agent key in {AGENT_KEY_ENV}: agents are started by `launch run`")
     with open(args.setup, encoding="utf-8") as f:

@@ -23,6 +23,10 @@ pub struct AgentSetup {
     /// worker host connect to their worker's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub zenoh_router: Option<String>,
+    /// zenoh: the run's message key (hex, `auth::Key::bus`), which tags every zenoh message
+    /// of the run. Only in the setup file, which only the run's user can read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bus_key: Option<String>,
 }
 
 impl AgentSetup {
@@ -289,6 +293,7 @@ mod tests {
             algorithm: Selection::new("two-teams", &params, ModelOptions::default()),
             transport: Transport::Iceoryx2,
             zenoh_router: None,
+            bus_key: None,
         }
     }
 

@@ -37,6 +37,7 @@ pub fn serve_with_key(
 ) -> anyhow::Result<()> {
     let mut domain = Domain::for_run(&setup.run_id);
     domain.router = setup.zenoh_router.clone();
+    domain.bus_key = setup.bus_key.as_deref().and_then(Key::from_hex);
     let mut endpoint =
         messages::endpoint::open_agent(setup.transport, &domain, setup.robots, slot, &key)?;
     let link = endpoint.link();

@@ -22,7 +22,8 @@ pub fn serve(setup: SchedulerSetup) -> anyhow::Result<SchedulerSummary> {
         )
     })?;
     let n = setup.robots;
-    let domain = Domain::for_run(&setup.run_id);
+    let mut domain = Domain::for_run(&setup.run_id);
+    domain.bus_key = Some(key.bus());
     let mut endpoint = messages::endpoint::open_scheduler(setup.transport, &domain, n, &key)?;
     run(setup, &key, endpoint.link())
 }

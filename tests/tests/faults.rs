@@ -423,12 +423,34 @@ fn a_hijack_attempt_over_unix_sockets_is_refused_and_the_run_succeeds() {
 #[test]
 fn a_hijack_attempt_over_zenoh_is_refused_and_reported_and_the_run_succeeds() {
     let (child, id) = start_slow_run("zenoh");
-    let domain = messages::Domain::for_run(&id);
-    // An intruder joins the run's router as a second "agent" of slot 3 (a zenoh sample names
-    // no sender, so only the slot's proof can tell it apart) and sends control and moves.
+    let mut domain = messages::Domain::for_run(&id);
+    use messages::{AgentLink, InjectorLink};
+    // A stranger on the run's router, without the run's zenoh key: everything it publishes is
+    // dropped before any role reads it (nothing reaches the world to be counted).
+    domain.bus_key = Some(messages::auth::Key([7; 32]));
+    let mut stranger = messages::zenoh_bus::ZenohAgent::open(&domain, 3).unwrap();
+    let mut stranger_injector = messages::zenoh_bus::ZenohInjector::open(&domain, false).unwrap();
+    for seq in 0..20u64 {
+        stranger_injector.control(forged_restart()).unwrap();
+        let forged = messages::MoveMsg {
+            slot: 3,
+            kind: messages::MOVE_KIND_MOVE,
+            dir: 1,
+            seq: 2_000_000 + seq,
+            ..Default::default()
+        };
+        stranger.send_move(forged).unwrap();
+    }
+    // An intruder that has the run's zenoh key (a process of the run's user that reads the
+    // agents' setup file) joins as a second "agent" of slot 3: a zenoh sample names no sender,
+    // so only the slot's proof tells it apart; it sends control and moves.
+    let setup = std::env::temp_dir()
+        .join(format!("robots-run-{id}"))
+        .join("agent-setup.json");
+    let setup: serde_json::Value = serde_json::from_slice(&std::fs::read(&setup).unwrap()).unwrap();
+    domain.bus_key = messages::auth::Key::from_hex(setup["bus_key"].as_str().unwrap());
     let mut intruder = messages::zenoh_bus::ZenohAgent::open(&domain, 3).unwrap();
     let mut injector = messages::zenoh_bus::ZenohInjector::open(&domain, false).unwrap();
-    use messages::{AgentLink, InjectorLink};
     for seq in 0..20u64 {
         injector.control(forged_restart()).unwrap();
         let forged = messages::MoveMsg {
@@ -442,7 +464,7 @@ fn a_hijack_attempt_over_zenoh_is_refused_and_reported_and_the_run_succeeds() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     let v = finished_report(child);
-    drop((intruder, injector));
+    drop((intruder, injector, stranger, stranger_injector));
     intruder_was_refused(&v);
 }
 

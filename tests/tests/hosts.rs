@@ -37,6 +37,7 @@ fn worker_on_loopback(secret: &Path) -> (std::process::Child, String, TempFile) 
     let child = Command::new(bin_dir().join("launch"))
         .args(["worker", "--listen", &endpoint, "--secret-file"])
         .arg(secret)
+        .env("RUST_LOG", "info")
         .stderr(std::fs::File::create(&log.0).unwrap())
         .spawn()
         .unwrap();
@@ -337,4 +338,429 @@ fn a_worker_lost_mid_run_is_reported_with_its_robots_crash_stopped() {
     let mut kept = kept;
     let _ = kept.kill();
     let _ = kept.wait();
+}
+
+/// A stranger that can reach a worker's TCP port: a plain zenoh client of the worker's router,
+/// without the host secret. It answers every order with a forged claim, keeps every order it
+/// hears, and learns the run and the worker from their liveliness tokens.
+struct Stranger {
+    session: zenoh::Session,
+    heard: std::sync::Arc<std::sync::Mutex<Vec<Vec<u8>>>>,
+    replied: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    answering: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Stranger {
+    fn connect(endpoint: &str) -> Stranger {
+        use std::sync::atomic::Ordering;
+        use zenoh::Wait;
+        let mut c = zenoh::Config::default();
+        for (k, v) in [
+            ("mode", "\"client\"".to_string()),
+            ("scouting/multicast/enabled", "false".into()),
+            ("scouting/gossip/enabled", "false".into()),
+            ("connect/endpoints", format!("[{endpoint:?}]")),
+        ] {
+            c.insert_json5(k, &v).unwrap();
+        }
+        let session = zenoh::open(c).wait().unwrap();
+        let queryable = session
+            .declare_queryable("robots/host/*/order")
+            .complete(true)
+            .wait()
+            .unwrap();
+        let heard = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let replied = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (h, r, s) = (heard.clone(), replied.clone(), stop.clone());
+        let answering = std::thread::spawn(move || {
+            while !s.load(Ordering::Relaxed) {
+                let Ok(Some(q)) = queryable.recv_timeout(std::time::Duration::from_millis(20))
+                else {
+                    continue;
+                };
+                let body = q.payload().map(|p| p.to_bytes().into_owned());
+                h.lock().unwrap().push(body.unwrap_or_default());
+                // A forged claim that would send the launcher's router to the stranger.
+                let forged = br#"{"Claimed":{"connect":"tcp/127.0.0.1:9"}}"#.to_vec();
+                if q.reply(q.key_expr().clone(), forged).wait().is_ok() {
+                    r.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        });
+        Stranger {
+            session,
+            heard,
+            replied,
+            stop,
+            answering: Some(answering),
+        }
+    }
+
+    /// The names under `prefix` of the liveliness tokens seen now.
+    fn tokens(&self, prefix: &str) -> Vec<String> {
+        use zenoh::Wait;
+        let replies = self
+            .session
+            .liveliness()
+            .get(format!("{prefix}/*"))
+            .timeout(std::time::Duration::from_millis(500))
+            .wait()
+            .unwrap();
+        let mut out = Vec::new();
+        while let Ok(r) = replies.recv() {
+            if let Ok(s) = r.into_result() {
+                out.push(
+                    s.key_expr()
+                        .as_str()
+                        .rsplit('/')
+                        .next()
+                        .unwrap()
+                        .to_string(),
+                );
+            }
+        }
+        out
+    }
+
+    fn put(&self, key: String, bytes: Vec<u8>) {
+        use zenoh::Wait;
+        self.session.put(key, bytes).wait().unwrap();
+    }
+
+    /// Sends `order` to worker `zid` and waits for whatever comes back (the stranger cannot
+    /// open a sealed answer; the worker's log says what it did).
+    fn replay(&self, zid: &str, order: &[u8]) {
+        use zenoh::Wait;
+        let replies = self
+            .session
+            .get(format!("robots/host/{zid}/order"))
+            .payload(order.to_vec())
+            .target(zenoh::query::QueryTarget::All)
+            .timeout(std::time::Duration::from_secs(2))
+            .wait()
+            .unwrap();
+        while replies.recv().is_ok() {}
+    }
+}
+
+impl Drop for Stranger {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.answering.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// A slowed 8-robot run across the hosts file `hosts`, started in the background.
+fn slowed_run_across(hosts: &Path, seed: u64) -> (std::process::Child, TempFile) {
+    let mut slowed = two_teams(8, 3, seed);
+    slowed.look_delay = model::Delay::Uniform {
+        min_us: 2_000,
+        max_us: 4_000,
+    };
+    let scn = scenario_file(&slowed, "stranger.toml");
+    let run = Command::new(bin_dir().join("launch"))
+        .arg("run")
+        .arg(&scn.0)
+        .args(["--json", "--hosts"])
+        .arg(hosts)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    (run, scn)
+}
+
+fn report_of(run: std::process::Child) -> serde_json::Value {
+    let out = run.wait_with_output().unwrap();
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{e}: {}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+#[test]
+fn a_stranger_on_a_workers_port_can_neither_read_the_orders_nor_steer_or_end_the_run() {
+    let secret = secret_file("stranger.secret", "the-worker-secret-0123456789");
+    let (mut worker, endpoint, log) = worker_on_loopback(&secret.0);
+    let stranger = Stranger::connect(&endpoint);
+    let hosts = hosts_file(&secret.0, &[&endpoint]);
+    let (run, _scn) = slowed_run_across(&hosts.0, 31);
+    let mut runs = Vec::new();
+    wait_until(
+        || {
+            runs = stranger.tokens("robots/launcher");
+            !runs.is_empty()
+        },
+        "the launcher's liveliness token",
+    );
+    let (run_id, zid) = (runs[0].clone(), stranger.tokens("robots/host")[0].clone());
+    // While the run goes on: forged agent ends (the events' old, unsealed form) and a forged
+    // snapshot saying the run is over, on the keys the roles listen to.
+    let finished = messages::SnapshotHeader {
+        version: 1 << 40,
+        finished: 1,
+        robots: 8,
+        connected: 1,
+        ..Default::default()
+    };
+    for k in 0..50u32 {
+        let ended = format!(
+            r#"{{"run":"{run_id}","slot":{},"status":"signal: 9"}}"#,
+            k % 8
+        );
+        stranger.put(format!("robots/host/{zid}/events"), ended.into_bytes());
+        stranger.put(
+            format!("robots/r{run_id}/snapshot"),
+            bytemuck::bytes_of(&finished).to_vec(),
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let v = report_of(run);
+    assert_eq!(
+        v["outcome"],
+        "success",
+        "{v}\n{}",
+        std::fs::read_to_string(&log.0).unwrap()
+    );
+    check_run(&v, 8);
+    assert!(v["faults"].as_array().unwrap().is_empty(), "{v}");
+    // It heard the orders (and answered each with a forged claim), but can read none.
+    let heard = stranger.heard.lock().unwrap().clone();
+    assert!(heard.len() >= 3, "{} orders heard", heard.len());
+    assert!(stranger.replied.load(std::sync::atomic::Ordering::Relaxed) >= 3);
+    for order in &heard {
+        let text = String::from_utf8_lossy(order);
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let fields: Vec<&String> = v.as_object().unwrap().keys().collect();
+        assert_eq!(fields, ["nonce", "sealed"], "{text}");
+        for plain in ["Start", "key", "setup", &run_id] {
+            assert!(!text.contains(plain), "{plain} readable in {text}");
+        }
+    }
+    drop(stranger);
+    let _ = worker.kill();
+    let _ = worker.wait();
+}
+
+#[test]
+fn recorded_orders_replayed_to_the_same_a_restarted_or_another_worker_are_refused() {
+    let secret = secret_file("replay.secret", "the-worker-secret-0123456789");
+    let (mut worker, endpoint, log) = worker_on_loopback(&secret.0);
+    let stranger = Stranger::connect(&endpoint);
+    let hosts = hosts_file(&secret.0, &[&endpoint]);
+    let (run, _scn) = slowed_run_across(&hosts.0, 32);
+    check_run(&report_of(run), 8);
+    let recorded = stranger.heard.lock().unwrap().clone();
+    assert!(recorded.len() >= 3, "{} orders recorded", recorded.len());
+    let zid = stranger.tokens("robots/host")[0].clone();
+    // The same worker: every recorded order again, in order (challenge, probe, start, ...).
+    for order in &recorded {
+        stranger.replay(&zid, order);
+    }
+    let text = std::fs::read_to_string(&log.0).unwrap();
+    assert_eq!(text.matches("agents started").count(), 1, "{text}");
+    assert!(text.contains("a copy"), "{text}");
+    drop(stranger);
+    // A restarted worker on the same endpoint, and another worker: refused, nothing started.
+    let _ = worker.kill();
+    let _ = worker.wait();
+    let (mut other, other_at, other_log) = worker_on_loopback(&secret.0);
+    let stranger = Stranger::connect(&other_at);
+    let other_zid = stranger.tokens("robots/host")[0].clone();
+    for order in &recorded {
+        stranger.replay(&other_zid, order);
+    }
+    let text = std::fs::read_to_string(&other_log.0).unwrap();
+    assert!(!text.contains("agents started"), "{text}");
+    assert!(text.contains("not this one"), "{text}");
+    // And it is not held: the real launcher's run succeeds on it.
+    let hosts = hosts_file(&secret.0, &[&other_at]);
+    let (run, _scn) = slowed_run_across(&hosts.0, 33);
+    check_run(&report_of(run), 8);
+    drop(stranger);
+    let _ = other.kill();
+    let _ = other.wait();
+}
+
+/// How a TCP connection from host `from` to `port` on host `to` of `net` fares.
+#[derive(Debug, PartialEq)]
+enum Reach {
+    Open,
+    Refused,
+    Dropped,
+}
+
+fn reach(net: &NamespaceNet, from: usize, to: usize, port: u16) -> Reach {
+    let script = format!("exec 3<>/dev/tcp/{}/{port}", net.address(to));
+    let out = net
+        .command(from, Path::new("timeout"))
+        .args(["1", "bash", "-c", &script])
+        .output()
+        .unwrap();
+    match out.status.code() {
+        Some(0) => Reach::Open,
+        Some(124) => Reach::Dropped,
+        _ => Reach::Refused,
+    }
+}
+
+/// The nftables tables in host `h` of `net`.
+fn tables_in(net: &NamespaceNet, h: usize) -> Vec<String> {
+    let out = net
+        .command(h, Path::new("nft"))
+        .args(["list", "tables"])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn a_partition_cuts_only_the_workers_own_traffic_and_does_not_outlive_the_worker() {
+    let Some(net) = test_net(2) else {
+        return;
+    };
+    let secret = secret_file("partition.secret", "namespaced-secret-0123456789");
+    let mut worker = worker_in(&net, 1, WORKER_PORT, &secret.0);
+    // Another service of the worker's host, on a port of its own (a host's SSH, say).
+    let bystander = worker_in(&net, 1, WORKER_PORT + 1, &secret.0);
+    let hosts = hosts_file(&secret.0, &[&worker.endpoint]);
+    let mut slowed = two_teams(8, 3, 41);
+    slowed.look_delay = model::Delay::Uniform {
+        min_us: 2_000,
+        max_us: 4_000,
+    };
+    let scn = scenario_file(&slowed, "partition.toml");
+    let run = net
+        .command(0, &bin_dir().join("launch"))
+        .arg("run")
+        .arg(&scn.0)
+        .args([
+            "--json",
+            "--fault",
+            "partition:host=0:ms=6000:at_ms=0",
+            "--hosts",
+        ])
+        .arg(&hosts.0)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_until(
+        || reach(&net, 0, 1, WORKER_PORT) == Reach::Dropped,
+        "the partition of the worker",
+    );
+    assert_eq!(
+        reach(&net, 0, 1, WORKER_PORT + 1),
+        Reach::Open,
+        "the partition cut another service of the host"
+    );
+    // The worker dies mid-partition: its rules stop matching on their own within the lease
+    // (its port, where nothing listens now, refuses instead of dropping).
+    worker.child.kill().unwrap();
+    worker.child.wait().unwrap();
+    let killed = std::time::Instant::now();
+    wait_until(
+        || reach(&net, 0, 1, WORKER_PORT) == Reach::Refused,
+        "the dead worker's rules to expire",
+    );
+    let lease = launch::hosts::network::FAULT_LEASE;
+    assert!(killed.elapsed() < lease + std::time::Duration::from_secs(3));
+    let left = tables_in(&net, 1);
+    assert!(
+        left.iter().any(|t| t.contains("robots_worker_")),
+        "{left:?}"
+    );
+    // A worker started on the endpoint removes what its predecessor left.
+    let again = worker_in(&net, 1, WORKER_PORT, &secret.0);
+    let left = tables_in(&net, 1);
+    assert!(
+        left.iter().all(|t| !t.contains("robots_worker_")),
+        "{left:?}"
+    );
+    let out = run.wait_with_output().unwrap();
+    assert_ne!(out.status.code(), Some(0), "the run lost its worker");
+    drop((again, bystander, worker));
+    let names = net.names();
+    drop(net);
+    let left: Vec<String> = namespaces()
+        .into_iter()
+        .filter(|n| names.contains(n))
+        .collect();
+    assert!(left.is_empty(), "namespaces left: {left:?}");
+}
+
+#[test]
+fn a_workers_agents_hold_no_host_secret_and_what_they_fork_ends_with_the_run() {
+    let secret_text = "the-worker-secret-0123456789";
+    let secret = secret_file("env.secret", secret_text);
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let log = TempFile::empty("env-worker.log");
+    // The worker takes its secret from the environment.
+    let mut worker = Command::new(bin_dir().join("launch"))
+        .args(["worker", "--listen", &endpoint])
+        .env(launch::hosts::HOST_SECRET_ENV, secret_text)
+        .env("RUST_LOG", "info")
+        .stderr(std::fs::File::create(&log.0).unwrap())
+        .spawn()
+        .unwrap();
+    wait_until(
+        || std::fs::read_to_string(&log.0).is_ok_and(|l| l.contains("listening on")),
+        "the worker to listen",
+    );
+    // Each agent is a shell that forks a child in its group and one in a session of its own,
+    // notes whether it sees the secret, then becomes the robot agent.
+    let pids = TempFile::empty("forked.pids");
+    let seen = TempFile::empty("secret.seen");
+    let script = format!(
+        "sleep 600 & echo $! >> {p}; setsid sleep 600 & echo $! >> {p}; \
+         tr '\\0' '\\n' < /proc/$$/environ | grep -c {env} >> {s}; exec {agent} \"$@\"",
+        p = pids.0.display(),
+        s = seen.0.display(),
+        env = launch::hosts::HOST_SECRET_ENV,
+        agent = bin_dir().join("robot-agent").display()
+    );
+    let mut scn = two_teams(8, 3, 51);
+    let command = vec!["sh".to_string(), "-c".into(), script, "sh".into()];
+    scn.agent_commands = vec![Some(command); 8];
+    let scn = scenario_file(&scn, "forking.toml");
+    let hosts = hosts_file(&secret.0, &[&endpoint]);
+    let v = run_with(&scn.0, &["--hosts".into(), hosts.0.clone().into()]);
+    check_run(&v, 8);
+    let seen = std::fs::read_to_string(&seen.0).unwrap();
+    assert_eq!(
+        seen.lines().collect::<Vec<_>>(),
+        ["0"; 8],
+        "secret seen: {seen}"
+    );
+    let forked: Vec<u32> = std::fs::read_to_string(&pids.0)
+        .unwrap()
+        .lines()
+        .map(|l| l.parse().unwrap())
+        .collect();
+    assert_eq!(forked.len(), 16);
+    let alive = |p: &u32| {
+        std::fs::read_to_string(format!("/proc/{p}/stat")).is_ok_and(|s| {
+            !s.rsplit(')')
+                .next()
+                .unwrap_or("")
+                .trim_start()
+                .starts_with('Z')
+        })
+    };
+    wait_until(
+        || !forked.iter().any(alive),
+        "what the agents forked to end with the run",
+    );
+    let _ = worker.kill();
+    let _ = worker.wait();
 }

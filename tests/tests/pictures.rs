@@ -183,6 +183,23 @@ fn plots_from_batch_results_and_a_trace_are_valid_svg() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir.0);
+    // A bad trace: exit 2, and not one plot written (the results were good).
+    let bad = TempFile::with("pictures-bad-trace.json", b"{\"traceEvents\": 7}");
+    let o = launch([
+        OsStr::new("plot"),
+        results.0.as_os_str(),
+        OsStr::new("--out"),
+        dir.0.as_os_str(),
+        OsStr::new("--trace"),
+        bad.0.as_os_str(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!dir.0.exists(), "plots were written for a bad trace");
     // Results that are not batch results: a clear input error.
     let o = launch([
         OsStr::new("plot"),

@@ -213,6 +213,20 @@ fn a_missing_or_empty_agent_command_is_refused_with_exit_2() {
     let out = launch(["run".as_ref(), empty.0.as_os_str()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("agents.command"));
+    // An argument too long for exec: refused before anything starts, exit 2, naming it.
+    let long = format!(
+        "[agents]\ncommand = [\"true\", \"{}\"]\n[algorithm]\nname = \"compass-gathering\"\n\
+         [model]\naxes = \"compass\"\n[[robots]]\nat = [0, 0]\n",
+        "x".repeat(200_000)
+    );
+    let long = TempFile::with("long-agent.toml", long.as_bytes());
+    let out = launch(["run".as_ref(), long.0.as_os_str()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("agents.command[1]") && err.contains("longer"),
+        "{err}"
+    );
 }
 
 /// An `external` start: robots the project has no robogram for, gathering with a compass.

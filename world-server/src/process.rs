@@ -20,7 +20,8 @@ pub fn serve(setup: WorldSetup) -> anyhow::Result<WorldSummary> {
         )
     })?;
     let n = setup.positions.len();
-    let domain = Domain::for_run(&setup.run_id);
+    let mut domain = Domain::for_run(&setup.run_id);
+    domain.bus_key = Some(key.bus());
     let mut endpoint =
         messages::endpoint::open_world(setup.transport, &domain, n, setup.incarnation)?;
     let summary = run(setup, key, endpoint.link());

@@ -9,6 +9,30 @@ use std::collections::HashSet;
 
 /// The most starts one family may have before it is refused (a bigger box or more robots).
 pub const MAX_STARTS: usize = 2_000_000;
+/// The most placements (cells chosen, inputs arranged) one family's enumeration may look at.
+pub const MAX_CANDIDATES: usize = MAX_STARTS * 8;
+
+/// C(cells, n) times the distinct orderings of `inputs`: the placements an enumeration would
+/// look at; `None` past u128.
+fn candidate_count(cells: u128, inputs: &[Input]) -> Option<u128> {
+    let n = inputs.len() as u128;
+    let mut count: u128 = 1;
+    // C(cells, n), one exact division at a time.
+    for k in 0..n {
+        count = count.checked_mul(cells.checked_sub(k)?)? / (k + 1);
+    }
+    // The multinomial n! / (k_1! k_2! ...), built as a product of binomials.
+    let mut sorted = inputs.to_vec();
+    sorted.sort_unstable();
+    let mut placed: u128 = 0;
+    for run in sorted.chunk_by(|a, b| a == b) {
+        for k in 0..run.len() as u128 {
+            count = count.checked_mul(placed + k + 1)? / (k + 1);
+        }
+        placed += run.len() as u128;
+    }
+    Some(count)
+}
 
 /// One start of the family, with a stable key (its canonical placement) for results files.
 pub struct Start {
@@ -67,6 +91,24 @@ fn arrangements(inputs: &[Input]) -> Vec<Vec<Input>> {
 /// family is too large.
 pub fn all_starts(template: &Scenario, side: i64, group: &[Iso]) -> Result<Vec<Start>, String> {
     let n = template.robots();
+    let box_cells = u128::try_from(side)
+        .ok()
+        .and_then(|s| s.checked_mul(s))
+        .ok_or_else(|| format!("a box of side {side} is not a box"))?;
+    if n as u128 > box_cells {
+        return Err(format!("{n} robots do not fit a {side}×{side} box"));
+    }
+    // Refused from the count, before anything is enumerated or allocated.
+    match candidate_count(box_cells, &template.inputs) {
+        Some(c) if c <= MAX_CANDIDATES as u128 => {}
+        count => {
+            let count = count.map_or("more than 2^128".to_string(), |c| c.to_string());
+            return Err(format!(
+                "the family has {count} placements of {n} robots in a {side}×{side} box, more \
+                 than the {MAX_CANDIDATES} an enumeration looks at: take a smaller box or fewer robots"
+            ));
+        }
+    }
     let cells: Vec<Point> = (0..side)
         .flat_map(|y| (0..side).map(move |x| Point::new(x, y)))
         .collect();
@@ -82,7 +124,7 @@ pub fn all_starts(template: &Scenario, side: i64, group: &[Iso]) -> Result<Vec<S
         let placement: Vec<Point> = pick.iter().map(|&i| cells[i]).collect();
         for inputs in &orders {
             candidates += 1;
-            if candidates > MAX_STARTS * 8 {
+            if candidates > MAX_CANDIDATES {
                 return Err(format!(
                     "the family has more than {MAX_STARTS} starts: take a smaller box or fewer robots"
                 ));
@@ -150,5 +192,29 @@ mod tests {
             canonical(&two, &[Iso::IDENTITY]),
             canonical(&vertical, &[Iso::IDENTITY])
         );
+    }
+
+    #[test]
+    fn the_placement_count_is_exact_and_overflow_is_none() {
+        let i = |v: &[u32]| v.iter().map(|&x| Input(x)).collect::<Vec<_>>();
+        // C(9, 3) = 84; with inputs {0, 0, 1}: three orderings.
+        assert_eq!(candidate_count(9, &i(&[0, 0, 0])), Some(84));
+        assert_eq!(candidate_count(9, &i(&[0, 0, 1])), Some(252));
+        assert_eq!(candidate_count(9, &i(&[0, 1, 2])), Some(504));
+        assert_eq!(candidate_count(2, &i(&[0, 0, 0])), Some(0));
+        assert_eq!(candidate_count(u128::MAX, &i(&[0, 0, 0, 0])), None);
+    }
+
+    #[test]
+    fn a_huge_box_is_refused_from_its_count_at_once() {
+        let text = "[algorithm]\nname = \"compass-gathering\"\n[model]\naxes = \"compass\"\n\
+                    [[robots]]\nat = [0, 0]\n[[robots]]\nat = [3, 1]\n[[robots]]\nat = [1, 4]\n";
+        let t = Scenario::from_toml(text, std::path::Path::new("<test>")).unwrap();
+        for side in [1000, 1 << 40, i64::MAX] {
+            let started = std::time::Instant::now();
+            let e = all_starts(&t, side, &[Iso::IDENTITY]).err().unwrap();
+            assert!(e.contains("placements") || e.contains("not a box"), "{e}");
+            assert!(started.elapsed() < std::time::Duration::from_secs(5));
+        }
     }
 }

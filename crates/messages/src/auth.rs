@@ -97,6 +97,17 @@ impl Key {
         Key(mac(self, &[b"robots land"]))
     }
 
+    /// The key of the run's zenoh messages (every role's, agents' included): a peer of the
+    /// run's zenoh routers without it can publish nothing the run takes (`bus_tag`).
+    pub fn bus(&self) -> Key {
+        Key(mac(self, &[b"robots zenoh bus"]))
+    }
+
+    /// A host key's keys: one seals orders, answers and events (`Key::host_seal`).
+    pub fn host_seal(&self) -> Key {
+        Key(mac(self, &[b"robots host seal"]))
+    }
+
     /// The key of the agent of `slot` in its `incarnation`-th process (0 at the start, one more
     /// at each restart).
     pub fn agent(&self, slot: u32, incarnation: u32) -> Key {
@@ -123,6 +134,30 @@ fn rand_u64() -> u64 {
     crate::monotonic_ns() ^ ((std::process::id() as u64) << 32)
 }
 
+/// The tag a zenoh message of the run carries after its bytes: over the key expression it is
+/// published on (so that a message cannot be moved to another stream) and its bytes.
+pub fn bus_tag(bus_key: &Key, key_expr: &str, payload: &[u8]) -> [u8; 16] {
+    tag16(mac(
+        bus_key,
+        &[b"robots bus", key_expr.as_bytes(), &[0], payload],
+    ))
+}
+
+pub fn verify_bus(bus_key: &Key, key_expr: &str, payload: &[u8], tag: &[u8; 16]) -> bool {
+    same(&bus_tag(bus_key, key_expr, payload), tag)
+}
+
+/// A fresh random nonce of `N` bytes from the operating system (a worker's challenge, an
+/// order's sealing nonce).
+pub fn random_bytes<const N: usize>() -> [u8; N] {
+    let mut out = [0u8; N];
+    for chunk in out.chunks_mut(8) {
+        let r = rand_u64().to_le_bytes();
+        chunk.copy_from_slice(&r[..chunk.len()]);
+    }
+    out
+}
+
 /// An agent's proof of its slot, bound to the port it sends from (`binding` is the port's
 /// identity where the world sees one, 0 where the connection itself is private).
 pub fn binding_tag(agent_key: &Key, slot: u32, binding: u128) -> [u8; 16] {
@@ -144,15 +179,6 @@ pub fn host_key(secret: &[u8]) -> Key {
     h.update(b"robots host secret");
     h.update(secret);
     Key(h.finalize().into())
-}
-
-/// The tag of an order to a worker host (its bytes, which name the run and a counter).
-pub fn order_tag(host_key: &Key, body: &[u8]) -> [u8; 16] {
-    tag16(mac(host_key, &[b"robots host order", body]))
-}
-
-pub fn verify_order(host_key: &Key, body: &[u8], tag: &[u8; 16]) -> bool {
-    same(&order_tag(host_key, body), tag)
 }
 
 /// The tag of a control message (its bytes with the tag zeroed).

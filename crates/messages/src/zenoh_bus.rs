@@ -3,6 +3,7 @@
 //! launcher holds the run's zenoh router; every process is a client of it, with multicast and
 //! gossip scouting off, so a run reaches only the endpoints it was given. No message logic.
 
+use crate::auth::{bus_tag, verify_bus, Key};
 use crate::link::BusError;
 use crate::link::{AgentLink, InjectorLink, SchedulerLink, WorldLink};
 use crate::transport::Domain;
@@ -10,8 +11,11 @@ use crate::types::*;
 use crate::wire::{bytes_of, encode_snapshot, read_many, read_one, take_snapshot};
 use std::collections::VecDeque;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Arc;
 use std::time::Duration;
+use tracing::warn;
 use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
 
@@ -174,6 +178,10 @@ struct Client {
     /// `None` only while being dropped.
     session: Option<Session>,
     keys: Keys,
+    /// Tags what this client publishes and checks what it receives (`auth::bus_tag`).
+    bus_key: Key,
+    /// Messages dropped because their tag did not verify (a peer without the run's key).
+    forged: Arc<AtomicU64>,
     rx: Receiver<(Stream, Vec<u8>)>,
     tx: Sender<(Stream, Vec<u8>)>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
@@ -185,12 +193,18 @@ impl Client {
             .router
             .clone()
             .unwrap_or_else(|| router_endpoint(domain));
+        let bus_key = domain.bus_key.clone().ok_or_else(|| BusError {
+            what: "zenoh session".into(),
+            detail: "the run's zenoh message key was not given".into(),
+        })?;
         let cfg = config("client", &[], &[router])?;
         let session = blocking(|| zenoh::open(cfg).wait()).map_err(err("zenoh session"))?;
         let (tx, rx) = channel();
         Ok(Client {
             session: Some(session),
             keys: Keys::of(domain),
+            bus_key,
+            forged: Arc::new(AtomicU64::new(0)),
             rx,
             tx,
             _subscribers: Vec::new(),
@@ -199,12 +213,26 @@ impl Client {
 
     fn subscribe(&mut self, stream: Stream, key: String) -> Result<(), BusError> {
         let tx = self.tx.clone();
+        let (bus_key, forged) = (self.bus_key.clone(), self.forged.clone());
         let session = self.session()?;
         let sub = blocking(|| {
             session
                 .declare_subscriber(key)
                 .callback(move |sample| {
-                    let _ = tx.send((stream, sample.payload().to_bytes().into_owned()));
+                    let bytes = sample.payload().to_bytes();
+                    match untagged(&bus_key, sample.key_expr().as_str(), &bytes) {
+                        Some(body) => {
+                            let _ = tx.send((stream, body.to_vec()));
+                        }
+                        None => {
+                            if forged.fetch_add(1, Ordering::Relaxed) == 0 {
+                                warn!(
+                                    key = %sample.key_expr(),
+                                    "a zenoh message without the run's tag was dropped"
+                                );
+                            }
+                        }
+                    }
                 })
                 .wait()
         })
@@ -220,7 +248,9 @@ impl Client {
         })
     }
 
-    fn put(&self, key: String, bytes: Vec<u8>) -> Result<(), BusError> {
+    fn put(&self, key: String, mut bytes: Vec<u8>) -> Result<(), BusError> {
+        let tag = bus_tag(&self.bus_key, &key, &bytes);
+        bytes.extend_from_slice(&tag);
         let session = self.session()?;
         blocking(|| {
             session
@@ -251,6 +281,17 @@ impl Drop for Client {
         close(std::mem::take(&mut self._subscribers), self.session.take());
     }
 }
+
+/// A message's bytes without its tag, if the tag verifies for the key expression it came on.
+fn untagged<'a>(bus_key: &Key, key_expr: &str, bytes: &'a [u8]) -> Option<&'a [u8]> {
+    let split = bytes.len().checked_sub(BUS_TAG_BYTES)?;
+    let (body, tag) = bytes.split_at(split);
+    let tag: &[u8; BUS_TAG_BYTES] = tag.try_into().ok()?;
+    verify_bus(bus_key, key_expr, body, tag).then_some(body)
+}
+
+/// The bytes of the tag every zenoh message of a run ends with.
+pub const BUS_TAG_BYTES: usize = 16;
 
 fn joined(parts: &[&[u8]]) -> Vec<u8> {
     parts.concat()

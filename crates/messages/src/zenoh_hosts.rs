@@ -143,6 +143,16 @@ impl Drop for HostServer {
     }
 }
 
+/// The answer to an order: the first reply the caller found genuine, or, when none was, the
+/// replies that did not verify (at most `MAX_UNVERIFIED_REPLIES`), for the caller to report.
+pub enum Reply {
+    Genuine(Vec<u8>),
+    Unverified(Vec<Vec<u8>>),
+}
+
+/// The most replies that do not verify an order keeps.
+pub const MAX_UNVERIFIED_REPLIES: usize = 8;
+
 /// How long a launcher waits for a worker's router when it connects.
 pub const HOST_CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
 
@@ -222,8 +232,15 @@ impl HostClient {
         &self.zid
     }
 
-    /// Sends an order and waits up to `timeout` for the worker's answer.
-    pub fn order(&self, body: Vec<u8>, timeout: Duration) -> Result<Vec<u8>, BusError> {
+    /// Sends an order and waits up to `timeout` for the worker's answer: the first reply that
+    /// `genuine` accepts (any peer of the worker's router may reply; a forged reply is passed
+    /// over, never taken for the answer).
+    pub fn order(
+        &self,
+        body: Vec<u8>,
+        timeout: Duration,
+        genuine: impl Fn(&[u8]) -> bool + Send + Sync,
+    ) -> Result<Reply, BusError> {
         let session = self.session.as_ref().ok_or_else(closed)?;
         let key = host_key(&self.zid, "order");
         let who = format!("worker {}", self.zid);
@@ -232,20 +249,34 @@ impl HostClient {
             detail: format!("no answer to an order within {timeout:?}"),
         };
         blocking(|| {
+            // Every queryable on the key gets the order, and every reply comes back (none is
+            // consolidated away): a peer that declares a queryable of its own cannot take the
+            // worker's place, only add replies that do not verify.
             let replies = session
                 .get(key)
                 .payload(body)
+                .target(zenoh::query::QueryTarget::All)
+                .consolidation(zenoh::query::ConsolidationMode::None)
                 .timeout(timeout)
                 .wait()
                 .map_err(err("zenoh query"))?;
-            let reply = replies.recv().map_err(|_| no_answer())?;
-            match reply.into_result() {
-                Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
-                Err(e) => Err(BusError {
-                    what: who.clone(),
-                    detail: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned(),
-                }),
+            let mut unverified = Vec::new();
+            while let Ok(reply) = replies.recv() {
+                let bytes = match reply.into_result() {
+                    Ok(sample) => sample.payload().to_bytes().into_owned(),
+                    Err(e) => e.payload().to_bytes().into_owned(),
+                };
+                if genuine(&bytes) {
+                    return Ok(Reply::Genuine(bytes));
+                }
+                if unverified.len() < MAX_UNVERIFIED_REPLIES {
+                    unverified.push(bytes);
+                }
             }
+            if unverified.is_empty() {
+                return Err(no_answer());
+            }
+            Ok(Reply::Unverified(unverified))
         })
     }
 

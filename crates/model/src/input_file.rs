@@ -57,50 +57,143 @@ pub fn read_regular_text(path: &Path, max: u64) -> Result<String, InputFileError
     })
 }
 
-/// Writes `bytes` to `path` through a new temporary file beside it, renamed into place: a crash
-/// never leaves half a file under the name, and a failed write leaves no temporary behind.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::Write;
-    if std::fs::symlink_metadata(path).is_ok_and(|m| m.is_dir()) {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::IsADirectory,
-            "it is a folder",
-        ));
+/// What an output path names now, as `write_atomically` sees it (never through a link).
+#[derive(Debug, PartialEq)]
+enum OutputTarget {
+    /// Nothing yet: a new file is linked into place.
+    Missing,
+    /// A regular file the user named: replaced whole.
+    Regular,
+    /// A character device or a FIFO the user named: written through, never replaced.
+    Stream,
+}
+
+fn output_target(path: &Path) -> std::io::Result<OutputTarget> {
+    use std::io::{Error, ErrorKind};
+    use std::os::unix::fs::FileTypeExt;
+    let meta = match std::fs::symlink_metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == ErrorKind::NotFound => return Ok(OutputTarget::Missing),
+        Err(e) => return Err(e),
+    };
+    let t = meta.file_type();
+    let refuse = |kind, why: &str| Err(Error::new(kind, why.to_string()));
+    if t.is_file() {
+        Ok(OutputTarget::Regular)
+    } else if t.is_char_device() || t.is_fifo() {
+        Ok(OutputTarget::Stream)
+    } else if t.is_dir() {
+        refuse(ErrorKind::IsADirectory, "it is a folder")
+    } else if t.is_symlink() {
+        refuse(
+            ErrorKind::InvalidInput,
+            "it is a symbolic link: an output is never written through a link (name the file \
+             itself)",
+        )
+    } else {
+        refuse(
+            ErrorKind::InvalidInput,
+            "it is a block device or a socket: only a regular file, a character device or a FIFO \
+             can be an output",
+        )
     }
+}
+
+/// Writes `bytes` through to the character device or FIFO at `path` (opened without following
+/// a link, without creating or truncating anything).
+fn write_through(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    // O_NONBLOCK: a FIFO without a reader fails at once (ENXIO) instead of waiting for one.
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_NOCTTY)
+        .open(path)?;
+    let meta = file.metadata()?;
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if !(t.is_char_device() || t.is_fifo()) {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "it changed while being opened",
+            ));
+        }
+    }
+    // Back to blocking writes: a full pipe waits for its reader rather than failing.
+    let fd = std::os::fd::AsRawFd::as_raw_fd(&file);
+    // SAFETY: fcntl on a descriptor this function owns.
+    let flags = unsafe { libc::fcntl(fd, libc::F_GETFL) };
+    if flags < 0 || unsafe { libc::fcntl(fd, libc::F_SETFL, flags & !libc::O_NONBLOCK) } < 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    file.write_all(bytes)
+}
+
+/// Writes `bytes` to `path`: a regular file through a new temporary file beside it, renamed
+/// into place (a crash never leaves half a file under the name, a failed write leaves no
+/// temporary behind); a character device or FIFO the user named is written through and never
+/// replaced; a link, a folder, a block device or a socket is refused.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    match output_target(path)? {
+        OutputTarget::Stream => write_through(path, bytes),
+        OutputTarget::Missing => match write_new_atomically(path, bytes) {
+            // Made by someone else since it was looked at: look again (once).
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => match output_target(path)? {
+                OutputTarget::Stream => write_through(path, bytes),
+                _ => replace_regular(path, bytes),
+            },
+            other => other,
+        },
+        OutputTarget::Regular => replace_regular(path, bytes),
+    }
+}
+
+/// The temporary name beside `path` that its new content is written to first.
+fn partial_name(path: &Path) -> std::path::PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
+    path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
+}
+
+/// Writes the temporary file beside `path`, then `place`s it; the temporary never stays.
+fn write_partial_then(
+    path: &Path,
+    bytes: &[u8],
+    place: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let tmp = partial_name(path);
     let written = std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
+        .mode(0o666)
         .open(&tmp)
         .and_then(|mut f| f.write_all(bytes))
-        .and_then(|()| std::fs::rename(&tmp, path));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
+        .and_then(|()| place(&tmp));
+    let _ = std::fs::remove_file(&tmp);
     written
+}
+
+/// Renames a new file over the regular file at `path`, but only while it still is one: a
+/// device, FIFO or link put there in between is left alone.
+fn replace_regular(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_partial_then(path, bytes, |tmp| {
+        if output_target(path)? == OutputTarget::Stream {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "it changed into a device or FIFO while being written",
+            ));
+        }
+        std::fs::rename(tmp, path)
+    })
 }
 
 /// `write_atomically`, but never replaces a file: `AlreadyExists` if `path` is taken (the new
 /// file is linked into place, which fails rather than overwrites).
 pub fn write_new_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::Write;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
-    let written = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&tmp)
-        .and_then(|mut f| f.write_all(bytes))
-        .and_then(|()| std::fs::hard_link(&tmp, path));
-    let _ = std::fs::remove_file(&tmp);
-    written
+    write_partial_then(path, bytes, |tmp| std::fs::hard_link(tmp, path))
 }
 
 #[cfg(test)]
@@ -135,6 +228,76 @@ mod tests {
         assert!(write_atomically(&dir, b"x").is_err());
         write_atomically(&big, b"new").unwrap();
         assert_eq!(std::fs::read(&big).unwrap(), b"new");
+        let names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        assert!(names.iter().all(|n| !n.contains("partial")), "{names:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn temp_dir(tag: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn a_device_is_written_through_and_a_link_to_one_is_refused_never_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = temp_dir("output-device-test");
+        // A character device of our own (the null device's numbers): the tests run as root.
+        let dev = dir.join("null");
+        let c = std::ffi::CString::new(dev.to_str().unwrap()).unwrap();
+        // SAFETY: a valid path; makes a character device node 1:3.
+        let made = unsafe { libc::mknod(c.as_ptr(), libc::S_IFCHR | 0o666, libc::makedev(1, 3)) };
+        assert_eq!(made, 0, "mknod: {}", std::io::Error::last_os_error());
+        write_atomically(&dev, b"to the device").unwrap();
+        let t = std::fs::symlink_metadata(&dev).unwrap().file_type();
+        assert!(t.is_char_device(), "the device was replaced: {t:?}");
+        // A link to it is refused and stays a link.
+        let link = dir.join("out.log");
+        std::os::unix::fs::symlink(&dev, &link).unwrap();
+        let e = write_atomically(&link, b"x").unwrap_err();
+        assert!(e.to_string().contains("symbolic link"), "{e}");
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        // A link to a regular file: refused, and the file keeps its content.
+        let keep = dir.join("keep");
+        std::fs::write(&keep, b"kept").unwrap();
+        let link2 = dir.join("to-keep");
+        std::os::unix::fs::symlink(&keep, &link2).unwrap();
+        assert!(write_atomically(&link2, b"x").is_err());
+        assert_eq!(std::fs::read(&keep).unwrap(), b"kept");
+        // A FIFO with a reader gets the bytes; without one it fails at once, untouched.
+        let fifo = dir.join("fifo");
+        let cf = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: a valid path; makes a FIFO.
+        assert_eq!(unsafe { libc::mkfifo(cf.as_ptr(), 0o600) }, 0);
+        assert!(write_atomically(&fifo, b"nobody reads").is_err());
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(fifo).unwrap())
+        };
+        // The reader opens first; retry the write until it has.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while write_atomically(&fifo, b"through the fifo").is_err() {
+            assert!(std::time::Instant::now() < deadline, "no reader came");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert_eq!(reader.join().unwrap(), b"through the fifo");
+        assert!(std::fs::symlink_metadata(&fifo)
+            .unwrap()
+            .file_type()
+            .is_fifo());
+        // A new name is created, a regular file replaced; no temporary is left.
+        write_atomically(&dir.join("new"), b"1").unwrap();
+        write_atomically(&dir.join("new"), b"2").unwrap();
+        assert_eq!(std::fs::read(dir.join("new")).unwrap(), b"2");
         let names: Vec<String> = std::fs::read_dir(&dir)
             .unwrap()
             .flatten()

@@ -12,6 +12,7 @@ use toml::{Table, Value};
 
 /// Field order and variant order are the bincode layout: they must never change.
 #[derive(Deserialize)]
+#[cfg_attr(test, derive(serde::Serialize))]
 pub(crate) struct RunLogV1 {
     scenario: ScenarioV1,
     runtime: String,
@@ -19,6 +20,7 @@ pub(crate) struct RunLogV1 {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(test, derive(serde::Serialize))]
 struct ScenarioV1 {
     seed: u64,
     policy: Policy,
@@ -33,12 +35,14 @@ struct ScenarioV1 {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(test, derive(serde::Serialize))]
 enum TeamV1 {
     Gather,
     Apf,
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(test, derive(serde::Serialize))]
 struct FaultSpecV1 {
     kind: FaultKindV1,
     target: TargetV1,
@@ -50,6 +54,7 @@ struct FaultSpecV1 {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(test, derive(serde::Serialize))]
 enum FaultKindV1 {
     CrashStop,
     CrashRestart,
@@ -63,12 +68,14 @@ enum FaultKindV1 {
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(test, derive(serde::Serialize))]
 enum TargetV1 {
     Slot(u32),
     Random,
 }
 
 #[derive(Deserialize)]
+#[cfg_attr(test, derive(serde::Serialize))]
 enum TriggerV1 {
     AtMs(u64),
     AfterMoves(u64),
@@ -191,11 +198,64 @@ impl ScenarioV1 {
 }
 
 impl RunLogV1 {
-    pub(crate) fn upgrade(self) -> RunLog {
-        RunLog {
+    /// Today's run log; `Err` for a scenario no v1 launcher wrote (a team entry per robot).
+    pub(crate) fn upgrade(self) -> Result<RunLog, String> {
+        let (robots, teams) = (self.scenario.positions.len(), self.scenario.teams.len());
+        if robots != teams {
+            return Err(format!(
+                "its v1 scenario has {robots} robots but {teams} team entries (one per robot)"
+            ));
+        }
+        Ok(RunLog {
             scenario: self.scenario.to_toml(),
             runtime: self.runtime,
             events: self.events,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v1(teams: Vec<TeamV1>) -> RunLogV1 {
+        RunLogV1 {
+            scenario: ScenarioV1 {
+                seed: 3,
+                policy: Policy::Async,
+                ssync_probability: 0.5,
+                max_activations: None,
+                pattern: vec![Point::new(0, 0), Point::new(1, 0)],
+                positions: vec![Point::new(0, 0), Point::new(4, 1), Point::new(2, 5)],
+                teams,
+                look_delay: Delay::Zero,
+                land_delay: Delay::Zero,
+                faults: Vec::new(),
+            },
+            runtime: "in-process".into(),
+            events: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_v1_log_upgrades_only_with_one_team_entry_per_robot() {
+        use TeamV1::{Apf, Gather};
+        let ok = v1(vec![Gather, Apf, Apf]).upgrade().unwrap();
+        assert_eq!(ok.scenario.matches("team = ").count(), 3, "{}", ok.scenario);
+        for teams in [vec![Gather, Apf, Apf, Gather], vec![Gather, Apf]] {
+            let e = v1(teams).upgrade().unwrap_err();
+            assert!(e.contains("3 robots") && e.contains("team entries"), "{e}");
+        }
+        // Through the file format too: refused as damaged, naming the file.
+        let path = std::env::temp_dir().join(format!("legacy-test-{}", std::process::id()));
+        let body = bincode::serde::encode_to_vec(
+            v1(vec![Gather, Gather, Apf, Apf]),
+            bincode::config::standard(),
+        )
+        .unwrap();
+        std::fs::write(&path, [b"ROBOLOG1".as_slice(), &body].concat()).unwrap();
+        let e = crate::runlog::read_run_log(&path).unwrap_err().to_string();
+        assert!(e.contains("team entries"), "{e}");
+        std::fs::remove_file(&path).unwrap();
     }
 }

@@ -105,7 +105,7 @@ pub fn read_run_log(path: &Path) -> Result<RunLog, RunLogError> {
     }
     if let Some(body) = bytes.strip_prefix(LEGACY_MAGIC.as_slice()) {
         let old: crate::legacy::RunLogV1 = decode_bounded(body).map_err(damaged)?;
-        return Ok(old.upgrade());
+        return old.upgrade().map_err(damaged);
     }
     Err(RunLogError::NotARunLog(path.to_path_buf()))
 }

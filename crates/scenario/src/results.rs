@@ -12,6 +12,9 @@ use thiserror::Error;
 
 /// Results files larger than this are not read back (a million rows is far less).
 pub const MAX_RESULTS_BYTES: u64 = 2 << 30;
+/// A results line longer than this is refused before it is parsed (a row is a few hundred
+/// bytes; a start of thousands of robots a few tens of KiB).
+pub const MAX_RESULTS_LINE_BYTES: usize = 1 << 20;
 
 #[derive(Debug, Error)]
 pub enum ResultsError {
@@ -219,6 +222,17 @@ pub fn parse_csv<T: DeserializeOwned>(
         None => 0,
     };
     let torn = (complete < bytes.len()).then_some(complete as u64);
+    if let Some((i, len)) = bytes
+        .split(|&b| b == b'\n')
+        .map(<[u8]>::len)
+        .enumerate()
+        .find(|&(_, len)| len > MAX_RESULTS_LINE_BYTES)
+    {
+        return Err(format!(
+            "line {}: {len} bytes, longer than the {MAX_RESULTS_LINE_BYTES} a results row may have",
+            i + 1
+        ));
+    }
     let mut reader = csv::Reader::from_reader(&bytes[..complete]);
     let mut rows = Vec::new();
     for (i, row) in reader.deserialize::<T>().enumerate() {
@@ -240,4 +254,18 @@ pub fn stable_identity(chunks: &[&[u8]]) -> String {
         }
     }
     format!("{h:016x}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_longer_than_a_row_may_be_is_refused_by_its_number_before_parsing() {
+        let mut bytes = format!("{}\n", results_header()).into_bytes();
+        bytes.extend(std::iter::repeat_n(b'x', MAX_RESULTS_LINE_BYTES + 1));
+        bytes.push(b'\n');
+        let e = parse_rows(&bytes).unwrap_err();
+        assert!(e.starts_with("line 2:") && e.contains("longer"), "{e}");
+    }
 }

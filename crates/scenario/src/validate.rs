@@ -130,7 +130,15 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     })
 }
 
-/// An agent command: a program and its first arguments, none empty. `Err((field, message))`.
+/// The longest one argument of a command may be: Linux refuses a longer one at exec
+/// (MAX_ARG_STRLEN, 32 pages, with its terminating NUL).
+pub const MAX_COMMAND_ARG_BYTES: usize = 32 * 4096 - 1;
+/// The most an agent command may hold in all, leaving the rest of the kernel's argument space
+/// (2 MiB at the least) to the launcher's own arguments and the environment.
+pub const MAX_COMMAND_BYTES: usize = 256 * 1024;
+
+/// An agent command: a program and its first arguments, none empty, none longer than exec
+/// takes. `Err((field, message))`.
 fn command(field: &str, parts: &[String]) -> Result<Vec<String>, (String, String)> {
     if parts.is_empty() {
         return Err((
@@ -142,6 +150,22 @@ fn command(field: &str, parts: &[String]) -> Result<Vec<String>, (String, String
         return Err((
             format!("{field}[{k}]"),
             "an empty or NUL-holding argument".into(),
+        ));
+    }
+    if let Some(k) = parts.iter().position(|p| p.len() > MAX_COMMAND_ARG_BYTES) {
+        return Err((
+            format!("{field}[{k}]"),
+            format!(
+                "{} bytes: longer than the {MAX_COMMAND_ARG_BYTES} one argument may have",
+                parts[k].len()
+            ),
+        ));
+    }
+    let total: usize = parts.iter().map(|p| p.len() + 1).sum();
+    if total > MAX_COMMAND_BYTES {
+        return Err((
+            field.into(),
+            format!("{total} bytes in all: more than the {MAX_COMMAND_BYTES} a command may have"),
         ));
     }
     Ok(parts.to_vec())

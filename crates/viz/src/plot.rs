@@ -242,7 +242,8 @@ pub fn trace_stages(text: &str) -> Result<BTreeMap<String, Vec<f64>>, String> {
     Ok(by_stage)
 }
 
-fn latency_cdf(trace: &Path, out: &Path) -> Result<(), PlotError> {
+/// The latency CDF's curves, one per stage, read from a Chrome trace.
+fn latency_series(trace: &Path) -> Result<Series, PlotError> {
     let input = |message: String| PlotError::Input {
         path: trace.to_path_buf(),
         message,
@@ -267,12 +268,16 @@ fn latency_cdf(trace: &Path, out: &Path) -> Result<(), PlotError> {
         }
         series.insert(name, pts);
     }
+    Ok(series)
+}
+
+fn latency_cdf(series: &Series, out: &Path) -> Result<(), PlotError> {
     line_chart(
         out,
         "cycle latency per stage (CDF)",
         "µs (log scale)",
         "fraction of cycles",
-        &series,
+        series,
         true,
     )
 }
@@ -295,6 +300,8 @@ pub fn plot(results: &Path, trace: Option<&Path>, dir: &Path) -> Result<Vec<Path
             message: "no result rows to plot".into(),
         });
     }
+    // Every input is read before the first plot is written: a bad trace writes nothing.
+    let latency = trace.map(latency_series).transpose()?;
     std::fs::create_dir_all(dir).map_err(|e| PlotError::Draw {
         path: dir.to_path_buf(),
         message: e.to_string(),
@@ -329,9 +336,9 @@ pub fn plot(results: &Path, trace: Option<&Path>, dir: &Path) -> Result<Vec<Path
     let p = dir.join("success_rate.svg");
     success_chart(&p, &rows)?;
     written.push(p);
-    if let Some(t) = trace {
+    if let Some(series) = &latency {
         let p = dir.join("latency_cdf.svg");
-        latency_cdf(t, &p)?;
+        latency_cdf(series, &p)?;
         written.push(p);
     }
     Ok(written)

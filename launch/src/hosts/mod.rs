@@ -64,11 +64,33 @@ pub enum HostsError {
     },
 }
 
-/// A secret file: itself (not a link to it), readable by its owner only.
+/// A secret file: opened once, never through a link, and checked as opened (no race between
+/// the check and the read): a regular file of this process's user that no one else may read.
 fn read_secret_file(path: &Path) -> Result<Vec<u8>, String> {
-    let meta = std::fs::symlink_metadata(path).map_err(|e| format!("cannot be read: {e}"))?;
-    if meta.file_type().is_symlink() {
-        return Err("is a symbolic link: name the secret file itself".into());
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_CLOEXEC)
+        .open(path)
+        .map_err(|e| match e.raw_os_error() {
+            Some(libc::ELOOP) => "is a symbolic link: name the secret file itself".to_string(),
+            _ => format!("cannot be read: {e}"),
+        })?;
+    let meta = file
+        .metadata()
+        .map_err(|e| format!("cannot be read: {e}"))?;
+    if !meta.is_file() {
+        return Err("is not a regular file".into());
+    }
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    if meta.uid() != me {
+        return Err(format!(
+            "holds a secret but belongs to user {} (this process runs as user {me}): a secret \
+             file must be its reader's own",
+            meta.uid()
+        ));
     }
     if meta.mode() & 0o077 != 0 {
         return Err(format!(
@@ -76,7 +98,14 @@ fn read_secret_file(path: &Path) -> Result<Vec<u8>, String> {
             meta.mode() & 0o777
         ));
     }
-    model::input_file::read_regular_file(path, MAX_FILE_BYTES).map_err(|e| e.to_string())
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(format!("is larger than {MAX_FILE_BYTES} bytes"));
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot be read: {e}"))?;
+    Ok(bytes)
 }
 
 /// The host secret: a file's contents (trailing newline dropped), or the environment's.
@@ -146,14 +175,22 @@ impl HostsPlan {
         });
         let secret = secret_from(secret_path.as_deref())
             .map_err(|detail| field("secret_file".into(), detail))?;
+        // The shares sum to `robots`, which names u32 slots.
+        if u32::try_from(robots).is_err() {
+            return Err(field(
+                "robots".into(),
+                format!("{robots} robots are more than the slots a run can name"),
+            ));
+        }
         let mut next = 0u32;
         let workers = t
             .workers
             .into_iter()
             .zip(shares)
             .map(|(w, k)| {
-                let slots = (next..next + k as u32).collect();
-                next += k as u32;
+                let end = next + k as u32;
+                let slots = (next..end).collect();
+                next = end;
                 WorkerPlan {
                     endpoint: w.endpoint,
                     slots,
@@ -164,15 +201,23 @@ impl HostsPlan {
     }
 }
 
-/// How many robots each worker takes; `Err((field, why))`.
+/// How many robots each worker takes; `Err((field, why))`. Sums are checked: shares that
+/// overflow are refused, never wrapped.
 fn share(workers: &[WorkerToml], robots: usize) -> Result<Vec<usize>, (String, String)> {
-    let fixed: usize = workers.iter().filter_map(|w| w.robots).sum();
+    let too_many = |taken: String| {
+        (
+            "workers[].robots".to_string(),
+            format!("the workers take {taken} robots; the scenario has {robots}"),
+        )
+    };
+    let fixed = workers
+        .iter()
+        .filter_map(|w| w.robots)
+        .try_fold(0usize, usize::checked_add)
+        .ok_or_else(|| too_many("more than 2^64".into()))?;
     let free = workers.iter().filter(|w| w.robots.is_none()).count();
     if fixed > robots || (free == 0 && fixed != robots) {
-        return Err((
-            "workers[].robots".into(),
-            format!("the workers take {fixed} robots; the scenario has {robots}"),
-        ));
+        return Err(too_many(fixed.to_string()));
     }
     let rest = robots - fixed;
     let mut k = 0;
@@ -232,6 +277,27 @@ mod tests {
     }
 
     #[test]
+    fn a_secret_file_of_another_user_or_behind_a_link_is_refused() {
+        let d = temp();
+        let theirs = write(&d, "theirs", "0123456789abcdef-secret", 0o600);
+        let c = std::ffi::CString::new(theirs.to_str().unwrap()).unwrap();
+        // SAFETY: a valid path; gives the file to user 4242 (the tests run as root).
+        assert_eq!(unsafe { libc::chown(c.as_ptr(), 4242, 4242) }, 0);
+        let e = secret_from(Some(&theirs)).unwrap_err();
+        assert!(e.contains("belongs to user 4242"), "{e}");
+        let mine = write(&d, "mine", "0123456789abcdef-secret", 0o600);
+        let link = d.join("link");
+        std::os::unix::fs::symlink(&mine, &link).unwrap();
+        let e = secret_from(Some(&link)).unwrap_err();
+        assert!(e.contains("symbolic link"), "{e}");
+        assert_eq!(
+            secret_from(Some(&mine)).unwrap(),
+            b"0123456789abcdef-secret"
+        );
+        std::fs::remove_dir_all(d).unwrap();
+    }
+
+    #[test]
     fn bad_hosts_files_name_the_field() {
         let d = temp();
         write(&d, "open", "0123456789abcdef-secret", 0o644);
@@ -253,6 +319,13 @@ mod tests {
             (
                 "[[workers]]\nendpoint = \"tcp/127.0.0.5:5\"\nport = 3\n",
                 "port",
+            ),
+            (
+                "secret_file = \"s\"\n[[workers]]\nendpoint = \"tcp/127.0.0.5:5\"\n\
+                 robots = 9223372036854775807\n[[workers]]\nendpoint = \"tcp/127.0.0.6:5\"\n\
+                 robots = 9223372036854775807\n[[workers]]\nendpoint = \"tcp/127.0.0.7:5\"\n\
+                 robots = 12\n",
+                "workers[].robots",
             ),
         ] {
             let p = write(&d, "h.toml", text, 0o644);

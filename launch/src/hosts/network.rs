@@ -63,42 +63,73 @@ fn nft(script: &str) -> Result<(), String> {
     }
 }
 
-/// The faults in force on this worker's traffic, and how to undo them.
+/// How long a fault's rules match without being renewed: the kernel stops applying them by
+/// itself this long after the worker that made them is gone (nftables set timeouts).
+pub const FAULT_LEASE: Duration = Duration::from_secs(5);
+/// How often a live worker renews the lease of the faults in force.
+pub const FAULT_LEASE_RENEW: Duration = Duration::from_secs(1);
+/// How much of an endpoint's text names its table (a hash of the whole keeps names unique).
+const TABLE_NAME_TEXT: usize = 40;
+
+/// This worker's own nftables table: named after its endpoint (text and hash), so that two
+/// workers never share one and a worker restarted on the endpoint finds its predecessor's.
+pub fn table_name(endpoint: &str) -> String {
+    let text: String = endpoint
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .take(TABLE_NAME_TEXT)
+        .collect();
+    let hash = scenario::results::stable_identity(&[endpoint.as_bytes()]);
+    format!("robots_worker_{text}_{hash}")
+}
+
+/// The faults in force on this worker's traffic, and how to undo them. Rules match only the
+/// worker's own TCP ports (its endpoint and its relay), never loopback, and only while the
+/// ports' set elements live: each lasts `FAULT_LEASE` unless renewed.
 pub struct HostNetwork {
-    /// This worker's own nftables table (named after its endpoint).
     table: String,
+    /// The worker's endpoint port; a relay's port joins it while there is one.
+    port: Option<u16>,
     loss: Option<u32>,
     cut: bool,
     /// When each fault in force ends by itself.
     ends: Vec<(Instant, NetFault)>,
     relay: Option<Relay>,
+    renewed: Instant,
 }
 
 impl HostNetwork {
     pub fn new(endpoint: &str) -> HostNetwork {
-        let name: String = endpoint
-            .chars()
-            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
-            .take(40)
-            .collect();
         HostNetwork {
-            table: format!("robots_worker_{name}"),
+            table: table_name(endpoint),
+            port: tcp_address(endpoint).map(|(_, p)| p),
             loss: None,
             cut: false,
             ends: Vec::new(),
             relay: None,
+            renewed: Instant::now(),
+        }
+    }
+
+    /// Removes the table a dead worker of this endpoint left (its rules may still match).
+    /// Quiet where nftables is missing: then no worker could have made one.
+    pub fn remove_leftovers(&self) {
+        match nft(&remove_table(&self.table)) {
+            Ok(()) => info!(table = %self.table, "no network fault of an earlier worker is left"),
+            Err(e) => tracing::debug!("nftables not usable here: {e}"),
         }
     }
 
     /// Whether these fault kinds can be applied here; the reason if not.
     pub fn probe(&self, kinds: &[String]) -> Result<(), String> {
         if kinds.iter().any(|k| k == "net-loss" || k == "partition") {
+            if self.port.is_none() {
+                return Err("net-loss and partition need a tcp/HOST:PORT endpoint".into());
+            }
             // Creating and deleting the table is what the faults will need.
-            nft(&format!(
-                "add table inet {t}\ndelete table inet {t}\n",
-                t = self.table
-            ))
-            .map_err(|e| format!("net-loss and partition need nftables and CAP_NET_ADMIN: {e}"))?;
+            nft(&remove_table(&self.table)).map_err(|e| {
+                format!("net-loss and partition need nftables and CAP_NET_ADMIN: {e}")
+            })?;
         }
         Ok(())
     }
@@ -128,12 +159,18 @@ impl HostNetwork {
             NetFault::Loss { percent } => {
                 self.loss = Some(percent);
                 self.write_rules()?;
-                format!("{percent} % of packets dropped each way (nftables)")
+                format!(
+                    "{percent} % of this worker's packets dropped each way (nftables, ports {})",
+                    self.ports_text()
+                )
             }
             NetFault::Partition => {
                 self.cut = true;
                 self.write_rules()?;
-                "every packet to or from other hosts dropped (nftables)".to_string()
+                format!(
+                    "every packet of this worker to or from other hosts dropped (nftables, ports {})",
+                    self.ports_text()
+                )
             }
         };
         if lasts_ms > 0 {
@@ -144,7 +181,7 @@ impl HostNetwork {
         Ok(effect)
     }
 
-    /// Undoes the faults whose time is up.
+    /// Undoes the faults whose time is up, and renews the lease of those in force.
     pub fn tick(&mut self) {
         let now = Instant::now();
         let (due, rest): (Vec<_>, Vec<_>) = std::mem::take(&mut self.ends)
@@ -153,6 +190,17 @@ impl HostNetwork {
         self.ends = rest;
         for (_, f) in due {
             self.undo(f);
+        }
+        if self.has_rules() && self.renewed.elapsed() >= FAULT_LEASE_RENEW {
+            self.renewed = now;
+            let script = format!(
+                "flush set inet {t} ports\nadd element inet {t} ports {{ {e} }}\n",
+                t = self.table,
+                e = self.elements()
+            );
+            if let Err(e) = nft(&script) {
+                warn!("renewing the lease of this worker's network faults: {e}");
+            }
         }
     }
 
@@ -172,13 +220,38 @@ impl HostNetwork {
         info!(?f, "network fault ended");
     }
 
+    fn has_rules(&self) -> bool {
+        self.cut || self.loss.is_some()
+    }
+
+    /// The worker's own ports: its endpoint's, and its relay's.
+    fn ports(&self) -> Vec<u16> {
+        let relay = self
+            .relay
+            .as_ref()
+            .and_then(|r| tcp_address(&r.endpoint).map(|(_, p)| p));
+        self.port.into_iter().chain(relay).collect()
+    }
+
+    fn ports_text(&self) -> String {
+        let p: Vec<String> = self.ports().iter().map(u16::to_string).collect();
+        p.join(", ")
+    }
+
+    /// The ports' set elements, each for one lease.
+    fn elements(&self) -> String {
+        let lease = FAULT_LEASE.as_secs();
+        let e: Vec<String> = self
+            .ports()
+            .iter()
+            .map(|p| format!("{p} timeout {lease}s"))
+            .collect();
+        e.join(", ")
+    }
+
     /// The table as the faults in force want it (none: no table).
-    fn write_rules(&self) -> Result<(), String> {
-        // `add` then `delete` removes the table whether or not it exists, in one transaction.
-        let mut s = format!(
-            "add table inet {t}\ndelete table inet {t}\n",
-            t = self.table
-        );
+    fn write_rules(&mut self) -> Result<(), String> {
+        let mut s = remove_table(&self.table);
         let rule = if self.cut {
             Some("drop".to_string())
         } else {
@@ -188,18 +261,21 @@ impl HostNetwork {
         if let Some(rule) = rule {
             s.push_str(&format!(
                 "table inet {t} {{\n\
-                 chain input {{ type filter hook input priority 0; policy accept; iifname \"lo\" accept; {rule}; }}\n\
-                 chain output {{ type filter hook output priority 0; policy accept; oifname \"lo\" accept; {rule}; }}\n\
+                 set ports {{ type inet_service; flags timeout; elements = {{ {e} }}; }}\n\
+                 chain input {{ type filter hook input priority 0; policy accept; iifname \"lo\" accept; tcp dport @ports {rule}; }}\n\
+                 chain output {{ type filter hook output priority 0; policy accept; oifname \"lo\" accept; tcp sport @ports {rule}; }}\n\
                  }}\n",
-                t = self.table
+                t = self.table,
+                e = self.elements()
             ));
         }
+        self.renewed = Instant::now();
         nft(&s)
     }
 
     /// Undoes every fault and stops the relay (the end of a run).
     pub fn clear(&mut self) {
-        let had_rules = self.loss.is_some() || self.cut;
+        let had_rules = self.has_rules();
         self.loss = None;
         self.cut = false;
         self.ends.clear();
@@ -210,6 +286,11 @@ impl HostNetwork {
         }
         self.relay = None;
     }
+}
+
+/// `add` then `delete` removes a table whether or not it exists, in one transaction.
+fn remove_table(table: &str) -> String {
+    format!("add table inet {table}\ndelete table inet {table}\n")
 }
 
 impl Drop for HostNetwork {
@@ -372,6 +453,27 @@ mod tests {
         assert_eq!(tcp_address("unixsock-stream/x"), None);
         assert_eq!(local_endpoint("tcp/0.0.0.0:9"), "tcp/127.0.0.1:9");
         assert_eq!(local_endpoint("tcp/127.0.0.2:9"), "tcp/127.0.0.2:9");
+    }
+
+    #[test]
+    fn table_names_are_unique_per_endpoint_even_past_the_text_kept() {
+        let long = "tcp/worker-with-a-very-long-host-name.lab.example:7447";
+        let other = "tcp/worker-with-a-very-long-host-name.lab.example:7448";
+        assert_eq!(long[..TABLE_NAME_TEXT], other[..TABLE_NAME_TEXT]);
+        assert_ne!(table_name(long), table_name(other));
+        assert_ne!(table_name("tcp/[::1]:7"), table_name("tcp/___1__7"));
+        assert_eq!(table_name(long), table_name(long));
+        assert!(table_name(long).len() < 100);
+    }
+
+    #[test]
+    fn the_rules_match_only_the_workers_ports_and_expire_by_themselves() {
+        let mut n = HostNetwork::new("tcp/10.1.2.3:7447");
+        n.cut = true;
+        assert_eq!(n.ports(), [7447]);
+        let lease = FAULT_LEASE.as_secs();
+        assert_eq!(n.elements(), format!("7447 timeout {lease}s"));
+        n.cut = false;
     }
 
     #[test]

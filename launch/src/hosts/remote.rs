@@ -3,11 +3,14 @@
 //! a network fault names), follows the workers' events and liveliness, and collects each host's
 //! figures at the end. It decides no fault and no outcome.
 
-use crate::hosts::orders::{seal, AgentOrder, Answer, Envelope, HostFigures, Order};
+use crate::hosts::orders::{
+    open, seal, AgentOrder, Answer, AnswerEnvelope, Envelope, EventEnvelope, HostFigures, Order,
+    Sealed,
+};
 use crate::hosts::HostsPlan;
 use anyhow::{bail, Context};
 use messages::auth::Key;
-use messages::zenoh_hosts::HostClient;
+use messages::zenoh_hosts::{HostClient, Reply};
 use scenario::faults::{FaultSpec, NetFault};
 use serde::Serialize;
 use std::collections::HashMap;
@@ -45,6 +48,10 @@ struct RemoteHost {
     endpoint: String,
     client: HostClient,
     counter: u64,
+    /// The challenge the worker issued, carried by the Probe.
+    challenge: String,
+    /// The number of the worker's last event taken (a later one must carry a larger one).
+    event_seq: u64,
     slots: Vec<u32>,
     /// Where the launcher's router connects for this host (its relay, or its endpoint).
     connect: String,
@@ -88,6 +95,8 @@ impl Workers {
                 endpoint: w.endpoint.clone(),
                 client,
                 counter: 0,
+                challenge: String::new(),
+                event_seq: 0,
                 slots: w.slots.clone(),
                 connect: w.endpoint.clone(),
                 lost: None,
@@ -104,6 +113,13 @@ impl Workers {
                 .filter(|f| f.kind.is_network() && f.host as usize == h)
                 .map(|f| f.kind.name().to_string())
                 .collect();
+            match workers.order(h, Order::Challenge, ORDER_TIMEOUT)? {
+                Answer::Challenge { challenge } => workers.hosts[h].challenge = challenge,
+                other => bail!(
+                    "the worker at {} answered {other:?} to a challenge",
+                    w.endpoint
+                ),
+            }
             match workers.order(h, Order::Probe { network_faults }, ORDER_TIMEOUT)? {
                 Answer::Claimed { connect } => {
                     if let Some(c) = connect {
@@ -130,33 +146,71 @@ impl Workers {
         self.hosts.len()
     }
 
+    /// Sends an order to host `h`, bound to that worker (and, for the Probe, to its challenge),
+    /// and takes the first reply that opens under the host key as this order's answer.
     fn order(&mut self, h: usize, order: Order, timeout: Duration) -> anyhow::Result<Answer> {
         let host = &mut self.hosts[h];
         host.counter += 1;
         let name = order.name();
-        let sealed = seal(
-            &self.key,
-            &Envelope {
-                run: self.run.clone(),
-                counter: host.counter,
-                order,
-            },
-        );
-        let bytes = host
+        let challenge = match order {
+            Order::Probe { .. } => std::mem::take(&mut host.challenge),
+            _ => String::new(),
+        };
+        let worker = host.client.id().to_string();
+        let envelope = Envelope {
+            run: self.run.clone(),
+            worker: worker.clone(),
+            challenge,
+            counter: host.counter,
+            order,
+        };
+        let (key, run, counter) = (&self.key, self.run.as_str(), host.counter);
+        let answer_of = |bytes: &[u8]| {
+            open::<AnswerEnvelope>(key, Sealed::Answer, bytes)
+                .ok()
+                .filter(|a| a.worker == worker && a.run == run && a.counter == counter)
+        };
+        let reply = host
             .client
-            .order(sealed, timeout)
+            .order(seal(key, Sealed::Order, &envelope), timeout, |b| {
+                answer_of(b).is_some()
+            })
             .with_context(|| format!("order {name} to the worker at {}", host.endpoint))?;
-        let answer: Answer = serde_json::from_slice(&bytes)
-            .with_context(|| format!("the worker at {} answered garbage", host.endpoint))?;
-        if let Answer::Refused(why) = answer {
-            return Err(Refused {
+        let answer = match reply {
+            Reply::Genuine(bytes) => answer_of(&bytes).map(|a| a.answer),
+            Reply::Unverified(replies) => {
+                // A worker that cannot open an order (another secret) says so in clear: a
+                // refusal taken as such, never as an answer.
+                let why = replies
+                    .iter()
+                    .find_map(|b| match serde_json::from_slice::<Answer>(b) {
+                        Ok(Answer::Refused(why)) => Some(why),
+                        _ => None,
+                    })
+                    .unwrap_or_else(|| {
+                        format!(
+                            "{} replies, none sealed under the host secret",
+                            replies.len()
+                        )
+                    });
+                return Err(Refused {
+                    endpoint: host.endpoint.clone(),
+                    order: name,
+                    why: format!("{why} (an unauthenticated reply)"),
+                }
+                .into());
+            }
+        };
+        match answer {
+            Some(Answer::Refused(why)) => Err(Refused {
                 endpoint: host.endpoint.clone(),
                 order: name,
                 why,
             }
-            .into());
+            .into()),
+            Some(a) => Ok(a),
+            None => bail!("the worker at {} answered garbage", host.endpoint),
         }
-        Ok(answer)
     }
 
     /// Starts every worker's agents; the pid of each slot.
@@ -258,10 +312,19 @@ impl Workers {
         let mut news = false;
         for h in 0..self.hosts.len() {
             while let Some(bytes) = self.hosts[h].client.next_event() {
-                let Ok(e) = serde_json::from_slice::<crate::hosts::orders::AgentEnded>(&bytes)
-                else {
+                let host = &mut self.hosts[h];
+                // Only the worker's own events count, each once: sealed under the host key,
+                // naming this worker and this run, numbered above the last one taken.
+                let Ok(sealed) = open::<EventEnvelope>(&self.key, Sealed::Event, &bytes) else {
+                    warn!(endpoint = %host.endpoint, "an event that does not verify was ignored");
                     continue;
                 };
+                if sealed.worker != host.client.id() || sealed.seq <= host.event_seq {
+                    warn!(endpoint = %host.endpoint, "a copied event was ignored");
+                    continue;
+                }
+                host.event_seq = sealed.seq;
+                let e = sealed.event;
                 if e.run == self.run && !self.killed.contains(&e.slot) {
                     self.ended.insert(e.slot, e.status);
                     news = true;

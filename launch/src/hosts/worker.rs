@@ -6,7 +6,8 @@
 
 use crate::hosts::network::{local_endpoint, HostNetwork};
 use crate::hosts::orders::{
-    encode, open, AgentEnded, AgentOrder, Answer, Envelope, HostFigures, Order,
+    encode, open, seal, AgentEnded, AgentOrder, Answer, AnswerEnvelope, Envelope, EventEnvelope,
+    HostFigures, Order, Sealed,
 };
 use crate::supervisor::processes::{
     children_cpu_ms, median_u64, proc_mem_kib, spawn_agent_process, AgentCommand,
@@ -15,16 +16,23 @@ use crate::supervisor::run_files::{write_private_file, RunFiles};
 use anyhow::Context;
 use messages::auth::Key;
 use messages::zenoh_hosts::HostServer;
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::PathBuf;
 use std::process::Child;
 use std::time::Duration;
+use std::time::Instant;
 use tracing::{info, warn};
 
 /// How long the loop waits for an order before it looks at its agents and faults again.
 pub const WORKER_TICK: Duration = Duration::from_millis(10);
 /// How often the agents' memory is read.
 pub const WORKER_SAMPLE_EVERY: Duration = Duration::from_millis(200);
+/// How long a challenge this worker issued may wait for its Probe.
+pub const CHALLENGE_TTL: Duration = Duration::from_secs(30);
+/// The most challenges open at once (the oldest goes first).
+pub const MAX_OPEN_CHALLENGES: usize = 64;
+/// How long a claimed run may wait for its Start before the worker is free again.
+pub const CLAIM_TIMEOUT: Duration = Duration::from_secs(30);
 /// The environment variable that may carry the host secret (never the command line).
 pub const HOST_SECRET_ENV: &str = "ROBOTS_HOST_SECRET";
 
@@ -47,6 +55,9 @@ struct WorkerRun {
     /// Each agent's resident set when last read (KiB), and when the agents were last read.
     rss_kib: BTreeMap<u32, u64>,
     sampled: std::time::Instant,
+    /// When the run claimed this worker (a run that never starts lets it go).
+    claimed: Instant,
+    started: bool,
 }
 
 pub struct Worker {
@@ -58,11 +69,19 @@ pub struct Worker {
     /// Runs this worker has served: a start for one of them again is a copy.
     served: HashSet<String>,
     net: HostNetwork,
+    /// The challenges issued and not yet used, with when each was issued.
+    challenges: HashMap<String, Instant>,
+    /// The number of this worker's last event (each event carries the next).
+    event_seq: u64,
 }
 
 impl Worker {
     /// Listens on `listen`; `secret` is the host secret shared with its launchers.
     pub fn listen(listen: &str, secret: &[u8], bin_dir: PathBuf) -> anyhow::Result<Worker> {
+        // What an agent program forks outlives it as our child, so that Stop can end it.
+        crate::supervisor::processes::adopt_orphans();
+        let net = HostNetwork::new(listen);
+        net.remove_leftovers();
         let server =
             HostServer::listen(listen).with_context(|| format!("listening on {listen}"))?;
         Ok(Worker {
@@ -72,7 +91,9 @@ impl Worker {
             listen: listen.to_string(),
             run: None,
             served: HashSet::new(),
-            net: HostNetwork::new(listen),
+            net,
+            challenges: HashMap::new(),
+            event_seq: 0,
         })
     }
 
@@ -84,11 +105,8 @@ impl Worker {
     pub fn serve(&mut self) -> anyhow::Result<()> {
         while !crate::signals::stop_requested() {
             if let Some(request) = self.server.next_order(WORKER_TICK) {
-                let answer = self.on_request(&request.body);
-                if let Answer::Refused(why) = &answer {
-                    warn!(%why, "an order was refused");
-                }
-                if let Err(e) = self.server.answer(request, encode(&answer)) {
+                let reply = self.on_request(&request.body);
+                if let Err(e) = self.server.answer(request, reply) {
                     warn!("answering an order: {e}");
                 }
             }
@@ -104,6 +122,14 @@ impl Worker {
         let gone = self.server.launchers_gone();
         if self.run.as_ref().is_some_and(|r| gone.contains(&r.id)) {
             warn!("the run's launcher went away: stopping its agents");
+            self.end_run();
+        }
+        if self
+            .run
+            .as_ref()
+            .is_some_and(|r| !r.started && r.claimed.elapsed() > CLAIM_TIMEOUT)
+        {
+            warn!("the run that claimed this worker never started its agents: free again");
             self.end_run();
         }
         let Some(run) = self.run.as_mut() else {
@@ -129,36 +155,63 @@ impl Worker {
         }
         for (slot, status) in ended {
             run.quiet.insert(slot);
-            let event = AgentEnded {
-                run: run.id.clone(),
-                slot,
-                status,
+            self.event_seq += 1;
+            let event = EventEnvelope {
+                worker: self.server.id().to_string(),
+                seq: self.event_seq,
+                event: AgentEnded {
+                    run: run.id.clone(),
+                    slot,
+                    status,
+                },
             };
-            if let Err(e) = self.server.publish_event(encode(&event)) {
+            let sealed = seal(&self.key, Sealed::Event, &event);
+            if let Err(e) = self.server.publish_event(sealed) {
                 warn!("reporting an agent's end: {e}");
             }
         }
     }
 
-    fn on_request(&mut self, body: &[u8]) -> Answer {
-        let envelope = match open(&self.key, body) {
+    /// The reply to an order's bytes: its answer sealed and bound to the order; an order that
+    /// does not open under the host key is refused in clear (the sender cannot open a seal).
+    fn on_request(&mut self, body: &[u8]) -> Vec<u8> {
+        let envelope: Envelope = match open(&self.key, Sealed::Order, body) {
             Ok(e) => e,
-            Err(e) => return Answer::Refused(e.to_string()),
+            Err(e) => {
+                warn!(why = %e, "an order was refused");
+                return encode(&Answer::Refused(e.to_string()));
+            }
         };
-        match self.admit(&envelope) {
-            Ok(()) => {}
-            Err(why) => return Answer::Refused(why),
+        let (run, counter) = (envelope.run.clone(), envelope.counter);
+        let answer = match self.admit(&envelope) {
+            Err(why) => Answer::Refused(why),
+            Ok(()) => {
+                info!(order = envelope.order.name(), run = %envelope.run, "order");
+                self.carry_out(envelope)
+                    .unwrap_or_else(|e| Answer::Refused(format!("{e:#}")))
+            }
+        };
+        if let Answer::Refused(why) = &answer {
+            warn!(%why, "an order was refused");
         }
-        info!(order = envelope.order.name(), run = %envelope.run, "order");
-        match self.carry_out(envelope) {
-            Ok(a) => a,
-            Err(e) => Answer::Refused(format!("{e:#}")),
-        }
+        let sealed = AnswerEnvelope {
+            worker: self.server.id().to_string(),
+            run,
+            counter,
+            answer,
+        };
+        seal(&self.key, Sealed::Answer, &sealed)
     }
 
     /// Whether an order that verified belongs here now: the first order of a run this worker
     /// has not served while it is free, or a later order of its run with a larger counter.
     fn admit(&mut self, e: &Envelope) -> Result<(), String> {
+        if e.worker != self.server.id() {
+            return Err(format!(
+                "the order is for worker {}, not this one (a copy)",
+                e.worker
+            ));
+        }
         match &mut self.run {
             Some(r) if r.id == e.run => {
                 if e.counter <= r.counter {
@@ -171,18 +224,51 @@ impl Worker {
                 Ok(())
             }
             Some(r) => Err(format!("this worker is busy with run {}", r.id)),
-            None if !matches!(e.order, Order::Probe { .. }) => {
-                Err(format!("run {} has not claimed this worker", e.run))
-            }
             None if self.served.contains(&e.run) => {
                 Err(format!("run {} was already served here (a copy)", e.run))
             }
-            None => Ok(()),
+            None => match e.order {
+                Order::Challenge => Ok(()),
+                Order::Probe { .. } => self.take_challenge(&e.challenge),
+                _ => Err(format!("run {} has not claimed this worker", e.run)),
+            },
+        }
+    }
+
+    /// A new challenge, kept until its Probe uses it or it is too old.
+    fn issue_challenge(&mut self) -> String {
+        self.challenges.retain(|_, at| at.elapsed() < CHALLENGE_TTL);
+        while self.challenges.len() >= MAX_OPEN_CHALLENGES {
+            let oldest = self
+                .challenges
+                .iter()
+                .min_by_key(|(_, at)| **at)
+                .map(|(c, _)| c.clone());
+            match oldest {
+                Some(c) => self.challenges.remove(&c),
+                None => break,
+            };
+        }
+        let bytes: [u8; 16] = messages::auth::random_bytes();
+        let challenge: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+        self.challenges.insert(challenge.clone(), Instant::now());
+        challenge
+    }
+
+    /// A Probe's challenge: one this worker issued, not used before, not too old.
+    fn take_challenge(&mut self, challenge: &str) -> Result<(), String> {
+        match self.challenges.remove(challenge) {
+            Some(at) if at.elapsed() < CHALLENGE_TTL => Ok(()),
+            Some(_) => Err("the probe's challenge is too old".into()),
+            None => Err("the probe carries no challenge this worker issued (a copy)".into()),
         }
     }
 
     fn carry_out(&mut self, e: Envelope) -> anyhow::Result<Answer> {
         Ok(match e.order {
+            Order::Challenge => Answer::Challenge {
+                challenge: self.issue_challenge(),
+            },
             Order::Probe { network_faults } => self.claim(&e.run, e.counter, &network_faults)?,
             Order::Start {
                 setup,
@@ -242,6 +328,8 @@ impl Worker {
             network: Vec::new(),
             rss_kib: BTreeMap::new(),
             sampled: std::time::Instant::now(),
+            claimed: Instant::now(),
+            started: false,
         });
         Ok(Answer::Claimed { connect })
     }
@@ -252,6 +340,8 @@ impl Worker {
         setup.zenoh_router = Some(local_endpoint(&self.listen));
         let bin_dir = self.bin_dir.clone();
         let run = self.run.as_mut().context("no run")?;
+        check_new_slots(&agents, &run.agents)?;
+        run.started = true;
         write_private_file(&run.agent_json, &serde_json::to_vec(&setup)?)?;
         run.nice = nice;
         for a in agents {
@@ -266,6 +356,7 @@ impl Worker {
                 key: &key,
                 command: a.command.as_deref(),
                 nice,
+                own_group: true,
             })?;
             run.pids.push((a.slot, child.id()));
             run.agents.insert(a.slot, child);
@@ -284,7 +375,7 @@ impl Worker {
         match run.agents.get_mut(&slot) {
             Some(c) => {
                 let pid = c.id();
-                let _ = c.kill();
+                kill_group(c);
                 let _ = c.wait();
                 pid
             }
@@ -305,12 +396,13 @@ impl Worker {
             key: &key,
             command: command.as_deref(),
             nice: run.nice,
+            own_group: true,
         })?;
         let pid = child.id();
         run.pids.push((slot, pid));
         run.quiet.remove(&slot);
         if let Some(mut old) = run.agents.insert(slot, child) {
-            let _ = old.kill();
+            kill_group(&mut old);
             let _ = old.wait();
         }
         Ok(pid)
@@ -323,8 +415,8 @@ impl Worker {
             .and_then(|r| r.agents.get(&slot))
             .map_or(0, |c| c.id());
         if pid != 0 {
-            // SAFETY: signalling a child process of ours.
-            unsafe { libc::kill(pid as i32, sig) };
+            // SAFETY: signalling the process group our child leads (it and what it forked).
+            unsafe { libc::kill(-(pid as i32), sig) };
         }
         format!("signal {sig} to pid {pid}")
     }
@@ -350,16 +442,75 @@ impl Worker {
         self.net.clear();
         if let Some(mut run) = self.run.take() {
             stop_agents(&mut run.agents);
+            end_orphans();
             run.files.remove();
             info!(run = %run.id, "run ended on this worker");
         }
     }
 }
 
-/// SIGKILL to every agent first, then waits for each, so that they end side by side.
+/// A Start's agents, refused whole if one names a slot twice or a slot already running.
+fn check_new_slots(agents: &[AgentOrder], running: &BTreeMap<u32, Child>) -> anyhow::Result<()> {
+    let mut seen = HashSet::new();
+    for a in agents {
+        if !seen.insert(a.slot) {
+            anyhow::bail!("the start order names slot {} twice", a.slot);
+        }
+        if running.contains_key(&a.slot) {
+            anyhow::bail!("slot {} already runs an agent here", a.slot);
+        }
+    }
+    Ok(())
+}
+
+/// SIGKILL to the process group an agent leads: the agent and whatever it forked.
+fn kill_group(child: &mut Child) {
+    // SAFETY: signalling the group of our own unreaped child, whose pid is its group's id.
+    if unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGKILL) } != 0 {
+        let _ = child.kill();
+    }
+}
+
+/// The pids whose parent is this process (from /proc).
+fn own_children() -> Vec<libc::pid_t> {
+    let me = std::process::id() as libc::pid_t;
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    dir.flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<libc::pid_t>().ok())
+        .filter(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/stat"))
+                .ok()
+                .and_then(|s| {
+                    s.rsplit(')')
+                        .next()?
+                        .split_whitespace()
+                        .nth(1)?
+                        .parse()
+                        .ok()
+                })
+                == Some(me)
+        })
+        .collect()
+}
+
+/// Ends what the agents forked and left behind (orphans reparented to this subreaper, a
+/// process that left its agent's group included), and reaps them.
+fn end_orphans() {
+    for pid in own_children() {
+        // SAFETY: signalling and reaping a child of ours (the run's agents are reaped already).
+        unsafe {
+            libc::kill(pid, libc::SIGKILL);
+            libc::waitpid(pid, std::ptr::null_mut(), 0);
+        }
+    }
+}
+
+/// SIGKILL to every agent's group first, then waits for each, so that they end side by side.
 fn stop_agents(agents: &mut BTreeMap<u32, Child>) {
     for c in agents.values_mut() {
-        let _ = c.kill();
+        kill_group(c);
     }
     for c in agents.values_mut() {
         let _ = c.wait();
@@ -369,5 +520,34 @@ fn stop_agents(agents: &mut BTreeMap<u32, Child>) {
 impl Drop for Worker {
     fn drop(&mut self) {
         self.end_run();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn order(slot: u32) -> AgentOrder {
+        AgentOrder {
+            slot,
+            input: 0,
+            key: String::new(),
+            command: None,
+        }
+    }
+
+    #[test]
+    fn a_start_naming_a_slot_twice_or_a_running_slot_is_refused_whole() {
+        let none = BTreeMap::new();
+        assert!(check_new_slots(&[order(0), order(1)], &none).is_ok());
+        let e = check_new_slots(&[order(0), order(1), order(0)], &none).unwrap_err();
+        assert!(e.to_string().contains("slot 0 twice"), "{e}");
+        let mut running = BTreeMap::new();
+        running.insert(1, std::process::Command::new("true").spawn().unwrap());
+        let e = check_new_slots(&[order(1)], &running).unwrap_err();
+        assert!(e.to_string().contains("already runs"), "{e}");
+        for c in running.values_mut() {
+            let _ = c.wait();
+        }
     }
 }

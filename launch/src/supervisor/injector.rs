@@ -270,6 +270,31 @@ impl Injector {
         self.run_later(link, procs)
     }
 
+    /// Why a fault of `kind` on `slot` cannot fire now: the process it would hit is still in
+    /// its last fault (a restart or resume pending), so firing would pile a second fault on it.
+    fn not_over(&self, kind: FaultKind, slot: usize) -> Option<&'static str> {
+        let pending =
+            |want: fn(&Later, usize) -> bool| self.later.iter().any(|(_, l)| want(l, slot));
+        match kind {
+            FaultKind::CrashStop | FaultKind::CrashRestart | FaultKind::Pause => {
+                if pending(|l, s| matches!(l, Later::Restart { slot, .. } if *slot == s)) {
+                    Some("its restart is pending")
+                } else if pending(|l, s| matches!(l, Later::Resume { slot, .. } if *slot == s)) {
+                    Some("it is paused")
+                } else {
+                    None
+                }
+            }
+            FaultKind::CrashWorldServer if self.world_down => Some("the world-server is down"),
+            FaultKind::CrashScheduler
+                if pending(|l, _| matches!(l, Later::RestartScheduler { .. })) =>
+            {
+                Some("the scheduler's restart is pending")
+            }
+            _ => None,
+        }
+    }
+
     fn restarting(&self, slot: usize) -> bool {
         self.later
             .iter()
@@ -367,6 +392,21 @@ impl Injector {
             ..Default::default()
         };
         let mut robot = Some(f.slot);
+        if let Some(why) = self.not_over(f.spec.kind, slot) {
+            warn!(
+                kind = f.spec.kind.name(),
+                robot = f.slot,
+                why,
+                "fault skipped"
+            );
+            self.record(
+                f.spec.kind.name(),
+                robot,
+                f.trigger,
+                format!("skipped: the last fault on it is not over ({why})"),
+            );
+            return Ok(());
+        }
         let effect = match f.spec.kind {
             FaultKind::CrashWorldServer => {
                 let pid = procs.kill_world();
@@ -698,5 +738,36 @@ mod tests {
             procs.log
         );
         assert!(hub.0.borrow().controls_to_world.is_empty());
+    }
+
+    #[test]
+    fn a_fault_on_a_robot_whose_last_fault_is_not_over_is_skipped_and_reported() {
+        let hub = MemoryHub::new(2);
+        let mut link = hub.injector();
+        let mut procs = Fake::default();
+        let mut inj = Injector::new(
+            plan(
+                &[
+                    "crash-restart:target=1:at_ms=0:delay_ms=60000",
+                    "crash-restart:target=1:at_ms=0:delay_ms=0",
+                    "pause:target=1:at_ms=0:delay_ms=0",
+                    "crash-stop:target=1:at_ms=0",
+                ],
+                2,
+            ),
+            vec![Point::new(0, 0); 2],
+            false,
+            &Key([1; 32]),
+        );
+        inj.step(&mut link, &mut procs).unwrap();
+        inj.step(&mut link, &mut procs).unwrap();
+        assert_eq!(procs.log, ["kill 1"], "one fault hit the robot");
+        assert_eq!(inj.records.len(), 4, "{:?}", inj.records);
+        let skipped = inj
+            .records
+            .iter()
+            .filter(|r| r.effect.starts_with("skipped") && r.effect.contains("restart is pending"))
+            .count();
+        assert_eq!(skipped, 3, "{:?}", inj.records);
     }
 }

@@ -275,12 +275,14 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         control_floor: 0,
         transport: opts.transport,
     };
+    let run_key = messages::auth::Key::random();
     let agent_setup = robot_agent::AgentSetup {
         run_id: id,
         robots: scn.robots(),
         algorithm: selection,
         transport: opts.transport,
         zenoh_router: None,
+        bus_key: (opts.transport == Transport::Zenoh).then(|| run_key.bus().to_hex()),
     };
     let launch = Launch {
         bin_dir: opts.bin_dir.clone(),
@@ -298,7 +300,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
             })
             .collect(),
         incarnations: vec![0; scn.robots()],
-        run_key: messages::auth::Key::random(),
+        run_key,
         agent_nice: opts.agent_nice,
         work,
         world_setup,
@@ -372,7 +374,11 @@ async fn supervise(
             ports: bus.injector_ports(follow_notes)?,
             bus,
         }),
-        LauncherNode::Zenoh(_) => Box::new(ZenohInjector::open(&domain, follow_notes)?),
+        LauncherNode::Zenoh(_) => {
+            let mut domain = domain.clone();
+            domain.bus_key = Some(launch.run_key.bus());
+            Box::new(ZenohInjector::open(&domain, follow_notes)?)
+        }
         LauncherNode::Uds => Box::new(UdsInjector::new(domain.root(), follow_notes)),
     };
     let bar = if opts.progress && !opts.watch {

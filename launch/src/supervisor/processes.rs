@@ -312,7 +312,9 @@ fn spawn_with(
             messages::lifecycle::LAUNCHER_PID_ENV,
             std::process::id().to_string(),
         )
-        .env(messages::lifecycle::NICE_ENV, nice.max(0).to_string());
+        .env(messages::lifecycle::NICE_ENV, nice.max(0).to_string())
+        // A worker or launcher given its host secret in the environment keeps it to itself.
+        .env_remove(crate::hosts::HOST_SECRET_ENV);
     cmd.spawn()
         .with_context(|| format!("starting the {role} process"))
 }
@@ -377,6 +379,7 @@ impl Launch {
             key: &self.run_key.agent(slot as u32, incarnation),
             command: self.commands.get(slot).and_then(|c| c.as_deref()),
             nice: self.agent_nice,
+            own_group: false,
         })
     }
 }
@@ -392,6 +395,9 @@ pub struct AgentCommand<'a> {
     /// The researcher's own agent program, or `None` for `robot-agent`.
     pub command: Option<&'a [String]>,
     pub nice: i32,
+    /// Leads a process group of its own, so that a signal to the group reaches the agent
+    /// program's own children too (a worker's agents).
+    pub own_group: bool,
 }
 
 pub fn spawn_agent_process(a: &AgentCommand) -> anyhow::Result<Child> {
@@ -403,6 +409,10 @@ pub fn spawn_agent_process(a: &AgentCommand) -> anyhow::Result<Child> {
         }
         _ => Command::new(a.bin_dir.join("robot-agent")),
     };
+    if a.own_group {
+        use std::os::unix::process::CommandExt;
+        cmd.process_group(0);
+    }
     spawn(
         cmd.env(messages::auth::AGENT_KEY_ENV, a.key.to_hex())
             .arg("--setup")
@@ -712,6 +722,10 @@ impl Processes for Children {
                 self.agents[slot] = AgentProc::Remote { pid };
             }
             return Ok(pid);
+        }
+        // The slot's last process is never left running behind its successor.
+        if let Some(old) = self.agents.get_mut(slot) {
+            kill_and_wait_agent(old);
         }
         let a = self.launch.spawn_agent(slot)?;
         let pid = a.id();

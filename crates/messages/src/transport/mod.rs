@@ -41,6 +41,9 @@ pub struct Domain {
     /// Where a zenoh client of the run connects, when not to the router in the run's folder:
     /// the agents on a worker host connect to their worker's router.
     pub router: Option<String>,
+    /// The run's zenoh message key (`auth::Key::bus`): every zenoh message of the run carries
+    /// its tag, and one without is dropped. Needed by the zenoh transport only.
+    pub bus_key: Option<crate::auth::Key>,
 }
 
 impl Domain {
@@ -51,6 +54,7 @@ impl Domain {
             prefix: format!("r{id}_"),
             root: PathBuf::from(format!("/dev/shm/robots-run-{id}/")),
             router: None,
+            bus_key: None,
         }
     }
 
