@@ -58,6 +58,13 @@ impl<'a> RunOutput<'a> {
             "integrity: {} moves refused ({} forged), {} forged control messages, {} forged landings, {} dropped, {} transient faults",
             i.refused_moves, i.forged_moves, i.forged_control, i.forged_landings, i.dropped_moves, i.teleports
         );
+        if !i.foreign_processes.is_empty() {
+            let _ = writeln!(
+                s,
+                "intruders: processes outside the run opened its services: pids {:?}",
+                i.foreign_processes
+            );
+        }
         let p = self.processes;
         let _ = writeln!(
             s,

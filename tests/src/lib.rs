@@ -132,6 +132,11 @@ pub fn check_run(report: &serde_json::Value, robots: usize) {
         "one distinct OS process per robot, plus world and scheduler"
     );
     assert!(pids.iter().all(|&p| p > 0));
+    // No process of the run is taken for an intruder.
+    assert!(
+        report["integrity"].get("foreign_processes").is_none(),
+        "{report}"
+    );
     let id = p["run_id"].as_str().unwrap();
     let leftovers: Vec<String> = std::fs::read_dir("/dev/shm")
         .unwrap()

@@ -392,6 +392,14 @@ fn a_hijack_attempt_over_iceoryx2_is_refused_and_reported_and_the_run_succeeds()
     drop((idle, ports, control));
     drop(bus);
     intruder_was_refused(&v);
+    // The intruder's node is reported by its pid (it could have taken free port slots).
+    let foreign = v["integrity"]["foreign_processes"].as_array().unwrap();
+    assert!(
+        foreign
+            .iter()
+            .any(|p| p.as_u64() == Some(std::process::id() as u64)),
+        "{v}"
+    );
 }
 
 #[test]
@@ -466,6 +474,8 @@ fn a_hijack_attempt_over_zenoh_is_refused_and_reported_and_the_run_succeeds() {
     let v = finished_report(child);
     drop((intruder, injector, stranger, stranger_injector));
     intruder_was_refused(&v);
+    // The stranger's 20 moves never reached the world (only the intruder's are counted).
+    assert!(v["integrity"]["forged_moves"].as_u64().unwrap() < 40, "{v}");
 }
 
 #[test]

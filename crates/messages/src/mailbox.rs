@@ -258,9 +258,16 @@ impl Mailboxes {
         self.line(k).map_or(0, |(s, _)| s.load(Ordering::Acquire))
     }
 
-    /// Wakes agent `k` without posting anything (at the end of a run).
+    /// Wakes agent `k` without posting anything new (at the end of a run): the sequence grows
+    /// by 2 over the same bytes, so that an agent between its last look and its futex wait
+    /// does not sleep through it (a wake-up alone, with the word unchanged, was lost then and
+    /// cost one default run in four half a second). The activation it reads again is one it
+    /// had; an agent checks the snapshot's `finished` before acting on any activation.
     pub fn nudge(&self, k: usize) {
         if let Some((seq, _)) = self.line(k) {
+            let s = seq.load(Ordering::Relaxed);
+            let s = s + (s & 1);
+            seq.store(s.wrapping_add(2), Ordering::Release);
             futex(seq, libc::FUTEX_WAKE, 1, None);
         }
     }
@@ -368,6 +375,33 @@ mod tests {
         boxes.set_incarnation(Incarnation::World, 2);
         assert_eq!(boxes.incarnation(Incarnation::World), 2);
         assert_eq!(boxes.sequence(0), 0, "the directory is not a mailbox");
+        let _ = std::fs::remove_file(&path);
+    }
+
+    #[test]
+    fn a_nudge_before_the_agent_sleeps_is_not_lost() {
+        let path = std::env::temp_dir().join(format!("mailboxes-nudge-{}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        let boxes = Mailboxes::create(&path, 2).unwrap();
+        let agent = Mailboxes::open(&path, 2).unwrap();
+        boxes.post(1, &activation(4));
+        // The agent looks (the run is not over yet), then the nudge comes before it sleeps.
+        let seen = agent.sequence(1);
+        boxes.nudge(1);
+        let started = std::time::Instant::now();
+        let now = agent.wait(1, seen, Duration::from_secs(30));
+        assert_ne!(now, seen, "the nudge changed the word");
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "slept through the nudge"
+        );
+        assert_eq!(
+            now & 1,
+            0,
+            "a nudge leaves the word even (no write under way)"
+        );
+        assert_eq!(agent.read(1).unwrap().1.seq, 4, "same bytes");
+        drop((boxes, agent));
         let _ = std::fs::remove_file(&path);
     }
 

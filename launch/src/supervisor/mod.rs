@@ -127,6 +127,10 @@ pub struct Integrity {
     /// scheduler, or copies), refused by the world-server.
     pub forged_control: u64,
     pub forged_landings: u64,
+    /// Processes outside the run that opened its iceoryx2 services (their pids): a process of
+    /// the run's user can take a service's free port slots (`docs/security.md`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub foreign_processes: Vec<u32>,
     /// Moves lost by fault injection (the robot did a null move).
     pub dropped_moves: u64,
     /// Transient faults applied (teleports and swaps).
@@ -415,6 +419,11 @@ async fn supervise(
         &children.launch.run_key,
     );
     let mut sampler = AgentSampler::new(n);
+    let mut census = NodeCensus {
+        bus,
+        own: Default::default(),
+        foreign: Default::default(),
+    };
     let ended = watch_run(
         scn,
         opts,
@@ -422,10 +431,13 @@ async fn supervise(
         &mut children,
         &mut injector,
         &mut sampler,
+        &mut census,
         &domain,
         &bar,
     )
     .await?;
+    census.take(&children);
+    let foreign: Vec<u32> = census.foreign.into_iter().collect();
     sampler.sample(children.local_agent_pids(), domain_bytes(&domain));
     figures.agent_rss_kib_median = median_u64(&sampler.rss);
     figures.agent_pss_kib_median = median_u64(&sampler.pss);
@@ -474,7 +486,45 @@ async fn supervise(
         faults,
         launch_paths,
     )
-    .map(|r| MultiResult { hosts, ..r })
+    .map(|mut r| {
+        r.integrity.foreign_processes = foreign;
+        MultiResult { hosts, ..r }
+    })
+}
+
+/// How many robots a run may have for its iceoryx2 nodes to be listed every
+/// `SHM_SAMPLE_EVERY` (above it, once at the end: a listing reads every node's files).
+pub const NODE_CENSUS_EVERY_TICK_UP_TO: usize = 1024;
+
+/// The run's iceoryx2 nodes that belong to none of its processes: a process of the run's user
+/// that opened its services, found by listing the domain's live nodes (iceoryx2 only).
+struct NodeCensus<'a> {
+    bus: Option<&'a messages::Bus>,
+    /// Every pid the run's processes have had (restarts included).
+    own: std::collections::HashSet<u32>,
+    foreign: std::collections::BTreeSet<u32>,
+}
+
+impl NodeCensus<'_> {
+    fn take(&mut self, children: &Children) {
+        let Some(bus) = self.bus else {
+            return;
+        };
+        self.own.extend(children.own_pids());
+        match bus.node_pids() {
+            Ok(pids) => {
+                for pid in pids.into_iter().filter(|p| !self.own.contains(p)) {
+                    if self.foreign.insert(pid) {
+                        warn!(
+                            pid,
+                            "a process outside the run opened the run's iceoryx2 services"
+                        );
+                    }
+                }
+            }
+            Err(e) => tracing::debug!("listing the run's nodes: {e}"),
+        }
+    }
 }
 
 /// Follows the run until the world-server ends it (or a signal or the last-resort deadline):
@@ -487,6 +537,7 @@ async fn watch_run(
     children: &mut Children,
     injector: &mut Injector,
     sampler: &mut AgentSampler,
+    census: &mut NodeCensus<'_>,
     domain: &Domain,
     bar: &indicatif::ProgressBar,
 ) -> anyhow::Result<Ended> {
@@ -517,7 +568,12 @@ async fn watch_run(
         tokio::select! {
             _ = &mut deadline => break Ended::TimedOut,
             _ = sample.tick() => sampler.sample(children.local_agent_pids(), 0),
-            _ = shm_sample.tick() => sampler.sample(&[], domain_bytes(domain)),
+            _ = shm_sample.tick() => {
+                sampler.sample(&[], domain_bytes(domain));
+                if injector.all_connected && scn.robots() <= NODE_CENSUS_EVERY_TICK_UP_TO {
+                    census.take(children);
+                }
+            }
             _ = tick.tick() => {
                 if injector.all_connected && !sampler.census_settled() && !children.is_remote() {
                     sampler.census(&children.agent_pids);
@@ -638,6 +694,7 @@ fn collect(
             forged_moves: summary.forged_moves,
             forged_control: summary.forged_control,
             forged_landings: summary.forged_landings,
+            foreign_processes: Vec::new(),
             dropped_moves: summary.dropped_moves,
             teleports: summary.teleports,
         },

@@ -597,6 +597,15 @@ impl Children {
         Ok(())
     }
 
+    /// Every pid of the run's own processes now here: the launcher, world-server, scheduler,
+    /// hatchery and agents.
+    pub fn own_pids(&self) -> Vec<u32> {
+        let mut pids = vec![std::process::id(), self.world_pid(), self.scheduler_pid()];
+        pids.extend(self.hatchery.as_ref().map(Child::id));
+        pids.extend(self.agent_pids.iter().copied());
+        pids
+    }
+
     pub fn world_pid(&self) -> u32 {
         self.world.id()
     }

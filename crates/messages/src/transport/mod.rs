@@ -8,6 +8,7 @@ pub use links::IceoryxInjector;
 
 use crate::types::*;
 use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -208,6 +209,22 @@ impl Bus {
     /// agent's node stays until `remove_dead_nodes` runs).
     fn max_nodes(&self) -> usize {
         self.robots + 16
+    }
+
+    /// The process ids of the domain's live nodes: the run's own processes, and any other
+    /// process of this user that opened the run's services.
+    pub fn node_pids(&self) -> Result<Vec<u32>, BusError> {
+        let mut pids = Vec::new();
+        Node::<Svc>::list(self.node.config(), |state| {
+            if let NodeState::Alive(view) = state {
+                if let Some(d) = view.details() {
+                    pids.push(d.process_id().value() as u32);
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(err("listing nodes"))?;
+        Ok(pids)
     }
 
     /// Removes the resources of the run's dead nodes (processes killed without clean-up, such as
