@@ -207,18 +207,42 @@ team = "gather"
     }
     // A results file that is not an explorer's: left untouched, exit 2.
     let foreign = TempFile::with("explore-foreign.csv", b"key,value\n1,2\n");
-    let out = launch([
-        OsString::from("explore"),
-        "--all-starts".into(),
-        "--robots".into(),
-        "5".into(),
-        "--param".into(),
-        "apf=2".into(),
-        "--box".into(),
-        "3".into(),
-        "--out".into(),
-        foreign.0.clone().into(),
-    ]);
+    let out = launch(five_robot_family("3", &foreign.0));
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert_eq!(std::fs::read(&foreign.0).unwrap(), b"key,value\n1,2\n");
+}
+
+/// `explore --all-starts` of the five-robot two-team family with two APF robots in a
+/// `side` × `side` box, its rows into `out`.
+fn five_robot_family(side: &str, out: &std::path::Path) -> Vec<OsString> {
+    [
+        "explore",
+        "--all-starts",
+        "--robots",
+        "5",
+        "--param",
+        "apf=2",
+        "--box",
+        side,
+        "--out",
+    ]
+    .iter()
+    .map(OsString::from)
+    .chain([out.into()])
+    .collect()
+}
+
+#[test]
+fn a_family_too_large_to_enumerate_is_refused_from_its_count_at_once() {
+    let rows = TempFile::empty("explore-huge-rows.csv");
+    for side in ["1000", "9223372036854775807"] {
+        let out = launch(five_robot_family(side, &rows.0));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--box {side}: {err}");
+        assert!(
+            err.contains("placements") || err.contains("not a box"),
+            "{err}"
+        );
+        assert!(!rows.0.exists(), "rows written for a refused family");
+    }
 }

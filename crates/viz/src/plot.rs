@@ -103,67 +103,71 @@ fn line_chart(
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }
-    let root = SVGBackend::new(path, (860, 520)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let mut builder = ChartBuilder::on(&root);
-    builder
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(64);
-    macro_rules! finish {
-        ($chart:expr) => {{
-            let mut chart = $chart;
-            chart
-                .configure_mesh()
-                .x_desc(x_desc)
-                .y_desc(y_desc)
-                .draw()
-                .map_err(|x| e(x.to_string()))?;
-            for (i, (name, pts)) in series.iter().enumerate() {
-                let color = PALETTE[i % PALETTE.len()];
-                let pts: Vec<(f64, f64)> =
-                    pts.iter().copied().filter(|p| p.1.is_finite()).collect();
+    // Drawn into memory, then written whole (never through a link planted in the folder).
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (860, 520)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(64);
+        macro_rules! finish {
+            ($chart:expr) => {{
+                let mut chart = $chart;
                 chart
-                    .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                    .map_err(|x| e(x.to_string()))?
-                    .label(name.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-                // Markers only where there are few points (a CDF is a curve).
-                if pts.len() <= 50 {
+                    .configure_mesh()
+                    .x_desc(x_desc)
+                    .y_desc(y_desc)
+                    .draw()
+                    .map_err(|x| e(x.to_string()))?;
+                for (i, (name, pts)) in series.iter().enumerate() {
+                    let color = PALETTE[i % PALETTE.len()];
+                    let pts: Vec<(f64, f64)> =
+                        pts.iter().copied().filter(|p| p.1.is_finite()).collect();
                     chart
-                        .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                        .map_err(|x| e(x.to_string()))?;
+                        .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                        .map_err(|x| e(x.to_string()))?
+                        .label(name.as_str())
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                        });
+                    // Markers only where there are few points (a CDF is a curve).
+                    if pts.len() <= 50 {
+                        chart
+                            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                            .map_err(|x| e(x.to_string()))?;
+                    }
                 }
-            }
-            chart
-                .configure_series_labels()
-                .position(if log_x {
-                    SeriesLabelPosition::LowerRight
-                } else {
-                    SeriesLabelPosition::UpperLeft
-                })
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
+                chart
+                    .configure_series_labels()
+                    .position(if log_x {
+                        SeriesLabelPosition::LowerRight
+                    } else {
+                        SeriesLabelPosition::UpperLeft
+                    })
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|x| e(x.to_string()))?;
+            }};
+        }
+        if log_x {
+            let chart = builder
+                .build_cartesian_2d((x0.max(1e-3)..x1).log_scale(), 0.0..y1)
                 .map_err(|x| e(x.to_string()))?;
-        }};
+            finish!(chart);
+        } else {
+            let chart = builder
+                .build_cartesian_2d(x0..x1, 0.0..y1)
+                .map_err(|x| e(x.to_string()))?;
+            finish!(chart);
+        }
+        root.present().map_err(|x| e(x.to_string()))?;
     }
-    if log_x {
-        let chart = builder
-            .build_cartesian_2d((x0.max(1e-3)..x1).log_scale(), 0.0..y1)
-            .map_err(|x| e(x.to_string()))?;
-        finish!(chart);
-    } else {
-        let chart = builder
-            .build_cartesian_2d(x0..x1, 0.0..y1)
-            .map_err(|x| e(x.to_string()))?;
-        finish!(chart);
-    }
-    root.present().map_err(|x| e(x.to_string()))?;
-    Ok(())
+    model::input_file::write_atomically(path, svg.as_bytes()).map_err(|x| e(x.to_string()))
 }
 
 /// Success rate per (policy, runtime), as bars.
@@ -177,42 +181,46 @@ fn success_chart(path: &Path, rows: &[BatchRow]) -> Result<(), PlotError> {
         g.1 += 1;
     }
     let names: Vec<String> = groups.keys().cloned().collect();
-    let root = SVGBackend::new(path, (860, 520)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption("success rate per policy", ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(64)
-        .build_cartesian_2d((0..names.len().max(1)).into_segmented(), 0.0..105.0)
-        .map_err(|x| e(x.to_string()))?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_desc("policy (runtime)")
-        .y_desc("successful runs, %")
-        .x_label_formatter(&|v| match v {
-            SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
-            _ => String::new(),
-        })
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    chart
-        .draw_series(groups.values().enumerate().map(|(i, (ok, all))| {
-            let pct = 100.0 * *ok as f64 / (*all).max(1) as f64;
-            let mut bar = Rectangle::new(
-                [
-                    (SegmentValue::Exact(i), 0.0),
-                    (SegmentValue::Exact(i + 1), pct),
-                ],
-                PALETTE[i % PALETTE.len()].filled(),
-            );
-            bar.set_margin(0, 0, 18, 18);
-            bar
-        }))
-        .map_err(|x| e(x.to_string()))?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    Ok(())
+    // Drawn into memory, then written whole (never through a link planted in the folder).
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (860, 520)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("success rate per policy", ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
+            .build_cartesian_2d((0..names.len().max(1)).into_segmented(), 0.0..105.0)
+            .map_err(|x| e(x.to_string()))?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_desc("policy (runtime)")
+            .y_desc("successful runs, %")
+            .x_label_formatter(&|v| match v {
+                SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
+                _ => String::new(),
+            })
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        chart
+            .draw_series(groups.values().enumerate().map(|(i, (ok, all))| {
+                let pct = 100.0 * *ok as f64 / (*all).max(1) as f64;
+                let mut bar = Rectangle::new(
+                    [
+                        (SegmentValue::Exact(i), 0.0),
+                        (SegmentValue::Exact(i + 1), pct),
+                    ],
+                    PALETTE[i % PALETTE.len()].filled(),
+                );
+                bar.set_margin(0, 0, 18, 18);
+                bar
+            }))
+            .map_err(|x| e(x.to_string()))?;
+        root.present().map_err(|x| e(x.to_string()))?;
+    }
+    model::input_file::write_atomically(path, svg.as_bytes()).map_err(|x| e(x.to_string()))
 }
 
 /// The empirical CDF of every stage in a Chrome trace written by `launch run --trace`.
