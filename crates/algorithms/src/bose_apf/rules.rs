@@ -289,17 +289,7 @@ impl Situation<'_> {
         if o.tail() != Point::new(o.w - 1, o.h - 1) || k < 3 {
             return true;
         }
-        // The highest row any robot but the tail, or any target point, occupies now or later.
-        let top = o.points[..k - 1]
-            .iter()
-            .chain(&self.t.points)
-            .map(|p| p.y)
-            .max()
-            .unwrap_or(0);
-        // The first inner robot walks between its place and its target, so the origin's
-        // reading meets its second robot no later than the larger of the two indices.
-        let second = path_index(o.points[1], o.w).max(path_index(self.t.points[1], o.w));
-        second < (o.h - 1 - top) * o.w
+        origin_reading_wins_through_phase_iv(&o, self.t)
     }
 
     /// Phase IV, Rearrange (Algorithm 2): the inner robot at `me` moves towards its target
@@ -372,6 +362,42 @@ impl Situation<'_> {
             Step::West
         }
     }
+}
+
+/// Whether, with the tail at the top-right corner of `o`, the reading from the origin stays
+/// larger than the reading from the tail's corner in every configuration Phase IV can pass
+/// through, so that the peer's frame rule keeps head and tail. A reading is larger when its
+/// sorted index list is lexicographically smaller. Each inner robot stays on the cells of P
+/// between its place and its target (Rearrange moves it along P towards its target, never past
+/// it); the head stays at the origin and the tail at the corner. So the origin's sorted list is
+/// at most, element by element, the sorted list of each robot's largest index, and the corner's
+/// (P read from the corner: the half turn of the rectangle) at least the sorted list of each
+/// robot's smallest; if the first is lexicographically smaller than the second, so is every
+/// pair of actual readings (at their first difference, the origin's index is the smaller).
+fn origin_reading_wins_through_phase_iv(o: &Oriented, t: &Oriented) -> bool {
+    let (w, h, k) = (o.w, o.h, o.len());
+    let from_corner = |p: Point| path_index(Point::new(w - 1 - p.x, h - 1 - p.y), w);
+    let mut origin_most = vec![path_index(o.head(), w), path_index(o.tail(), w)];
+    let mut corner_least = vec![from_corner(o.head()), from_corner(o.tail())];
+    for j in 1..k - 1 {
+        let (a, b) = (path_index(o.points[j], w), path_index(t.points[j], w));
+        origin_most.push(a.max(b));
+        let least = (a.min(b)..=a.max(b))
+            .map(|i| from_corner(point_on_path(i, w)))
+            .min()
+            .unwrap_or(w * h);
+        corner_least.push(least);
+    }
+    origin_most.sort_unstable();
+    corner_least.sort_unstable();
+    origin_most < corner_least
+}
+
+/// The cell at index `i` of P in a rectangle `w` wide (`path_index`'s inverse).
+fn point_on_path(i: i64, w: i64) -> Point {
+    let (y, along) = (i.div_euclid(w), i.rem_euclid(w));
+    let x = if y.rem_euclid(2) == 0 { along } else { w - 1 - along };
+    Point::new(x, y)
 }
 
 /// One step along row `y` of P: forward (in the row's direction) or back.

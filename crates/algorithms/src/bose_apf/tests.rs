@@ -249,3 +249,55 @@ fn phase_v_reaches_the_mirror_column_when_c_prime_is_symmetric() {
     let fixed = run_sequential(&start, &pattern, Rules::Fixed);
     assert!(fixed.formed && fixed.role_changes == 0, "{fixed:?}");
 }
+
+/// Where the peer keeps its tail, its sideways Phase III step is safe: the fixed rules take it
+/// too. On these two starts the first bound (the corner's reading starts with at least
+/// (h − 1 − top)·w empty cells) refused the step, and the tail paid a north step, a parity step
+/// and two steps back in Phase VII (4 moves over the peer's); on the second the bound through
+/// Phase IV ties at the second robot and is decided at the third.
+#[test]
+fn the_fixed_rules_make_the_peers_moves_where_the_peer_keeps_its_tail() {
+    for (start, pattern) in [
+        (
+            [(3, 5), (3, 4), (1, 3), (7, 1), (0, 3), (5, 2), (3, 1), (1, 2)],
+            [(0, 0), (0, 3), (1, 1), (2, 0), (2, 2), (2, 3), (3, 0), (3, 3)],
+        ),
+        (
+            [(4, 4), (2, 1), (1, 5), (5, 1), (7, 0), (1, 3), (5, 0), (0, 1)],
+            [(0, 2), (0, 3), (1, 0), (1, 2), (2, 1), (2, 3), (3, 2), (3, 3)],
+        ),
+    ] {
+        let (start, pattern) = (pts(&start), pts(&pattern));
+        let peer = run_sequential(&start, &pattern, Rules::Peer);
+        assert!(peer.formed && peer.role_changes == 0, "{peer:?}");
+        let fixed = run_sequential(&start, &pattern, Rules::Fixed);
+        assert!(fixed.formed && fixed.role_changes == 0, "{fixed:?}");
+        assert_eq!(fixed.moves, peer.moves, "phase by phase");
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, ..Default::default() })]
+
+    /// Random generated starts of 8 to 30 robots, every shape: where the peer's rules form the
+    /// pattern and keep the tail, the fixed rules make no more moves than they do.
+    #[test]
+    fn the_repair_costs_nothing_where_the_peer_keeps_its_tail(
+        k in 8usize..=30, seed in proptest::prelude::any::<u64>(), shape in 0usize..4
+    ) {
+        let mut req = GenRequest::new(k, seed);
+        req.shape = [
+            algorithm::StartShape::Box,
+            algorithm::StartShape::Tall,
+            algorithm::StartShape::Line,
+            algorithm::StartShape::LinePlusOne,
+        ][shape];
+        let g = generate(&req).map_err(proptest::test_runner::TestCaseError::reject)?;
+        let pattern = params::distinct_points(&g.params, "pattern", 1000).unwrap();
+        let peer = run_sequential(&g.positions, &pattern, Rules::Peer);
+        proptest::prop_assume!(peer.formed && peer.role_changes == 0);
+        let fixed = run_sequential(&g.positions, &pattern, Rules::Fixed);
+        let (p, f): (u64, u64) = (peer.moves.iter().sum(), fixed.moves.iter().sum());
+        proptest::prop_assert!(fixed.formed && f <= p, "{:?}: peer {} fixed {}", g.positions, p, f);
+    }
+}
