@@ -31,7 +31,30 @@ fn free_port() -> u16 {
     l.local_addr().unwrap().port()
 }
 
-fn worker_on_loopback(secret: &Path) -> (std::process::Child, String, TempFile) {
+/// A worker process that is killed and reaped when dropped, even when a test fails early.
+struct KilledOnDrop(std::process::Child);
+
+impl std::ops::Deref for KilledOnDrop {
+    type Target = std::process::Child;
+    fn deref(&self) -> &std::process::Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for KilledOnDrop {
+    fn deref_mut(&mut self) -> &mut std::process::Child {
+        &mut self.0
+    }
+}
+
+impl Drop for KilledOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn worker_on_loopback(secret: &Path) -> (KilledOnDrop, String, TempFile) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let log = TempFile::empty("worker.log");
     let child = Command::new(bin_dir().join("launch"))
@@ -41,6 +64,7 @@ fn worker_on_loopback(secret: &Path) -> (std::process::Child, String, TempFile) 
         .stderr(std::fs::File::create(&log.0).unwrap())
         .spawn()
         .unwrap();
+    let child = KilledOnDrop(child);
     wait_until(
         || std::fs::read_to_string(&log.0).is_ok_and(|l| l.contains("listening on")),
         "the worker to listen",
@@ -706,13 +730,15 @@ fn a_workers_agents_hold_no_host_secret_and_what_they_fork_ends_with_the_run() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let log = TempFile::empty("env-worker.log");
     // The worker takes its secret from the environment.
-    let mut worker = Command::new(bin_dir().join("launch"))
-        .args(["worker", "--listen", &endpoint])
-        .env(launch::hosts::HOST_SECRET_ENV, secret_text)
-        .env("RUST_LOG", "info")
-        .stderr(std::fs::File::create(&log.0).unwrap())
-        .spawn()
-        .unwrap();
+    let worker = KilledOnDrop(
+        Command::new(bin_dir().join("launch"))
+            .args(["worker", "--listen", &endpoint])
+            .env(launch::hosts::HOST_SECRET_ENV, secret_text)
+            .env("RUST_LOG", "info")
+            .stderr(std::fs::File::create(&log.0).unwrap())
+            .spawn()
+            .unwrap(),
+    );
     wait_until(
         || std::fs::read_to_string(&log.0).is_ok_and(|l| l.contains("listening on")),
         "the worker to listen",
@@ -761,6 +787,5 @@ fn a_workers_agents_hold_no_host_secret_and_what_they_fork_ends_with_the_run() {
         || !forked.iter().any(alive),
         "what the agents forked to end with the run",
     );
-    let _ = worker.kill();
-    let _ = worker.wait();
+    drop(worker);
 }
