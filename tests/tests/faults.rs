@@ -265,7 +265,7 @@ fn a_transient_fault_is_reported_with_the_outcome_and_replays() {
         // Replaying its log in-process gives its final configuration, which must be the reported
         // one, and the goal and collisions there decide the outcome.
         let run_log = model::runlog::read_run_log(&log.0).unwrap();
-        let frames = viz::frames::run_frames(&run_log).unwrap();
+        let frames = sim::frames::run_frames(&run_log).unwrap();
         let last = frames.positions_at(frames.len() - 1);
         let reported: Vec<[i64; 2]> = v["final"]
             .as_array()

@@ -122,7 +122,7 @@ proptest! {
         let f = TempFile::with("fuzz.log", &bytes);
         if let Ok(log) = model::runlog::read_run_log(&f.0) {
             let _ = sim::replay(&log);
-            let _ = viz::frames::run_frames(&log);
+            let _ = sim::frames::run_frames(&log);
         }
     }
 

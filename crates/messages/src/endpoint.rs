@@ -4,10 +4,10 @@
 
 use crate::auth::{binding_tag, Key};
 use crate::link::BusError;
-use crate::link::{AgentLink, SchedulerLink, Transport, WorldLink};
-use crate::transport::{Bus, Domain, Role};
-use crate::uds::{UdsAgent, UdsScheduler, UdsWorld};
-use crate::zenoh_bus::{ZenohAgent, ZenohRouter, ZenohScheduler, ZenohWorld};
+use crate::link::{AgentLink, InjectorLink, SchedulerLink, Transport, WorldLink};
+use crate::transport::{Bus, Domain, IceoryxInjector, Role, Services};
+use crate::uds::{UdsAgent, UdsInjector, UdsScheduler, UdsWorld};
+use crate::zenoh_bus::{ZenohAgent, ZenohInjector, ZenohRouter, ZenohScheduler, ZenohWorld};
 
 /// A role's link and, where the transport has one, the node its ports belong to.
 pub struct Endpoint<L: ?Sized> {
@@ -137,4 +137,37 @@ pub fn open_launcher(
         Transport::Zenoh => LauncherNode::Zenoh(ZenohRouter::open(domain, peers)?),
         Transport::Uds => LauncherNode::Uds,
     })
+}
+
+impl LauncherNode {
+    /// The iceoryx2 node, where the transport has one (to list the domain's nodes).
+    pub fn bus(&self) -> Option<&Bus> {
+        match self {
+            LauncherNode::Iceoryx2(b) => Some(b),
+            LauncherNode::Zenoh(_) | LauncherNode::Uds => None,
+        }
+    }
+
+    /// Creates every service of the run where the transport has services to create (iceoryx2:
+    /// all of them, sized for the run, held until dropped).
+    pub fn create_services(&self) -> Result<Option<Services>, BusError> {
+        self.bus().map(Bus::create_services).transpose()
+    }
+
+    /// The launcher's fault-injector link over this node's transport (`follow_notes`: it also
+    /// takes in the world's notes). Over zenoh, `domain.bus_key` must hold the run's bus key.
+    pub fn open_injector<'a>(
+        &'a self,
+        domain: &Domain,
+        follow_notes: bool,
+    ) -> Result<Box<dyn InjectorLink + 'a>, BusError> {
+        Ok(match self {
+            LauncherNode::Iceoryx2(bus) => Box::new(IceoryxInjector {
+                ports: bus.injector_ports(follow_notes)?,
+                bus,
+            }),
+            LauncherNode::Zenoh(_) => Box::new(ZenohInjector::open(domain, follow_notes)?),
+            LauncherNode::Uds => Box::new(UdsInjector::new(domain.root(), follow_notes)),
+        })
+    }
 }

@@ -10,6 +10,7 @@ pub mod lifecycle;
 pub mod link;
 pub mod mailbox;
 pub mod memory;
+pub mod relay;
 pub mod transport;
 pub mod types;
 pub mod uds;

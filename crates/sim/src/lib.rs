@@ -2,6 +2,7 @@
 //! multi-process system, in one thread, deterministic from a seed (tests, batches, pictures).
 //! No process, transport or clock decides anything here.
 
+pub mod frames;
 mod inprocess;
 mod replay;
 

@@ -1,8 +1,8 @@
 //! Pictures of a run: a self-contained HTML player (no network, no external script) and SVG
 //! figures of one frame, both drawn from `RunFrames`. It formats; it never replays or runs.
 
-use crate::frames::RunFrames;
 use grid::Point;
+use sim::frames::RunFrames;
 use std::collections::HashMap;
 use std::fmt::Write;
 
@@ -150,8 +150,8 @@ pub fn render_svg(frames: &RunFrames, frame: usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frames::run_frames;
     use scenario::{generate, GenSpec};
+    use sim::frames::run_frames;
     use sim::{run_in_process, SimOptions};
 
     fn two_teams(robots: usize, apf: i64, seed: u64) -> GenSpec {

@@ -25,7 +25,7 @@ pub fn run(a: Args) -> CliResult {
         )));
     }
     let log = model::runlog::read_run_log(&a.run_log)?;
-    let frames = viz::frames::run_frames(&log).map_err(|e| {
+    let frames = sim::frames::run_frames(&log).map_err(|e| {
         anyhow::anyhow!("{}: the run log does not replay: {e}", a.run_log.display())
     })?;
     if let Some(k) = a.frame {

@@ -10,10 +10,6 @@ pub mod run_files;
 
 use anyhow::{bail, Context};
 use injector::{FaultRecord, Injector};
-use messages::endpoint::LauncherNode;
-use messages::transport::IceoryxInjector;
-use messages::uds::UdsInjector;
-use messages::zenoh_bus::ZenohInjector;
 use messages::{Domain, InjectorLink, Transport};
 use model::{Delay, FinalRobot, Outcome, Report, RunLog};
 use processes::{children_cpu_ms, median_u64, AgentSampler, Children, Launch};
@@ -356,14 +352,8 @@ async fn supervise(
         .map(|w| w.router_peers())
         .unwrap_or_default();
     let node = messages::endpoint::open_launcher(opts.transport, &domain, n, &peers)?;
-    let bus = match &node {
-        LauncherNode::Iceoryx2(b) => Some(b),
-        LauncherNode::Zenoh(_) | LauncherNode::Uds => None,
-    };
-    let services = match bus {
-        Some(b) => Some(b.create_services()?),
-        None => None,
-    };
+    let bus = node.bus();
+    let services = node.create_services()?;
     info!(
         ms = started.elapsed().as_millis() as u64,
         "services created"
@@ -373,18 +363,9 @@ async fn supervise(
     // The injector subscribes before any process starts, so that it cannot miss the world's
     // "all connected" note (with fast start-ups it could, and then no fault ever fired).
     let follow_notes = !scn.faults.is_empty() || opts.watch || opts.progress;
-    let mut link: Box<dyn InjectorLink + '_> = match &node {
-        LauncherNode::Iceoryx2(bus) => Box::new(IceoryxInjector {
-            ports: bus.injector_ports(follow_notes)?,
-            bus,
-        }),
-        LauncherNode::Zenoh(_) => {
-            let mut domain = domain.clone();
-            domain.bus_key = Some(launch.run_key.bus());
-            Box::new(ZenohInjector::open(&domain, follow_notes)?)
-        }
-        LauncherNode::Uds => Box::new(UdsInjector::new(domain.root(), follow_notes)),
-    };
+    let mut injector_domain = domain.clone();
+    injector_domain.bus_key = Some(launch.run_key.bus());
+    let mut link = node.open_injector(&injector_domain, follow_notes)?;
     let bar = if opts.progress && !opts.watch {
         let b = indicatif::ProgressBar::new_spinner();
         b.enable_steady_tick(Duration::from_millis(200));

@@ -1,11 +1,11 @@
 //! The configurations of a recorded run, one per applied change: a replay of the run log with
 //! the shared world rules and the algorithm (which gives the label of every move). Pictures,
-//! animations and the live view read these; nothing here decides or times anything.
+//! animations and the live view (`viz`) draw these; nothing here decides, times or draws.
 
+use crate::{log_scenario, replay_observed, ReplayError};
 use grid::Point;
 use model::{RunLog, Slot};
 use serde::Serialize;
-use sim::{log_scenario, replay_observed, ReplayError};
 use std::path::Path;
 
 /// How one robot is drawn (from the problem's style for its input).
