@@ -295,6 +295,26 @@ impl Injector {
         }
     }
 
+    /// The firing, unless its target's last fault is not over: then it is recorded as skipped.
+    fn unless_not_over(&mut self, f: Firing) -> Option<Firing> {
+        let Some(why) = self.not_over(f.spec.kind, f.slot as usize) else {
+            return Some(f);
+        };
+        warn!(
+            kind = f.spec.kind.name(),
+            robot = f.slot,
+            why,
+            "fault skipped"
+        );
+        self.record(
+            f.spec.kind.name(),
+            Some(f.slot),
+            f.trigger,
+            format!("skipped: the last fault on it is not over ({why})"),
+        );
+        None
+    }
+
     fn restarting(&self, slot: usize) -> bool {
         self.later
             .iter()
@@ -392,21 +412,9 @@ impl Injector {
             ..Default::default()
         };
         let mut robot = Some(f.slot);
-        if let Some(why) = self.not_over(f.spec.kind, slot) {
-            warn!(
-                kind = f.spec.kind.name(),
-                robot = f.slot,
-                why,
-                "fault skipped"
-            );
-            self.record(
-                f.spec.kind.name(),
-                robot,
-                f.trigger,
-                format!("skipped: the last fault on it is not over ({why})"),
-            );
+        let Some(f) = self.unless_not_over(f) else {
             return Ok(());
-        }
+        };
         let effect = match f.spec.kind {
             FaultKind::CrashWorldServer => {
                 let pid = procs.kill_world();

@@ -112,6 +112,29 @@ pub struct ProcessFigures {
     pub scheduling_ms: f64,
 }
 
+impl ProcessFigures {
+    /// The run's id and its processes' pids once they are started.
+    fn of_start(run_id: &str, children: &Children) -> ProcessFigures {
+        ProcessFigures {
+            run_id: run_id.to_string(),
+            world_server_pid: children.world_pid(),
+            scheduler_pid: children.scheduler_pid(),
+            agent_pids: children.agent_pids.clone(),
+            ..Default::default()
+        }
+    }
+
+    /// The agents' figures from the run's samples, and their pids at the end.
+    fn take_agents(&mut self, sampler: &AgentSampler, agent_pids: &[u32]) {
+        self.agent_rss_kib_median = median_u64(&sampler.rss);
+        self.agent_pss_kib_median = median_u64(&sampler.pss);
+        self.agent_fds_median = median_u64(&sampler.fds);
+        (self.agent_fds_min, self.agent_fds_max) = sampler.census_fds_range();
+        self.shared_memory_kib = sampler.shared_kib;
+        self.agent_pids = agent_pids.to_vec();
+    }
+}
+
 /// What the world-server refused or was made to do by faults.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Integrity {
@@ -325,6 +348,32 @@ enum Ended {
     TimedOut,
 }
 
+/// The start-up and run progress line on a terminal (hidden with `--watch` or without
+/// `--progress`).
+fn progress_bar(opts: &RunOptions) -> indicatif::ProgressBar {
+    if opts.progress && !opts.watch {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.enable_steady_tick(Duration::from_millis(200));
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    }
+}
+
+/// Ends the run's processes: a run the world ended gives the agents a grace to leave.
+fn stop_processes(children: &mut Children, ended: &Ended) {
+    let stopping = Instant::now();
+    if matches!(ended, Ended::World) {
+        children.stop(AGENT_EXIT_GRACE);
+    } else {
+        children.kill_all();
+    }
+    info!(
+        ms = stopping.elapsed().as_millis() as u64,
+        "processes stopped"
+    );
+}
+
 async fn supervise(
     scn: &Scenario,
     opts: &RunOptions,
@@ -335,44 +384,32 @@ async fn supervise(
     let n = scn.robots();
     let children_before_ms = children_cpu_ms();
     let domain = files.domain().clone();
-    // Under iceoryx2 the launcher creates every service with limits sized for N and holds them
-    // for the run; the Unix-socket servers create their own sockets in the run's folder.
-    // Across hosts, every worker is claimed first: its answer says where the run's router
-    // connects to it (its endpoint, or the relay in front of it).
-    let workers = match &opts.hosts {
-        Some(plan) => Some(crate::hosts::remote::Workers::claim(
-            plan,
-            &files.id,
-            &scn.faults,
-        )?),
-        None => None,
-    };
+    // Across hosts every worker is claimed first (its answer says where the run's router
+    // connects to it); then the transport's services (iceoryx2: all, sized for N).
+    let workers = opts
+        .hosts
+        .as_ref()
+        .map(|plan| crate::hosts::remote::Workers::claim(plan, &files.id, &scn.faults))
+        .transpose()?;
     let peers = workers
         .as_ref()
         .map(|w| w.router_peers())
         .unwrap_or_default();
     let node = messages::endpoint::open_launcher(opts.transport, &domain, n, &peers)?;
-    let bus = node.bus();
     let services = node.create_services()?;
-    info!(
-        ms = started.elapsed().as_millis() as u64,
-        "services created"
-    );
+    let ms = || started.elapsed().as_millis() as u64;
+    info!(ms = ms(), "services created");
     files.restrict_shared_memory();
     let launch = write_setups(scn, opts, files)?;
     // The injector subscribes before any process starts, so that it cannot miss the world's
     // "all connected" note (with fast start-ups it could, and then no fault ever fired).
     let follow_notes = !scn.faults.is_empty() || opts.watch || opts.progress;
-    let mut injector_domain = domain.clone();
-    injector_domain.bus_key = Some(launch.run_key.bus());
-    let mut link = node.open_injector(&injector_domain, follow_notes)?;
-    let bar = if opts.progress && !opts.watch {
-        let b = indicatif::ProgressBar::new_spinner();
-        b.enable_steady_tick(Duration::from_millis(200));
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
+    let keyed = Domain {
+        bus_key: Some(launch.run_key.bus()),
+        ..domain.clone()
     };
+    let mut link = node.open_injector(&keyed, follow_notes)?;
+    let bar = progress_bar(opts);
     let mut children = Children::start(
         launch,
         &mut |forked| {
@@ -380,19 +417,8 @@ async fn supervise(
         },
         workers,
     )?;
-    let mut figures = ProcessFigures {
-        run_id: files.id.clone(),
-        world_server_pid: children.world_pid(),
-        scheduler_pid: children.scheduler_pid(),
-        agent_pids: children.agent_pids.clone(),
-        ..Default::default()
-    };
-    info!(
-        robots = n,
-        run = %files.id,
-        ms = started.elapsed().as_millis() as u64,
-        "processes started"
-    );
+    let mut figures = ProcessFigures::of_start(&files.id, &children);
+    info!(robots = n, run = %files.id, ms = ms(), "processes started");
     let mut injector = Injector::new(
         scenario::faults::FaultPlan::new(scn.faults.clone(), scn.seed),
         scn.positions.clone(),
@@ -400,11 +426,7 @@ async fn supervise(
         &children.launch.run_key,
     );
     let mut sampler = AgentSampler::new(n);
-    let mut census = NodeCensus {
-        bus,
-        own: Default::default(),
-        foreign: Default::default(),
-    };
+    let mut census = NodeCensus::new(node.bus());
     let ended = watch_run(
         scn,
         opts,
@@ -420,35 +442,15 @@ async fn supervise(
     census.take(&children);
     let foreign: Vec<u32> = census.foreign.into_iter().collect();
     sampler.sample(children.local_agent_pids(), domain_bytes(&domain));
-    figures.agent_rss_kib_median = median_u64(&sampler.rss);
-    figures.agent_pss_kib_median = median_u64(&sampler.pss);
-    figures.agent_fds_median = median_u64(&sampler.fds);
-    (figures.agent_fds_min, figures.agent_fds_max) = sampler.census_fds_range();
-    figures.shared_memory_kib = sampler.shared_kib;
-    figures.agent_pids = children.agent_pids.clone();
-    let stopping = Instant::now();
-    if matches!(ended, Ended::World) {
-        children.stop(AGENT_EXIT_GRACE);
-    } else {
-        children.kill_all();
-    }
-    info!(
-        ms = stopping.elapsed().as_millis() as u64,
-        "processes stopped"
-    );
+    figures.take_agents(&sampler, &children.agent_pids);
+    stop_processes(&mut children, &ended);
     // Every process of the run has been waited for: their CPU is in our children's rusage.
     let children_ms = children_cpu_ms() - children_before_ms;
-    let launch_paths = (
-        children.launch.world_out.clone(),
-        children.launch.scheduler_out.clone(),
-        children.launch.world_setup.journal.clone(),
-        children.launch.world_setup.trace.clone(),
-    );
+    let launch_paths = children.launch.output_paths();
     let hosts = std::mem::take(&mut children.host_reports);
-    drop(children);
     let faults = std::mem::take(&mut injector.records);
-    drop(link);
-    drop(services);
+    // In this order: the processes, then the ports, the services and the node they belong to.
+    drop((children, link, services));
     drop(node);
     if matches!(ended, Ended::Interrupted) {
         bail!(
@@ -486,7 +488,15 @@ struct NodeCensus<'a> {
     foreign: std::collections::BTreeSet<u32>,
 }
 
-impl NodeCensus<'_> {
+impl<'a> NodeCensus<'a> {
+    fn new(bus: Option<&'a messages::Bus>) -> NodeCensus<'a> {
+        NodeCensus {
+            bus,
+            own: Default::default(),
+            foreign: Default::default(),
+        }
+    }
+
     fn take(&mut self, children: &Children) {
         let Some(bus) = self.bus else {
             return;

@@ -339,6 +339,17 @@ fn exited_how(child: &mut Child) -> Option<ProcessEnd> {
 }
 
 impl Launch {
+    /// Where the run's processes leave what the report is made of: the world-server's summary,
+    /// the schedule, the journal and the cycle trace (when traced).
+    pub fn output_paths(&self) -> (PathBuf, PathBuf, PathBuf, Option<PathBuf>) {
+        (
+            self.world_out.clone(),
+            self.scheduler_out.clone(),
+            self.world_setup.journal.clone(),
+            self.world_setup.trace.clone(),
+        )
+    }
+
     fn bin(&self, name: &str) -> PathBuf {
         self.bin_dir.join(name)
     }
