@@ -190,6 +190,25 @@ fn c10_uses_the_own_axis_of_c_prime_and_c_prime_alone() {
     assert!(!sit(&c, Rules::Fixed).c10());
 }
 
+/// A generated start of `k` robots of shape number `shape` (box, tall, line, line + 1) and its
+/// pattern; a start the generator cannot make is rejected.
+fn generated(
+    k: usize,
+    seed: u64,
+    shape: usize,
+) -> Result<(Vec<Point>, Vec<Point>), proptest::test_runner::TestCaseError> {
+    let mut req = GenRequest::new(k, seed);
+    req.shape = [
+        algorithm::StartShape::Box,
+        algorithm::StartShape::Tall,
+        algorithm::StartShape::Line,
+        algorithm::StartShape::LinePlusOne,
+    ][shape];
+    let g = generate(&req).map_err(proptest::test_runner::TestCaseError::reject)?;
+    let pattern = params::distinct_points(&g.params, "pattern", 1000).unwrap();
+    Ok((g.positions, pattern))
+}
+
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig { cases: 48, ..Default::default() })]
 
@@ -199,18 +218,10 @@ proptest::proptest! {
     fn random_starts_form_the_pattern_and_keep_the_tail(
         k in 8usize..=30, seed in proptest::prelude::any::<u64>(), shape in 0usize..4
     ) {
-        let mut req = GenRequest::new(k, seed);
-        req.shape = [
-            algorithm::StartShape::Box,
-            algorithm::StartShape::Tall,
-            algorithm::StartShape::Line,
-            algorithm::StartShape::LinePlusOne,
-        ][shape];
-        let g = generate(&req).map_err(proptest::test_runner::TestCaseError::reject)?;
-        let pattern = params::distinct_points(&g.params, "pattern", 1000).unwrap();
-        let t = run_sequential(&g.positions, &pattern, Rules::Fixed);
-        proptest::prop_assert!(t.formed, "{:?} {:?}", g.positions, t);
-        proptest::prop_assert_eq!(t.role_changes, 0, "{:?}", g.positions);
+        let (start, pattern) = generated(k, seed, shape)?;
+        let t = run_sequential(&start, &pattern, Rules::Fixed);
+        proptest::prop_assert!(t.formed, "{:?} {:?}", start, t);
+        proptest::prop_assert_eq!(t.role_changes, 0, "{:?}", start);
     }
 }
 
@@ -285,19 +296,11 @@ proptest::proptest! {
     fn the_repair_costs_nothing_where_the_peer_keeps_its_tail(
         k in 8usize..=30, seed in proptest::prelude::any::<u64>(), shape in 0usize..4
     ) {
-        let mut req = GenRequest::new(k, seed);
-        req.shape = [
-            algorithm::StartShape::Box,
-            algorithm::StartShape::Tall,
-            algorithm::StartShape::Line,
-            algorithm::StartShape::LinePlusOne,
-        ][shape];
-        let g = generate(&req).map_err(proptest::test_runner::TestCaseError::reject)?;
-        let pattern = params::distinct_points(&g.params, "pattern", 1000).unwrap();
-        let peer = run_sequential(&g.positions, &pattern, Rules::Peer);
+        let (start, pattern) = generated(k, seed, shape)?;
+        let peer = run_sequential(&start, &pattern, Rules::Peer);
         proptest::prop_assume!(peer.formed && peer.role_changes == 0);
-        let fixed = run_sequential(&g.positions, &pattern, Rules::Fixed);
+        let fixed = run_sequential(&start, &pattern, Rules::Fixed);
         let (p, f): (u64, u64) = (peer.moves.iter().sum(), fixed.moves.iter().sum());
-        proptest::prop_assert!(fixed.formed && f <= p, "{:?}: peer {} fixed {}", g.positions, p, f);
+        proptest::prop_assert!(fixed.formed && f <= p, "{:?}: peer {} fixed {}", start, p, f);
     }
 }
