@@ -320,7 +320,7 @@ mod tests {
 
     #[test]
     fn the_rules_match_only_the_workers_ports_and_expire_by_themselves() {
-        let mut n = HostNetwork::new("tcp/10.1.2.3:7447");
+        let mut n = HostNetwork::new("tcp/127.0.0.9:7447");
         n.cut = true;
         assert_eq!(n.ports(), [7447]);
         let lease = FAULT_LEASE.as_secs();
