@@ -153,6 +153,7 @@ impl Worker {
                 ended.push((*slot, status.to_string()));
             }
         }
+        reap_strays(&run.agents.values().map(Child::id).collect());
         for (slot, status) in ended {
             run.quiet.insert(slot);
             self.event_seq += 1;
@@ -468,6 +469,29 @@ fn kill_group(child: &mut Child) {
     // SAFETY: signalling the group of our own unreaped child, whose pid is its group's id.
     if unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGKILL) } != 0 {
         let _ = child.kill();
+    }
+}
+
+/// The most ended orphans reaped in one tick.
+const MAX_STRAYS_PER_TICK: usize = 64;
+
+/// Reaps what the agents forked and left to this subreaper once it has ended (each would stay a
+/// zombie until the run's end); a child that is one of the run's agents is left to its own
+/// handle (peeked at with WNOWAIT, never reaped here).
+fn reap_strays(agents: &HashSet<u32>) {
+    for _ in 0..MAX_STRAYS_PER_TICK {
+        // SAFETY: a zeroed siginfo for waitid to fill; WNOWAIT leaves the child waitable.
+        let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+        let flags = libc::WEXITED | libc::WNOHANG | libc::WNOWAIT;
+        // SAFETY: waitid on any child of ours, with a valid siginfo pointer.
+        let r = unsafe { libc::waitid(libc::P_ALL, 0, &mut info, flags) };
+        // SAFETY: waitid filled `info` (a pid of 0 when no child has ended).
+        let pid = unsafe { info.si_pid() };
+        if r != 0 || pid <= 0 || agents.contains(&(pid as u32)) {
+            return;
+        }
+        // SAFETY: reaping the ended child just seen, which is no agent's handle.
+        unsafe { libc::waitpid(pid, std::ptr::null_mut(), libc::WNOHANG) };
     }
 }
 
