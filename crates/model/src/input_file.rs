@@ -228,13 +228,18 @@ mod tests {
         assert!(write_atomically(&dir, b"x").is_err());
         write_atomically(&big, b"new").unwrap();
         assert_eq!(std::fs::read(&big).unwrap(), b"new");
-        let names: Vec<String> = std::fs::read_dir(&dir)
+        no_partial_left(&dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// No temporary `.partial` file is left in `dir`.
+    fn no_partial_left(dir: &Path) {
+        let names: Vec<String> = std::fs::read_dir(dir)
             .unwrap()
             .flatten()
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .collect();
         assert!(names.iter().all(|n| !n.contains("partial")), "{names:?}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     fn temp_dir(tag: &str) -> std::path::PathBuf {
@@ -298,12 +303,7 @@ mod tests {
         write_atomically(&dir.join("new"), b"1").unwrap();
         write_atomically(&dir.join("new"), b"2").unwrap();
         assert_eq!(std::fs::read(dir.join("new")).unwrap(), b"2");
-        let names: Vec<String> = std::fs::read_dir(&dir)
-            .unwrap()
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .collect();
-        assert!(names.iter().all(|n| !n.contains("partial")), "{names:?}");
+        no_partial_left(&dir);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -153,7 +153,7 @@ impl Worker {
                 ended.push((*slot, status.to_string()));
             }
         }
-        reap_strays(&run.agents.values().map(Child::id).collect());
+        reap_strays(|pid| run.agents.values().any(|c| c.id() == pid));
         for (slot, status) in ended {
             run.quiet.insert(slot);
             self.event_seq += 1;
@@ -478,7 +478,7 @@ const MAX_STRAYS_PER_TICK: usize = 64;
 /// Reaps what the agents forked and left to this subreaper once it has ended (each would stay a
 /// zombie until the run's end); a child that is one of the run's agents is left to its own
 /// handle (peeked at with WNOWAIT, never reaped here).
-fn reap_strays(agents: &HashSet<u32>) {
+fn reap_strays(is_agent: impl Fn(u32) -> bool) {
     for _ in 0..MAX_STRAYS_PER_TICK {
         // SAFETY: a zeroed siginfo for waitid to fill; WNOWAIT leaves the child waitable.
         let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
@@ -487,7 +487,7 @@ fn reap_strays(agents: &HashSet<u32>) {
         let r = unsafe { libc::waitid(libc::P_ALL, 0, &mut info, flags) };
         // SAFETY: waitid filled `info` (a pid of 0 when no child has ended).
         let pid = unsafe { info.si_pid() };
-        if r != 0 || pid <= 0 || agents.contains(&(pid as u32)) {
+        if r != 0 || pid <= 0 || is_agent(pid as u32) {
             return;
         }
         // SAFETY: reaping the ended child just seen, which is no agent's handle.
