@@ -83,7 +83,7 @@ fn huge_counts_and_extreme_coordinates_are_refused() {
     assert!(!out.0.exists());
     // A start at -2^63, and a teleport far off the grid.
     let mut file = two_teams(8, 2, 1).to_file();
-    file.robots[0].at = [i64::MIN, 0];
+    file.robots[0].at = scenario::At::Point([i64::MIN, 0]);
     let t = TempFile::with("extreme.toml", toml::to_string(&file).unwrap().as_bytes());
     let err = refused([OsString::from("sim"), t.0.clone().into()]);
     assert!(

@@ -147,7 +147,7 @@ proptest! {
         if let Ok(j) = model::journal::read_journal(&f.0) {
             let scn = two_teams(8, 2, 3);
             let prepared = scn.prepare().unwrap();
-            let _ = model::journal::rebuild(scn.world(&prepared), &j.events);
+            let _ = model::journal::rebuild(scn.world(&prepared).unwrap(), &j.events);
         }
     }
 }

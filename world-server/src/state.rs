@@ -105,7 +105,15 @@ impl WorldServer {
             setup.inputs.clone(),
             configured.problem.referee(&setup.inputs),
             setup.algorithm.model.colors > 0,
-        );
+        )
+        .lit(
+            &setup
+                .inputs
+                .iter()
+                .map(|&i| plugin.starting_light(i))
+                .collect::<Vec<u8>>(),
+        )
+        .within(setup.algorithm.model.space)?;
         let n = fresh.len();
         let trace = match &setup.trace {
             Some(p) => Some(
@@ -905,7 +913,8 @@ impl WorldServer {
             dropped_moves: self.dropped,
             teleports: self.teleports,
             moves_by_label: self.moves_by_label,
-            irregular_decisions: self.irregular,
+            // A move along no edge of the space is refused by the world, and irregular.
+            irregular_decisions: self.irregular + w.refused_moves(),
             stale_landings: self.stale_landings,
             positions: w.positions().to_vec(),
             lights: w.lights().to_vec(),

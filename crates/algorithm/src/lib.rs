@@ -12,8 +12,10 @@ pub mod params;
 mod plugin;
 
 pub use decision::{Decision, Label, LabelInfo};
-pub use look::{observe, Look, LookCell, LookError, Occupied};
-pub use model::{Axes, ModelOptions, Multiplicity, Requirements, Visibility, MAX_COLORS};
+pub use look::{observe, Look, LookCell, LookError, Occupied, SpaceView};
+pub use model::{
+    Axes, ModelOptions, Multiplicity, Requirements, Visibility, GRID_ONLY, MAX_COLORS,
+};
 pub use params::{ParamError, ParamInfo};
 pub use plugin::{
     activate, Activation, Configured, GenRequest, Generated, Goal, Input, Landmark, Moved, Plugin,

@@ -1,9 +1,10 @@
 //! What a robot sees in one Look: anonymous occupied vertices relative to itself, in its
-//! private frame, with as much multiplicity, visibility and light as the model allows, and its
-//! own light. `observe` is the one place where the model's options shape a Look.
+//! private frame, with as much multiplicity, visibility and light as the model allows, its own
+//! light and what the space shows (a ring's size, a finite grid's walls). `observe` is the one
+//! place where the model's options shape a Look; the space's geometry is `grid::Space`'s.
 
 use crate::model::{ModelOptions, Multiplicity};
-use grid::{Iso, Point};
+use grid::{Dir, Iso, Point, Space, SpaceKind};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -43,11 +44,45 @@ pub enum LookError {
     Duplicate(Point),
 }
 
-/// A snapshot in the observer's private frame: the observer is at the origin. Immutable.
+/// What a Look tells of the space itself, in the observer's private frame.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub struct SpaceView {
+    pub kind: SpaceKind,
+    /// On a ring: its number of nodes, when the robot sees all of them.
+    pub ring_nodes: Option<u32>,
+    /// On a finite grid: how many steps the robot can take in each private direction (up,
+    /// down, left, right) before a wall, for the walls within its visibility.
+    pub room: [Option<u64>; 4],
+}
+
+impl SpaceView {
+    /// The infinite grid's view: nothing but robots.
+    pub const GRID: SpaceView = SpaceView {
+        kind: SpaceKind::Grid,
+        ring_nodes: None,
+        room: [None; 4],
+    };
+}
+
+/// The index of a direction in `SpaceView::room`.
+fn room_index(d: Dir) -> usize {
+    match d {
+        Dir::Up => 0,
+        Dir::Down => 1,
+        Dir::Left => 2,
+        Dir::Right => 3,
+    }
+}
+
+const DIRS: [Dir; 4] = [Dir::Up, Dir::Down, Dir::Left, Dir::Right];
+
+/// A snapshot in the observer's private frame: the observer is at the origin. Immutable. On a
+/// ring or line every cell is on the x axis: +x is the observer's own "right".
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Look {
     cells: Vec<LookCell>,
     light: u8,
+    space: SpaceView,
 }
 
 impl Look {
@@ -63,7 +98,37 @@ impl Look {
         {
             return Err(LookError::MissingSelf);
         }
-        Ok(Look { cells, light })
+        Ok(Look {
+            cells,
+            light,
+            space: SpaceView::GRID,
+        })
+    }
+
+    /// The same Look, taken in a space that shows `space`.
+    pub fn in_space(self, space: SpaceView) -> Look {
+        Look { space, ..self }
+    }
+
+    /// What the robot sees of the space.
+    pub fn space(&self) -> &SpaceView {
+        &self.space
+    }
+
+    /// The kind of space the robot stands in.
+    pub fn space_kind(&self) -> SpaceKind {
+        self.space.kind
+    }
+
+    /// On a ring whose every node the robot sees: the number of nodes.
+    pub fn ring_nodes(&self) -> Option<u32> {
+        self.space.ring_nodes
+    }
+
+    /// On a finite grid: how many steps the robot can take in private direction `d` before a
+    /// wall, if that wall is within its visibility.
+    pub fn room(&self, d: Dir) -> Option<u64> {
+        self.space.room[room_index(d)]
     }
 
     /// Occupied vertices, sorted.
@@ -95,10 +160,33 @@ impl Look {
     }
 }
 
+/// What the robot at `me` in private frame `frame` sees of the space itself.
+fn space_view(space: Space, me: Point, frame: Iso, model: &ModelOptions) -> SpaceView {
+    let ring_nodes = match space {
+        Space::Ring { n } if model.sees(u64::from(n / 2)) => Some(n),
+        _ => None,
+    };
+    let back = frame.inverse();
+    let room = DIRS.map(|d| {
+        let grid::Move::Step(world) = back.apply_move(grid::Move::Step(d)) else {
+            return None;
+        };
+        space
+            .room(me, world)
+            .filter(|&k| model.sees(k.saturating_add(1)))
+    });
+    SpaceView {
+        kind: space.kind(),
+        ring_nodes,
+        room,
+    }
+}
+
 /// The Look of the robot standing at `me` whose light shows `my_light`, in private frame
 /// `frame`, under `model`: every occupied vertex of `snapshot` it can see, relative to itself
-/// and mapped by `frame`, with the counts and lights the model lets it tell. `None` when the
-/// snapshot does not hold the robot's own vertex (a stale or foreign snapshot).
+/// in the space and mapped by `frame`, with the counts and lights the model lets it tell, and
+/// what it sees of the space. `None` when the snapshot does not hold the robot's own vertex (a
+/// stale or foreign snapshot).
 pub fn observe(
     snapshot: &[Occupied],
     me: Point,
@@ -107,11 +195,12 @@ pub fn observe(
     model: &ModelOptions,
 ) -> Option<Look> {
     let lights = model.colors > 0;
+    let space = model.space;
     let cells = snapshot
         .iter()
-        .filter(|o| model.sees(o.at.x.abs_diff(me.x).saturating_add(o.at.y.abs_diff(me.y))))
+        .filter(|o| model.sees(space.distance(me, o.at)))
         .map(|o| LookCell {
-            at: frame.apply(o.at.minus(me)),
+            at: space.local(frame.apply(space.offset(me, o.at))),
             count: match model.multiplicity {
                 Multiplicity::None => 1,
                 Multiplicity::Weak => o.count.clamp(1, 2),
@@ -120,7 +209,12 @@ pub fn observe(
             lights: if lights { o.lights } else { 0 },
         })
         .collect();
-    Look::new(cells, if lights { my_light } else { 0 }).ok()
+    let look = Look::new(cells, if lights { my_light } else { 0 }).ok()?;
+    Some(if space == Space::Grid {
+        look
+    } else {
+        look.in_space(space_view(space, me, frame, model))
+    })
 }
 
 #[cfg(test)]
@@ -148,6 +242,7 @@ mod tests {
     fn any_model() -> impl Strategy<Value = ModelOptions> {
         (0u8..3, proptest::option::of(1u64..15), 0u8..3, 0u8..4).prop_map(|(m, r, a, c)| {
             ModelOptions {
+                space: Space::Grid,
                 multiplicity: [Multiplicity::None, Multiplicity::Weak, Multiplicity::Strong]
                     [m as usize],
                 visibility: r.map_or(Visibility::Unlimited, Visibility::Radius),
@@ -155,6 +250,71 @@ mod tests {
                 colors: c,
             }
         })
+    }
+
+    fn occupied(xs: &[(i64, i64)]) -> Vec<Occupied> {
+        xs.iter()
+            .map(|&(x, y)| Occupied {
+                at: Point::new(x, y),
+                count: 1,
+                lights: 0,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_ring_look_is_offsets_in_the_robots_orientation() {
+        let model = ModelOptions {
+            space: Space::Ring { n: 6 },
+            ..ModelOptions::default()
+        };
+        let snap = occupied(&[(0, 0), (1, 0), (3, 0), (5, 0)]);
+        let [right, mirror] = [model.frames()[0], model.frames()[1]];
+        let look = observe(&snap, Point::new(0, 0), 0, right, &model).unwrap();
+        let xs: Vec<i64> = look.points().map(|p| p.x).collect();
+        assert_eq!(xs, [-1, 0, 1, 3]);
+        assert_eq!(look.ring_nodes(), Some(6));
+        let look = observe(&snap, Point::new(0, 0), 0, mirror, &model).unwrap();
+        let xs: Vec<i64> = look.points().map(|p| p.x).collect();
+        // The antipode keeps its one offset, +3, in both orientations.
+        assert_eq!(xs, [-1, 0, 1, 3]);
+        let look = observe(&snap, Point::new(1, 0), 0, mirror, &model).unwrap();
+        let xs: Vec<i64> = look.points().map(|p| p.x).collect();
+        assert_eq!(xs, [-2, 0, 1, 2]);
+        let myopic = ModelOptions {
+            visibility: Visibility::Radius(1),
+            ..model
+        };
+        let look = observe(&snap, Point::new(0, 0), 0, right, &myopic).unwrap();
+        assert_eq!(look.points().map(|p| p.x).collect::<Vec<_>>(), [-1, 0, 1]);
+        assert_eq!(look.ring_nodes(), None);
+    }
+
+    #[test]
+    fn a_finite_grid_look_shows_the_walls_within_visibility() {
+        let model = ModelOptions {
+            space: Space::FiniteGrid { w: 4, h: 3 },
+            visibility: Visibility::Radius(2),
+            ..ModelOptions::default()
+        };
+        let snap = occupied(&[(0, 1)]);
+        let look = observe(&snap, Point::new(0, 1), 0, Iso::IDENTITY, &model).unwrap();
+        assert_eq!(look.room(Dir::Left), Some(0));
+        assert_eq!(look.room(Dir::Up), Some(1));
+        assert_eq!(look.room(Dir::Down), Some(1));
+        assert_eq!(
+            look.room(Dir::Right),
+            None,
+            "the right wall is 4 edges away"
+        );
+        // A quarter turn: the wall on the world's left is on the robot's own side.
+        let turned = Iso::ROTATIONS[1];
+        let look = observe(&snap, Point::new(0, 1), 0, turned, &model).unwrap();
+        let left_in_frame = match turned.apply_move(grid::Move::LEFT) {
+            grid::Move::Step(d) => d,
+            grid::Move::Stay => unreachable!(),
+        };
+        assert_eq!(look.room(left_in_frame), Some(0));
     }
 
     proptest! {

@@ -1,9 +1,9 @@
-//! The LCM model's standard options, chosen per scenario (`[model]`): multiplicity detection,
-//! visibility, agreement on axes and lights; and what an algorithm requires of them. Values and
-//! their TOML form only; applying them to a Look is `look::observe`.
+//! The LCM model's standard options, chosen per scenario (`[model]`): the space, multiplicity
+//! detection, visibility, agreement on axes and lights; and what an algorithm requires of them.
+//! Values and their TOML form only; applying them to a Look is `look::observe`.
 
 use crate::params::{ParamError, Table};
-use grid::Iso;
+use grid::{Agreement, Iso, Space, SpaceKind, MAX_SPACE_SIDE, MIN_RING_NODES};
 use serde::{Deserialize, Serialize};
 
 /// The most colours a light can have (colours are bits of a `u32` in snapshots and Looks).
@@ -45,6 +45,9 @@ pub enum Axes {
 /// detection, unlimited visibility, no common axes, no lights.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct ModelOptions {
+    /// Where the robots live (absent from older setup files: the infinite grid).
+    #[serde(default)]
+    pub space: Space,
     pub multiplicity: Multiplicity,
     pub visibility: Visibility,
     pub axes: Axes,
@@ -55,6 +58,7 @@ pub struct ModelOptions {
 impl Default for ModelOptions {
     fn default() -> Self {
         ModelOptions {
+            space: Space::Grid,
             multiplicity: Multiplicity::Weak,
             visibility: Visibility::Unlimited,
             axes: Axes::None,
@@ -72,7 +76,12 @@ pub struct Requirements {
     pub unlimited_visibility: bool,
     /// Needs lights with at least this many colours (0: uses none).
     pub colors: u8,
+    /// The kinds of space it runs in.
+    pub spaces: &'static [SpaceKind],
 }
+
+/// What most algorithms run in: the infinite grid only.
+pub const GRID_ONLY: &[SpaceKind] = &[SpaceKind::Grid];
 
 impl Default for Requirements {
     fn default() -> Self {
@@ -81,11 +90,12 @@ impl Default for Requirements {
             axes: Axes::None,
             unlimited_visibility: false,
             colors: 0,
+            spaces: GRID_ONLY,
         }
     }
 }
 
-const MODEL_KEYS: [&str; 4] = ["multiplicity", "visibility", "axes", "colors"];
+const MODEL_KEYS: [&str; 5] = ["space", "multiplicity", "visibility", "axes", "colors"];
 
 impl Multiplicity {
     pub fn name(self) -> &'static str {
@@ -110,14 +120,14 @@ impl Axes {
 impl ModelOptions {
     /// The private frames a scheduler may give an activation under this model.
     pub fn frames(&self) -> &'static [Iso] {
-        match self.axes {
-            Axes::None => &Iso::ALL,
-            Axes::Chirality => &Iso::ROTATIONS,
-            Axes::Compass => &Iso::ROTATIONS[..1],
-        }
+        self.space.frames(match self.axes {
+            Axes::None => Agreement::Nothing,
+            Axes::Chirality => Agreement::Chirality,
+            Axes::Compass => Agreement::Compass,
+        })
     }
 
-    /// Whether a robot at grid distance `d` is visible.
+    /// Whether a robot `d` edges away is visible.
     pub fn sees(&self, d: u64) -> bool {
         match self.visibility {
             Visibility::Unlimited => true,
@@ -141,6 +151,9 @@ impl ModelOptions {
                     ),
                 ));
             }
+        }
+        if let Some(v) = t.get("space") {
+            m.space = parse_space(v)?;
         }
         if let Some(v) = t.get("multiplicity") {
             m.multiplicity = match v.as_str() {
@@ -199,6 +212,9 @@ impl ModelOptions {
     pub fn to_table(&self) -> Option<Table> {
         let d = ModelOptions::default();
         let mut t = Table::new();
+        if let Some(v) = space_value(self.space) {
+            t.insert("space".into(), v);
+        }
         if self.multiplicity != d.multiplicity {
             t.insert("multiplicity".into(), self.multiplicity.name().into());
         }
@@ -217,6 +233,14 @@ impl ModelOptions {
     /// Why this model gives `algorithm` less than `req`, if it does (one sentence per lack).
     pub fn falls_short_of(&self, req: &Requirements, algorithm: &str) -> Option<String> {
         let mut lacks = Vec::new();
+        if !req.spaces.contains(&self.space.kind()) {
+            let runs_in: Vec<&str> = req.spaces.iter().map(|k| k.name()).collect();
+            lacks.push(format!(
+                "{algorithm} does not run in a {} (it runs in: {}): set [model] space",
+                self.space.kind().name(),
+                runs_in.join(", ")
+            ));
+        }
         if self.multiplicity < req.multiplicity {
             lacks.push(format!(
                 "{algorithm} needs {} multiplicity detection (the scenario gives {}): set \
@@ -252,6 +276,74 @@ impl ModelOptions {
     }
 }
 
+fn space_error(v: &toml::Value, why: &str) -> ParamError {
+    ParamError::new("space", format!("{v} is not a space: {why}"))
+}
+
+fn side(v: &toml::Value, what: &str, least: u32, whole: &toml::Value) -> Result<u32, ParamError> {
+    match v.as_integer() {
+        Some(k) if (least as i64..=MAX_SPACE_SIDE as i64).contains(&k) => Ok(k as u32),
+        _ => Err(space_error(
+            whole,
+            &format!("{what} must be a whole number from {least} to {MAX_SPACE_SIDE}"),
+        )),
+    }
+}
+
+const SPACE_FORMS: &str =
+    "expected \"grid\", \"line\", { ring = N } or { grid = [W, H] } (graphs are not supported yet)";
+
+/// `[model] space`: "grid", "line", `{ ring = N }`, `{ grid = [W, H] }`.
+fn parse_space(v: &toml::Value) -> Result<Space, ParamError> {
+    if let Some(s) = v.as_str() {
+        return match s {
+            "grid" => Ok(Space::Grid),
+            "line" => Ok(Space::Line),
+            "ring" => Err(space_error(v, "a ring needs its size: { ring = N }")),
+            _ => Err(space_error(v, SPACE_FORMS)),
+        };
+    }
+    let Some(t) = v.as_table().filter(|t| t.len() == 1) else {
+        return Err(space_error(v, SPACE_FORMS));
+    };
+    if let Some(n) = t.get("ring") {
+        return Ok(Space::Ring {
+            n: side(n, "a ring's number of nodes", MIN_RING_NODES, v)?,
+        });
+    }
+    if let Some(g) = t.get("grid") {
+        let sides = g.as_array().filter(|a| a.len() == 2);
+        let Some([w, h]) = sides.map(|a| [&a[0], &a[1]]) else {
+            return Err(space_error(v, "a finite grid is { grid = [W, H] }"));
+        };
+        let (w, h) = (side(w, "a width", 1, v)?, side(h, "a height", 1, v)?);
+        return Ok(Space::FiniteGrid { w, h });
+    }
+    if t.contains_key("graph") {
+        return Err(space_error(v, "graph spaces are not supported yet"));
+    }
+    Err(space_error(v, SPACE_FORMS))
+}
+
+/// The TOML value of a space, `None` for the default (the infinite grid).
+fn space_value(space: Space) -> Option<toml::Value> {
+    let mut t = Table::new();
+    match space {
+        Space::Grid => return None,
+        Space::Line => return Some("line".into()),
+        Space::Ring { n } => {
+            t.insert("ring".into(), i64::from(n).into());
+        }
+        Space::FiniteGrid { w, h } => {
+            t.insert(
+                "grid".into(),
+                toml::Value::Array(vec![i64::from(w).into(), i64::from(h).into()]),
+            );
+        }
+    }
+    Some(toml::Value::Table(t))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -283,6 +375,41 @@ mod tests {
     }
 
     #[test]
+    fn parses_every_space_and_refuses_a_small_ring() {
+        for (text, space) in [
+            ("space = \"grid\"", Space::Grid),
+            ("space = \"line\"", Space::Line),
+            ("space = { ring = 7 }", Space::Ring { n: 7 }),
+            (
+                "space = { grid = [4, 3] }",
+                Space::FiniteGrid { w: 4, h: 3 },
+            ),
+        ] {
+            let m = ModelOptions::from_table(Some(&table(text))).unwrap();
+            assert_eq!(m.space, space, "{text}");
+            assert_eq!(ModelOptions::from_table(m.to_table().as_ref()).unwrap(), m);
+        }
+        for bad in [
+            "space = { ring = 2 }",
+            "space = \"ring\"",
+            "space = { grid = [0, 3] }",
+            "space = { grid = 3 }",
+            "space = { graph = \"g.toml\" }",
+            "space = \"torus\"",
+        ] {
+            let e = ModelOptions::from_table(Some(&table(bad))).unwrap_err();
+            assert_eq!(e.field, "space", "{bad}");
+        }
+        let m = ModelOptions {
+            space: Space::Ring { n: 5 },
+            ..ModelOptions::default()
+        };
+        assert_eq!(m.frames().len(), 2);
+        let why = m.falls_short_of(&Requirements::default(), "x").unwrap();
+        assert!(why.contains("does not run in a ring"), "{why}");
+    }
+
+    #[test]
     fn frames_follow_the_agreement_on_axes() {
         let mut m = ModelOptions::default();
         assert_eq!(m.frames().len(), 8);
@@ -299,6 +426,7 @@ mod tests {
             axes: Axes::Compass,
             unlimited_visibility: true,
             colors: 0,
+            spaces: GRID_ONLY,
         };
         let mut m = ModelOptions {
             multiplicity: Multiplicity::None,

@@ -161,6 +161,11 @@ pub trait Problem: Send + Sync {
     fn multiplicity_bound(&self) -> Option<usize> {
         None
     }
+    /// A terminating problem: reaching the goal is not enough, the run must also end (every
+    /// robot's Compute stays). Explorers then count a fair cycle inside the goal as a livelock.
+    fn terminating(&self) -> bool {
+        false
+    }
 }
 
 /// A configured algorithm: the robot's brain and the problem's side, built from one scenario.
@@ -264,6 +269,22 @@ pub trait Plugin: Send + Sync {
     /// recorded moves as the decisions.
     fn decides_in_process(&self) -> bool {
         true
+    }
+    /// The colour a robot of this input shows at the start (lights only; 0 unless the
+    /// algorithm's robots start with given colours).
+    fn starting_light(&self, _input: Input) -> u8 {
+        0
+    }
+    /// Whether a robot's input only picks its starting colour (its robogram never reads the
+    /// input, its referee never judges by it): robots are then interchangeable once started,
+    /// and explorers under FSYNC identify states up to a permutation of the robots.
+    fn input_is_only_a_starting_light(&self) -> bool {
+        false
+    }
+    /// Whether several robots may start on one node (ring algorithms' towers); otherwise
+    /// start positions must be distinct.
+    fn allows_towers_at_start(&self) -> bool {
+        false
     }
 }
 

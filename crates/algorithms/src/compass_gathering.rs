@@ -17,7 +17,7 @@
 
 use algorithm::gen::any_distinct_start;
 use algorithm::params::{self, ParamError, ParamInfo, Table};
-use algorithm::{
+use algorithm::{GRID_ONLY, 
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
     Start,
@@ -139,6 +139,7 @@ impl Plugin for CompassGathering {
             axes: Axes::Compass,
             unlimited_visibility: true,
             colors: 0,
+            spaces: GRID_ONLY,
         }
     }
 

@@ -128,7 +128,11 @@ impl Plugin for External {
     }
 
     fn requires(&self) -> Requirements {
-        Requirements::default()
+        // The program decides; the world refuses its moves that leave along no edge.
+        Requirements {
+            spaces: &grid::SpaceKind::ALL,
+            ..Requirements::default()
+        }
     }
 
     fn decides_in_process(&self) -> bool {

@@ -14,7 +14,18 @@ macro_rules! registry {
     };
 }
 
-registry!(two_teams, compass_gathering, bose_apf);
+registry!(
+    two_teams,
+    compass_gathering,
+    bose_apf,
+    ring_gathering_3,
+    ring_exploration_luminous,
+    ring_gathering_luminous_async,
+    ring_standup_rendezvous,
+);
+
+/// What the ring plug-ins read from a Look on a ring.
+mod ring_view;
 
 /// Robots that are other programs (`external`): found by name, but not among `all()`, the
 /// algorithms every tool runs in-process.

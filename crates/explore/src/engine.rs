@@ -3,13 +3,13 @@
 //! for landings, so that the checked rules are the ones the runtimes run. It records the graph
 //! for the liveness analysis and checks the safety properties on the way.
 
-use crate::state::{Codec, State, MAX_MEMORY};
-use algorithm::{activate, Configured, Goal, Input, Label, LabelInfo, Occupied, Referee};
-use grid::{Iso, Move, Point};
+use crate::state::{Codec, State};
+use algorithm::{activate, Configured, Goal, Input, Label, LabelInfo, Occupied, Plugin, Referee};
+use grid::{Iso, Move, Point, Symmetry};
 use hashbrown::HashTable;
 use model::{Slot, Step, World};
 use rustc_hash::FxHashMap;
-use scenario::Scenario;
+use scenario::{Prepared, Scenario};
 use serde::{Deserialize, Serialize};
 use std::hash::BuildHasher;
 use std::sync::Arc;
@@ -122,11 +122,15 @@ pub struct Explorer<'a> {
     pub(crate) scn: &'a Scenario,
     pub(crate) configured: Configured,
     pub(crate) labels: &'static [LabelInfo],
+    pub(crate) plugin: &'static dyn Plugin,
+    /// The problem is terminating: a fair cycle inside the goal is a livelock too.
+    pub(crate) terminating: bool,
     pub(crate) opts: Options,
     pub(crate) codec: Codec,
     pub(crate) frames: &'static [Iso],
-    /// The isometries states are identified up to (the identity alone without reduction).
-    pub(crate) group: Vec<Iso>,
+    /// The symmetries of the space states are identified up to (the identity alone without
+    /// reduction; translation is always the codec's normalization in the infinite spaces).
+    pub(crate) group: Vec<Symmetry>,
     inputs: Vec<Input>,
     lights: bool,
     memo: FxHashMap<Box<[u8]>, Arc<[Outcome]>>,
@@ -152,23 +156,33 @@ pub struct Explorer<'a> {
 }
 
 impl<'a> Explorer<'a> {
-    pub fn new(
-        scn: &'a Scenario,
-        configured: Configured,
-        labels: &'static [LabelInfo],
-        opts: Options,
-    ) -> Explorer<'a> {
+    pub fn new(scn: &'a Scenario, prepared: Prepared, opts: Options) -> Explorer<'a> {
+        let Prepared { plugin, configured } = prepared;
+        let labels = plugin.labels();
         let frames = scn.model.frames();
+        let space = scn.model.space;
         let group = if opts.reduction {
-            frames.to_vec()
+            space.symmetries(frames)
         } else {
-            vec![Iso::IDENTITY]
+            vec![Symmetry::IDENTITY]
         };
         let goal_referee = configured.problem.referee(&scn.inputs);
+        // Under FSYNC every robot acts in every round: robots of one input are interchangeable
+        // (the referee judges positions and inputs, never slots), and so are robots whose
+        // inputs only chose their starting colours.
+        let anonymous = opts.reduction
+            && opts.semantics == Semantics::Fsync
+            && (plugin.input_is_only_a_starting_light()
+                || scn.inputs.windows(2).all(|w| w[0] == w[1]));
         Explorer {
             scn,
             labels,
-            codec: Codec { n: scn.robots() },
+            plugin,
+            terminating: configured.problem.terminating(),
+            codec: Codec {
+                anonymous,
+                ..Codec::new(scn.robots(), space)
+            },
             frames,
             group,
             inputs: scn.inputs.clone(),
@@ -207,13 +221,22 @@ impl<'a> Explorer<'a> {
             self.configured.problem.referee(&self.inputs),
             self.lights,
         );
+        let lights = if self.lights {
+            self.scn
+                .inputs
+                .iter()
+                .map(|&i| self.plugin.starting_light(i))
+                .collect()
+        } else {
+            vec![0; n]
+        };
         State {
             positions: self.scn.positions.clone(),
-            lights: vec![0; n],
+            lights,
             phases: vec![None; n],
             memory: w.referee_memory(),
         }
-        .normalized()
+        .normalized_in(self.scn.model.space)
     }
 
     /// The state stored for `id`: its class's canonical image.
@@ -283,6 +306,7 @@ impl<'a> Explorer<'a> {
             if self.lights { &s.lights } else { &[] },
             self.configured.problem.referee(&self.inputs),
             &s.memory,
+            self.scn.model.space,
         )
     }
 
@@ -384,7 +408,6 @@ impl<'a> Explorer<'a> {
         let ok = w.apply(&steps).is_ok();
         next.positions = w.positions().to_vec();
         next.memory = w.referee_memory();
-        next.memory.truncate(MAX_MEMORY);
         (
             next,
             Effects {
@@ -399,7 +422,7 @@ impl<'a> Explorer<'a> {
     pub fn successor_states(&mut self, s: &State) -> Vec<State> {
         self.successors(s)
             .into_iter()
-            .map(|(_, next, _)| next.normalized())
+            .map(|(_, next, _)| next.normalized_in(self.scn.model.space))
             .collect()
     }
 
@@ -638,6 +661,22 @@ impl<'a> Explorer<'a> {
                 "no irregular decision",
                 id,
                 format!("a robot decides `{name}`"),
+            );
+        }
+        let space = self.scn.model.space;
+        let off_edge = (0..n).find(|&i| {
+            outcomes[i * f..(i + 1) * f]
+                .iter()
+                .any(|o| space.step(s.positions[i], o.mv).is_none())
+        });
+        if let Some(i) = off_edge {
+            self.violate(
+                "no irregular decision",
+                id,
+                format!(
+                    "robot {i} decides a move along no edge of the {}",
+                    space.describe()
+                ),
             );
         }
         let quiet = s.phases.iter().all(|p| p.is_none_or(|m| m.is_stay()))

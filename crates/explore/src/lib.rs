@@ -13,6 +13,8 @@ mod witness;
 pub use engine::{Explorer, Options, Semantics};
 
 #[cfg(test)]
+mod ring_tests;
+#[cfg(test)]
 mod tests;
 pub use state::State;
 pub use witness::describe;
@@ -21,6 +23,23 @@ use model::RunLog;
 use scenario::{Scenario, ScenarioError};
 use serde::Serialize;
 use std::time::Instant;
+
+/// How states are identified, in words: "translation + 8 isometries", "the ring's 16
+/// symmetries", "nothing", with ", robots interchangeable" under FSYNC anonymity.
+fn reduction_text(scn: &Scenario, reduction: bool, group: usize, anonymous: bool) -> String {
+    let space = scn.model.space;
+    let base = match (space.is_translation_invariant(), reduction) {
+        (true, true) => format!("translation + {group} isometries"),
+        (true, false) => "translation".into(),
+        (false, true) => format!("the {}'s {group} symmetries", space.kind().name()),
+        (false, false) => "nothing (no reduction)".into(),
+    };
+    if anonymous {
+        format!("{base}, robots interchangeable")
+    } else {
+        base
+    }
+}
 
 /// The most robots one exploration takes (edge labels hold a robot set in 32 bits).
 pub const MAX_ROBOTS: usize = 31;
@@ -150,9 +169,8 @@ pub fn explore(
 ) -> Result<Exploration, ScenarioError> {
     let prepared = scn.prepare_in_process()?;
     let started = Instant::now();
-    let labels = prepared.plugin.labels();
     let problem = prepared.configured.problem.clone();
-    let mut x = Explorer::new(scn, prepared.configured, labels, opts.clone());
+    let mut x = Explorer::new(scn, prepared, opts.clone());
     x.run(progress);
     let livelock = if x.truncated.is_none() {
         liveness::fair_livelock(&x)
@@ -246,11 +264,7 @@ pub fn explore(
             algorithm: scn.algorithm.clone(),
             robots: scn.robots(),
             semantics: opts.semantics,
-            reduction: if opts.reduction {
-                format!("translation + {} isometries", x.group.len())
-            } else {
-                "translation".into()
-            },
+            reduction: reduction_text(scn, opts.reduction, x.group.len(), x.codec.anonymous),
             states,
             transitions: x.transitions,
             depth: x.depth,
@@ -328,4 +342,46 @@ impl ExploreReport {
         }
         s
     }
+}
+
+/// The distinct states and edges of one graph shared by a family of starts (Simulant's
+/// convention for its published counts): the union, over the starts, of the classes each
+/// reaches and of each expanded class's distinct successor classes. The classes are the
+/// explorer's own (its reduction), so the union is the graph a search from all the starts at
+/// once would build.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct SharedGraph {
+    pub starts: usize,
+    pub states: usize,
+    pub edges: usize,
+}
+
+/// Explores every start of `family` (one space, one model) and counts their shared graph.
+/// `Err` names a start whose exploration was incomplete (a limit) or refused.
+pub fn shared_graph(family: &[Scenario], opts: &Options) -> Result<SharedGraph, String> {
+    use std::collections::HashSet;
+    type Key = Box<[u8]>;
+    let mut states: HashSet<Key> = HashSet::new();
+    let mut edges: HashSet<(Key, Key)> = HashSet::new();
+    for (k, scn) in family.iter().enumerate() {
+        let prepared = scn.prepare_in_process().map_err(|e| e.to_string())?;
+        let mut x = Explorer::new(scn, prepared, opts.clone());
+        x.run(&mut |_, _| {});
+        if let Some(why) = &x.truncated {
+            return Err(format!("start {k}: {why}"));
+        }
+        for id in 0..x.states() as u32 {
+            let from: Box<[u8]> = x.key_of(id).into();
+            states.insert(from.clone());
+            let (a, b) = (x.edge_start[id as usize], x.edge_start[id as usize + 1]);
+            for e in &x.edges[a as usize..b as usize] {
+                edges.insert((from.clone(), x.key_of(e.to).into()));
+            }
+        }
+    }
+    Ok(SharedGraph {
+        starts: family.len(),
+        states: states.len(),
+        edges: edges.len(),
+    })
 }

@@ -22,7 +22,8 @@ fn as_edges(path: &[u32]) -> impl Iterator<Item = (u32, u32, Option<u32>)> + '_ 
 /// states outside the goal.
 fn components(x: &Explorer) -> Vec<Vec<u32>> {
     let n = x.edge_start.len().saturating_sub(1).min(x.states());
-    let inside = |v: u32| (v as usize) < n && !x.goal[v as usize];
+    // A terminating problem's run must also end: its goal states are no way out of a cycle.
+    let inside = |v: u32| (v as usize) < n && (x.terminating || !x.goal[v as usize]);
     let succ = |v: u32| -> &[Edge] {
         let (a, b) = (
             x.edge_start[v as usize] as usize,

@@ -1,9 +1,10 @@
 //! Every start of a small family: each placement of the template's robots (with their inputs)
-//! in a box, up to translation and the frame group's isometries, that the algorithm accepts.
-//! Enumeration only; each start is explored on its own.
+//! on the nodes of a box (the whole space where it is finite), up to the space's symmetries
+//! (and translation in the infinite spaces), that the algorithm accepts; towers where the
+//! algorithm allows them. Enumeration only; each start is explored on its own.
 
 use algorithm::Input;
-use grid::{Iso, Point};
+use grid::{Point, Space, Symmetry};
 use scenario::Scenario;
 use std::collections::HashSet;
 
@@ -40,15 +41,24 @@ pub struct Start {
     pub scenario: Scenario,
 }
 
-/// The canonical form of a placement with inputs: the smallest (sorted, translated) list of
-/// (point, input) over the group.
-fn canonical(cells: &[(Point, Input)], group: &[Iso]) -> Vec<(i64, i64, u32)> {
+/// The canonical form of a placement with inputs: the smallest (sorted, translated in the
+/// infinite spaces) list of (point, input) over the group.
+fn canonical(cells: &[(Point, Input)], space: Space, group: &[Symmetry]) -> Vec<(i64, i64, u32)> {
     group
         .iter()
         .map(|g| {
-            let mut v: Vec<(Point, Input)> = cells.iter().map(|(p, i)| (g.apply(*p), *i)).collect();
-            let min_x = v.iter().map(|c| c.0.x).min().unwrap_or(0);
-            let min_y = v.iter().map(|c| c.0.y).min().unwrap_or(0);
+            let mut v: Vec<(Point, Input)> = cells
+                .iter()
+                .map(|(p, i)| (space.image(*g, *p), *i))
+                .collect();
+            let (min_x, min_y) = if space.is_translation_invariant() {
+                (
+                    v.iter().map(|c| c.0.x).min().unwrap_or(0),
+                    v.iter().map(|c| c.0.y).min().unwrap_or(0),
+                )
+            } else {
+                (0, 0)
+            };
             let mut k: Vec<(i64, i64, u32)> = v
                 .drain(..)
                 .map(|(p, i)| (p.x - min_x, p.y - min_y, i.0))
@@ -58,6 +68,27 @@ fn canonical(cells: &[(Point, Input)], group: &[Iso]) -> Vec<(i64, i64, u32)> {
         })
         .min()
         .unwrap_or_default()
+}
+
+/// The nodes a family's robots are placed on: a `side × side` box of the grid, `side` nodes of
+/// the line, every node of a ring or a finite grid.
+fn family_nodes(space: Space, side: i64) -> Vec<Point> {
+    match space {
+        Space::Grid => (0..side)
+            .flat_map(|y| (0..side).map(move |x| Point::new(x, y)))
+            .collect(),
+        Space::Line => (0..side).map(|x| Point::new(x, 0)).collect(),
+        Space::Ring { n } => (0..n as i64).map(|x| Point::new(x, 0)).collect(),
+        Space::FiniteGrid { w, h } => (0..h as i64)
+            .flat_map(|y| (0..w as i64).map(move |x| Point::new(x, y)))
+            .collect(),
+    }
+}
+
+/// The symmetries a family's starts are told apart up to under `model`: the space's own, for
+/// the model's frames.
+pub fn start_group(model: &algorithm::ModelOptions) -> Vec<Symmetry> {
+    model.space.symmetries(model.frames())
 }
 
 /// The distinct orderings of a multiset of inputs.
@@ -86,39 +117,56 @@ fn arrangements(inputs: &[Input]) -> Vec<Vec<Input>> {
     out
 }
 
-/// Every start of `template`'s robots in a `side × side` box that validates (the algorithm's
-/// own preconditions included), one per class up to translation and `group`. `Err` when the
-/// family is too large.
-pub fn all_starts(template: &Scenario, side: i64, group: &[Iso]) -> Result<Vec<Start>, String> {
+/// Every start of `template`'s robots on the family's nodes (`family_nodes`) that validates
+/// (the algorithm's own preconditions included), one per class up to `group` (and translation
+/// in the infinite spaces); several robots on a node where the algorithm allows towers. `Err`
+/// when the family is too large.
+pub fn all_starts(
+    template: &Scenario,
+    side: i64,
+    group: &[Symmetry],
+) -> Result<Vec<Start>, String> {
     let n = template.robots();
-    let box_cells = u128::try_from(side)
-        .ok()
-        .and_then(|s| s.checked_mul(s))
-        .ok_or_else(|| format!("a box of side {side} is not a box"))?;
-    if n as u128 > box_cells {
-        return Err(format!("{n} robots do not fit a {side}×{side} box"));
+    let space = template.model.space;
+    if side <= 0 || side > i64::from(grid::MAX_SPACE_SIDE) {
+        return Err(format!("a box of side {side} is not a box"));
+    }
+    let towers = algorithms::find(&template.algorithm).is_some_and(|p| p.allows_towers_at_start());
+    let box_cells = match space {
+        Space::Grid => (side as u128) * (side as u128),
+        Space::Line => side as u128,
+        _ => u128::from(space.nodes().unwrap_or(0)),
+    };
+    // Placements with towers are multisets: C(cells + n - 1, n).
+    let choose_from = if towers {
+        box_cells + n as u128 - 1
+    } else {
+        box_cells
+    };
+    if !towers && n as u128 > box_cells {
+        return Err(format!(
+            "{n} robots do not fit the {} nodes of the family",
+            box_cells
+        ));
     }
     // Refused from the count, before anything is enumerated or allocated.
-    match candidate_count(box_cells, &template.inputs) {
+    match candidate_count(choose_from, &template.inputs) {
         Some(c) if c <= MAX_CANDIDATES as u128 => {}
         count => {
             let count = count.map_or("more than 2^128".to_string(), |c| c.to_string());
             return Err(format!(
-                "the family has {count} placements of {n} robots in a {side}×{side} box, more \
+                "the family has {count} placements of {n} robots on {box_cells} nodes, more \
                  than the {MAX_CANDIDATES} an enumeration looks at: take a smaller box or fewer robots"
             ));
         }
     }
-    let cells: Vec<Point> = (0..side)
-        .flat_map(|y| (0..side).map(move |x| Point::new(x, y)))
-        .collect();
-    if n > cells.len() {
-        return Err(format!("{n} robots do not fit a {side}×{side} box"));
-    }
+    // Allocated only now that the count is known to be small.
+    let cells = family_nodes(space, side);
     let orders = arrangements(&template.inputs);
     let mut seen = HashSet::new();
     let mut out = Vec::new();
-    let mut pick: Vec<usize> = (0..n).collect();
+    // The first placement: 0, 1, .., n-1 (distinct) or 0, 0, .., 0 (towers).
+    let mut pick: Vec<usize> = if towers { vec![0; n] } else { (0..n).collect() };
     let mut candidates = 0usize;
     loop {
         let placement: Vec<Point> = pick.iter().map(|&i| cells[i]).collect();
@@ -134,7 +182,7 @@ pub fn all_starts(template: &Scenario, side: i64, group: &[Iso]) -> Result<Vec<S
                 .copied()
                 .zip(inputs.iter().copied())
                 .collect();
-            let key = canonical(&with, group);
+            let key = canonical(&with, space, group);
             if !seen.insert(key.clone()) {
                 continue;
             }
@@ -157,13 +205,20 @@ pub fn all_starts(template: &Scenario, side: i64, group: &[Iso]) -> Result<Vec<S
                 }
             }
         }
-        // The next n-subset of the cells, in lexicographic order.
-        let Some(i) = (0..n).rev().find(|&i| pick[i] < cells.len() - n + i) else {
+        // The next n-subset (n-multiset with towers) of the cells, in lexicographic order.
+        let last = |i: usize| {
+            if towers {
+                cells.len() - 1
+            } else {
+                cells.len() - n + i
+            }
+        };
+        let Some(i) = (0..n).rev().find(|&i| pick[i] < last(i)) else {
             break;
         };
         pick[i] += 1;
         for j in i + 1..n {
-            pick[j] = pick[j - 1] + 1;
+            pick[j] = pick[j - 1] + usize::from(!towers);
         }
     }
     Ok(out)
@@ -187,10 +242,15 @@ mod tests {
         // diagonal pair; up to isometries: one pair and one diagonal.
         let two = [(Point::new(0, 0), Input(0)), (Point::new(1, 0), Input(0))];
         let vertical = [(Point::new(0, 0), Input(0)), (Point::new(0, 1), Input(0))];
-        assert_eq!(canonical(&two, &Iso::ALL), canonical(&vertical, &Iso::ALL));
+        let all = Space::Grid.symmetries(&grid::Iso::ALL);
+        let id = [Symmetry::IDENTITY];
+        assert_eq!(
+            canonical(&two, Space::Grid, &all),
+            canonical(&vertical, Space::Grid, &all)
+        );
         assert_ne!(
-            canonical(&two, &[Iso::IDENTITY]),
-            canonical(&vertical, &[Iso::IDENTITY])
+            canonical(&two, Space::Grid, &id),
+            canonical(&vertical, Space::Grid, &id)
         );
     }
 
@@ -212,7 +272,7 @@ mod tests {
         let t = Scenario::from_toml(text, std::path::Path::new("<test>")).unwrap();
         for side in [1000, 1 << 40, i64::MAX] {
             let started = std::time::Instant::now();
-            let e = all_starts(&t, side, &[Iso::IDENTITY]).err().unwrap();
+            let e = all_starts(&t, side, &[Symmetry::IDENTITY]).err().unwrap();
             assert!(e.contains("placements") || e.contains("not a box"), "{e}");
             assert!(started.elapsed() < std::time::Duration::from_secs(5));
         }

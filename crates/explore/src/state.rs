@@ -1,15 +1,19 @@
 //! An explored state and its byte encoding: every robot's position (translated so that the
-//! smallest x and y are 0), light and phase (idle, or holding a computed move), and what the
-//! referee remembers; and the canonical key under a group of isometries. Encoding only.
+//! smallest x and y are 0 in the infinite spaces), light and phase (idle, or holding a computed
+//! move), and what the referee remembers; and the canonical key under a group of the space's
+//! symmetries. Encoding only; the symmetries themselves are `grid::Space`'s.
 
-use grid::{Iso, Move, Point};
+use grid::{Iso, Move, Point, Space, Symmetry};
 
-/// The most vertices a referee may remember (the two-team gathering vertex is one).
+/// The most vertices a referee may remember in an infinite space (the two-team gathering
+/// vertex is one); in a finite space, every node (a visited set), up to `MAX_FINITE_MEMORY`.
 pub const MAX_MEMORY: usize = 2;
+/// The most vertices a referee may remember in a finite space.
+pub const MAX_FINITE_MEMORY: usize = 64;
 /// Bytes per robot: x and y (i16 each), light, phase (see `Codec::place`).
 const ROBOT_BYTES: usize = 6;
 /// The longest encoding (`crate::MAX_ROBOTS` robots).
-const MAX_STRIDE: usize = crate::MAX_ROBOTS * ROBOT_BYTES + 1 + 4 * MAX_MEMORY;
+const MAX_STRIDE: usize = crate::MAX_ROBOTS * ROBOT_BYTES + 1 + 4 * MAX_FINITE_MEMORY;
 
 /// A robot's phase: idle, or holding the move (in world coordinates) it computed from an
 /// earlier Look that has not landed yet.
@@ -35,6 +39,16 @@ impl State {
         (hi.x - lo.x + 1, hi.y - lo.y + 1)
     }
 
+    /// The same state in the normal form of `space`: translated so that the smallest x and the
+    /// smallest y are 0 where translation is a symmetry (the infinite spaces); else itself.
+    pub fn normalized_in(self, space: Space) -> State {
+        if space.is_translation_invariant() {
+            self.normalized()
+        } else {
+            self
+        }
+    }
+
     /// The same state translated so that the smallest x and the smallest y are 0.
     pub fn normalized(mut self) -> State {
         let min_x = self.positions.iter().map(|p| p.x).min().unwrap_or(0);
@@ -46,26 +60,39 @@ impl State {
         self
     }
 
-    /// The image of the state under isometry `g` (positions, moves held and memory), normalized.
-    pub fn transformed(&self, g: Iso) -> State {
+    /// The image of the state under symmetry `g` of `space` (positions, moves held and
+    /// memory), normalized.
+    pub fn transformed(&self, space: Space, g: Symmetry) -> State {
         State {
-            positions: self.positions.iter().map(|p| g.apply(*p)).collect(),
+            positions: self.positions.iter().map(|p| space.image(g, *p)).collect(),
             lights: self.lights.clone(),
             phases: self
                 .phases
                 .iter()
-                .map(|ph| ph.map(|m| g.apply_move(m)))
+                .map(|ph| ph.map(|m| g.iso.apply_move(m)))
                 .collect(),
-            memory: self.memory.iter().map(|p| g.apply(*p)).collect(),
+            memory: self.memory.iter().map(|p| space.image(g, *p)).collect(),
         }
-        .normalized()
+        .normalized_in(space)
     }
 }
 
-/// Encodes and decodes states of `n` robots into fixed-size byte strings.
+/// Encodes and decodes states of `n` robots in `space` into fixed-size byte strings.
 #[derive(Copy, Clone, Debug)]
 pub struct Codec {
     pub n: usize,
+    pub space: Space,
+    /// How many vertices of referee memory a state holds (a set: stored sorted).
+    pub memory: usize,
+    /// Robots are interchangeable (FSYNC, one input for all): a key holds them sorted.
+    pub anonymous: bool,
+}
+
+fn memory_for(space: Space) -> usize {
+    match space.nodes() {
+        Some(k) => (k as usize).min(MAX_FINITE_MEMORY),
+        None => MAX_MEMORY,
+    }
 }
 
 fn coord(v: i64) -> Option<[u8; 2]> {
@@ -73,16 +100,26 @@ fn coord(v: i64) -> Option<[u8; 2]> {
 }
 
 impl Codec {
+    /// The codec of `n` robots in `space`, robots told apart.
+    pub fn new(n: usize, space: Space) -> Codec {
+        Codec {
+            n,
+            space,
+            memory: memory_for(space),
+            anonymous: false,
+        }
+    }
+
     /// Bytes of one encoded state.
     pub fn stride(&self) -> usize {
-        self.n * ROBOT_BYTES + 1 + 4 * MAX_MEMORY
+        self.n * ROBOT_BYTES + 1 + 4 * self.memory
     }
 
     /// The encoding's layout: every robot's position (x, y as i16), then the referee's memory
-    /// (a count and MAX_MEMORY points), then every light, then every phase. The first two parts
+    /// (a count and `memory` points), then every light, then every phase. The first two parts
     /// (`place`) come first so that images that differ only in phases compare by place first.
     fn place(&self) -> usize {
-        self.n * 4 + 1 + 4 * MAX_MEMORY
+        self.n * 4 + 1 + 4 * self.memory
     }
 
     fn light_at(&self, i: usize) -> usize {
@@ -121,55 +158,70 @@ impl Codec {
             });
         }
         let o = self.n * 4;
-        for j in 0..(b[o] as usize).min(MAX_MEMORY) {
+        for j in 0..(b[o] as usize).min(self.memory) {
             let k = o + 1 + 4 * j;
             s.memory.push(Point::new(i16_at(k), i16_at(k + 2)));
         }
     }
 
     /// Writes the encoding of the image of `s` under `g`, normalized, into `out` (`stride`
-    /// bytes) without building the image; `false` if a coordinate does not fit.
-    pub fn encode_image(&self, s: &State, g: Iso, out: &mut [u8]) -> bool {
-        let (mut min_x, mut min_y) = (i64::MAX, i64::MAX);
+    /// bytes) without building the image; `false` if a coordinate does not fit or the memory
+    /// is larger than the encoding holds.
+    pub fn encode_image(&self, s: &State, g: Symmetry, out: &mut [u8]) -> bool {
+        let space = self.space;
+        if s.memory.len() > self.memory {
+            return false;
+        }
         let mut image = [Point::ORIGIN; crate::MAX_ROBOTS];
         for (q, p) in image.iter_mut().zip(&s.positions) {
-            *q = g.apply(*p);
-            min_x = min_x.min(q.x);
-            min_y = min_y.min(q.y);
+            *q = space.image(g, *p);
         }
-        let off = Point::new(min_x, min_y);
-        let write = |out: &mut [u8], at: usize, q: Point| -> bool {
-            let q = q.minus(off);
-            match (coord(q.x), coord(q.y)) {
-                (Some(x), Some(y)) => {
-                    out[at..at + 2].copy_from_slice(&x);
-                    out[at + 2..at + 4].copy_from_slice(&y);
-                    true
-                }
-                _ => false,
-            }
+        let off = if space.is_translation_invariant() {
+            let min_x = image[..self.n].iter().map(|q| q.x).min().unwrap_or(0);
+            let min_y = image[..self.n].iter().map(|q| q.y).min().unwrap_or(0);
+            Point::new(min_x, min_y)
+        } else {
+            Point::ORIGIN
         };
-        for (i, q) in image.iter().take(self.n).enumerate() {
-            if !write(out, 4 * i, *q) {
+        let bytes = |q: Point| -> Option<[u8; 4]> {
+            let q = q.minus(off);
+            let (x, y) = (coord(q.x)?, coord(q.y)?);
+            Some([x[0], x[1], y[0], y[1]])
+        };
+        // Each robot's place, light and phase byte; sorted when robots are interchangeable.
+        let mut robots = [([0u8; 4], 0u8, 0u8); crate::MAX_ROBOTS];
+        for i in 0..self.n {
+            let Some(b) = bytes(image[i]) else {
                 return false;
-            }
+            };
+            robots[i] = (b, s.lights[i], Self::phase_byte(s.phases[i], g.iso));
+        }
+        if self.anonymous {
+            robots[..self.n].sort_unstable();
+        }
+        for (i, (b, light, phase)) in robots.iter().take(self.n).enumerate() {
+            out[4 * i..4 * i + 4].copy_from_slice(b);
+            out[self.light_at(i)] = *light;
+            out[self.phase_at(i)] = *phase;
         }
         let o = self.n * 4;
-        let k = s.memory.len().min(MAX_MEMORY);
+        let k = s.memory.len();
         out[o] = k as u8;
-        for j in 0..MAX_MEMORY {
-            let at = o + 1 + 4 * j;
-            if j < k {
-                if !write(out, at, g.apply(s.memory[j])) {
-                    return false;
-                }
-            } else {
-                out[at..at + 4].fill(0);
-            }
+        let mut memory = [[0u8; 4]; MAX_FINITE_MEMORY];
+        for (m, p) in memory.iter_mut().zip(&s.memory) {
+            let Some(b) = bytes(space.image(g, *p)) else {
+                return false;
+            };
+            *m = b;
         }
-        for i in 0..self.n {
-            out[self.light_at(i)] = s.lights[i];
-            out[self.phase_at(i)] = Self::phase_byte(s.phases[i], g);
+        // The referee's memory is a set of vertices: its images are compared sorted.
+        memory[..k].sort_unstable();
+        let slots = out[o + 1..o + 1 + 4 * self.memory].chunks_exact_mut(4);
+        for (j, slot) in slots.enumerate() {
+            match memory.get(j).filter(|_| j < k) {
+                Some(m) => slot.copy_from_slice(m),
+                None => slot.fill(0),
+            }
         }
         true
     }
@@ -179,29 +231,37 @@ impl Codec {
         phase.map_or(0, |m| g.apply_move(m).code() + 1)
     }
 
-    /// The indices of `group`'s isometries whose images of `s` have the smallest place
+    /// The indices of `group`'s symmetries whose images of `s` have the smallest place
     /// (positions and memory, in encoding order), into `ties`, found robot by robot: the image's
-    /// offset follows from the bounding box, so most isometries drop out after a robot or two
-    /// and only the survivors are ever encoded. `false` if a coordinate does not fit.
-    pub fn place_ties(&self, s: &State, group: &[Iso], ties: &mut Vec<usize>) -> bool {
+    /// offset follows from the bounding box, so most symmetries drop out after a robot or two
+    /// and only the survivors are ever encoded. Interchangeable robots and sorted memory have
+    /// no fixed order: every symmetry stays a candidate. `false` if a coordinate does not fit.
+    pub fn place_ties(&self, s: &State, group: &[Symmetry], ties: &mut Vec<usize>) -> bool {
+        ties.clear();
+        ties.extend(0..group.len());
+        if self.anonymous || s.memory.len() > 1 {
+            return true;
+        }
+        let space = self.space;
         let (mut lo, mut hi) = (s.positions[0], s.positions[0]);
         for p in &s.positions {
             lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
             hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
         }
         // Each image coordinate is ± one coordinate, so its minimum is at `lo` or `hi`.
-        let offset = |g: Iso| {
-            let (a, b) = (g.apply(lo), g.apply(hi));
+        let offset = |g: Symmetry| {
+            if !space.is_translation_invariant() {
+                return Point::ORIGIN;
+            }
+            let (a, b) = (g.iso.apply(lo), g.iso.apply(hi));
             Point::new(a.x.min(b.x), a.y.min(b.y))
         };
-        let bytes = |g: Iso, p: Point| -> Option<[u8; 4]> {
-            let q = g.apply(p).minus(offset(g));
+        let bytes = |g: Symmetry, p: Point| -> Option<[u8; 4]> {
+            let q = space.image(g, p).minus(offset(g));
             let (x, y) = (coord(q.x)?, coord(q.y)?);
             Some([x[0], x[1], y[0], y[1]])
         };
-        ties.clear();
-        ties.extend(0..group.len());
-        let points = s.positions.iter().chain(s.memory.iter().take(MAX_MEMORY));
+        let points = s.positions.iter().chain(s.memory.iter());
         for &p in points {
             if ties.len() == 1 {
                 break;
@@ -233,11 +293,12 @@ impl Codec {
     pub fn images(
         &self,
         s: &State,
-        group: &[Iso],
+        group: &[Symmetry],
         out: &mut Vec<u8>,
         ties: &mut Vec<usize>,
     ) -> bool {
-        if !self.place_ties(s, group, ties) {
+        // Sorted robots move when one robot's bytes change: nothing to patch then.
+        if self.anonymous || !self.place_ties(s, group, ties) {
             return false;
         }
         let st = self.stride();
@@ -254,7 +315,7 @@ impl Codec {
         &self,
         images: &mut [u8],
         ties: &[usize],
-        group: &[Iso],
+        group: &[Symmetry],
         change: (usize, Phase, u8),
         out: &mut Vec<u8>,
     ) {
@@ -265,7 +326,7 @@ impl Codec {
             let image = &mut images[t * st..(t + 1) * st];
             let saved = [image[l], image[p]];
             image[l] = light;
-            image[p] = Self::phase_byte(phase, group[k]);
+            image[p] = Self::phase_byte(phase, group[k].iso);
             if t == 0 || *image < out[..] {
                 out.clear();
                 out.extend_from_slice(image);
@@ -276,8 +337,8 @@ impl Codec {
     }
 
     /// The canonical key of `s` under `group` (the identity first): the smallest encoding of
-    /// its images; and the isometry that gives it. `None` if a coordinate does not fit.
-    pub fn canonical(&self, s: &State, group: &[Iso], out: &mut Vec<u8>) -> Option<Iso> {
+    /// its images; and the symmetry that gives it. `None` if a coordinate does not fit.
+    pub fn canonical(&self, s: &State, group: &[Symmetry], out: &mut Vec<u8>) -> Option<Symmetry> {
         let mut ties = Vec::with_capacity(group.len());
         if !self.place_ties(s, group, &mut ties) {
             return None;
@@ -331,44 +392,97 @@ mod tests {
         }
     }
 
+    fn plane(iso: Iso) -> Symmetry {
+        Symmetry {
+            iso,
+            shift: Point::ORIGIN,
+        }
+    }
+
     #[test]
     fn encoding_round_trips_a_normalized_state() {
-        let c = Codec { n: 3 };
+        let c = Codec::new(3, Space::Grid);
         let s = state().normalized();
         let mut b = vec![0; c.stride()];
-        assert!(c.encode_image(&s, Iso::IDENTITY, &mut b));
+        assert!(c.encode_image(&s, Symmetry::IDENTITY, &mut b));
         assert_eq!(c.decode(&b), s);
     }
 
     #[test]
     fn a_state_and_its_images_have_one_canonical_key() {
-        let c = Codec { n: 3 };
+        let c = Codec::new(3, Space::Grid);
+        let all = Space::Grid.symmetries(&Iso::ALL);
         let s = state();
         let mut k0 = Vec::new();
-        c.canonical(&s, &Iso::ALL, &mut k0).unwrap();
-        for g in Iso::ALL {
+        c.canonical(&s, &all, &mut k0).unwrap();
+        for &g in &all {
             let mut k = Vec::new();
-            let img = s.transformed(g);
-            let best = c.canonical(&img, &Iso::ALL, &mut k).unwrap();
+            let img = s.transformed(Space::Grid, g);
+            let best = c.canonical(&img, &all, &mut k).unwrap();
             assert_eq!(k, k0, "{g:?}");
-            // The isometry found maps the image to the key.
+            // The symmetry found maps the image to the key.
             let mut again = vec![0; c.stride()];
             assert!(c.encode_image(&img, best, &mut again));
             assert_eq!(again, k0);
         }
         // Without reduction, a rotated state is another state; a translated one is not.
+        let id = [Symmetry::IDENTITY];
         let mut plain = Vec::new();
-        c.canonical(&s, &[Iso::IDENTITY], &mut plain).unwrap();
+        c.canonical(&s, &id, &mut plain).unwrap();
         let mut moved = s.clone();
         for p in &mut moved.positions {
             *p = p.plus(Point::new(10, -3));
         }
         moved.memory[0] = moved.memory[0].plus(Point::new(10, -3));
         let mut k = Vec::new();
-        c.canonical(&moved, &[Iso::IDENTITY], &mut k).unwrap();
+        c.canonical(&moved, &id, &mut k).unwrap();
         assert_eq!(k, plain);
-        c.canonical(&s.transformed(Iso::ALL[1]), &[Iso::IDENTITY], &mut k)
+        c.canonical(&s.transformed(Space::Grid, plane(Iso::ALL[1])), &id, &mut k)
             .unwrap();
         assert_ne!(k, plain);
+    }
+
+    #[test]
+    fn on_a_ring_rotations_and_reflections_give_one_key_and_memory_is_a_set() {
+        let ring = Space::Ring { n: 7 };
+        let group = ring.symmetries(ring.frames(grid::Agreement::Nothing));
+        let s = State {
+            positions: vec![Point::new(0, 0), Point::new(1, 0), Point::new(5, 0)],
+            lights: vec![1, 0, 0],
+            phases: vec![None; 3],
+            memory: vec![Point::new(0, 0), Point::new(1, 0), Point::new(6, 0)],
+        };
+        let c = Codec::new(3, ring);
+        assert_eq!(c.memory, 7);
+        let mut k0 = Vec::new();
+        c.canonical(&s, &group, &mut k0).unwrap();
+        for &g in &group {
+            let mut k = Vec::new();
+            c.canonical(&s.transformed(ring, g), &group, &mut k)
+                .unwrap();
+            assert_eq!(k, k0, "{g:?}");
+        }
+        // Not a translation-invariant space: the identity alone tells rotations apart.
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        c.canonical(&s, &[Symmetry::IDENTITY], &mut a).unwrap();
+        c.canonical(
+            &s.transformed(ring, group[1]),
+            &[Symmetry::IDENTITY],
+            &mut b,
+        )
+        .unwrap();
+        assert_ne!(a, b);
+        // Interchangeable robots: a permutation is the same key.
+        let anonymous = Codec {
+            anonymous: true,
+            ..c
+        };
+        let mut permuted = s.clone();
+        permuted.positions.swap(0, 2);
+        permuted.lights.swap(0, 2);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        anonymous.canonical(&s, &group, &mut a).unwrap();
+        anonymous.canonical(&permuted, &group, &mut b).unwrap();
+        assert_eq!(a, b);
     }
 }

@@ -57,12 +57,7 @@ fn reduction_finds_the_same_verdicts_with_fewer_states() {
 fn a_random_runs_schedule_is_a_path_of_the_explored_graph() {
     let scn = two_teams(5, 2, 3);
     let prepared = scn.prepare().unwrap();
-    let mut x = Explorer::new(
-        &scn,
-        prepared.configured,
-        prepared.plugin.labels(),
-        opts(Semantics::Async, true),
-    );
+    let mut x = Explorer::new(&scn, prepared, opts(Semantics::Async, true));
     x.run(&mut |_, _| {});
     for seed in 0..5 {
         let mut run = scn.clone();

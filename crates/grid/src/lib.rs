@@ -1,10 +1,11 @@
-//! Geometry of the infinite square grid: points, unit moves, the 8 lattice isometries, enclosing
-//! rectangles, the paper's λ corner strings, symmetry tests and pattern normal forms.
+//! Geometry: points, unit moves, the 8 lattice isometries, the spaces (grid, ring, line, finite
+//! grid), enclosing rectangles, the paper's λ corner strings, symmetry tests and normal forms.
 //! Pure and allocation-light; it knows nothing of robots, teams, time, processes or I/O.
 
 mod iso;
 mod lambda;
 mod point;
+mod space;
 mod symmetry;
 
 pub use iso::{Frame, Iso};
@@ -13,4 +14,5 @@ pub use lambda::{
     Candidate, CornerRead, FrameChoice, Rect, Sides, SortedCells,
 };
 pub use point::{Dir, Move, Point};
+pub use space::{Agreement, Space, SpaceKind, Symmetry, MAX_SPACE_SIDE, MIN_RING_NODES};
 pub use symmetry::{normal_form, same_pattern, symmetry_of};

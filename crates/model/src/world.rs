@@ -4,7 +4,7 @@
 
 use crate::Slot;
 use algorithm::{Goal, Input, Landmark, Moved, Occupied, Referee};
-use grid::{Move, Point};
+use grid::{Move, Point, Space};
 use std::collections::HashMap;
 use thiserror::Error;
 
@@ -16,6 +16,8 @@ pub enum MoveError {
     TwiceInBatch(Slot),
     #[error("robot {slot} would leave the grid's range at {at}")]
     OutOfRange { slot: Slot, at: Point },
+    #[error("{at} is not a node of the {space}")]
+    NotANode { at: Point, space: String },
 }
 
 /// Positions beyond this are refused (a teleport fault or a runaway walk); far inside `i64`, so
@@ -41,6 +43,10 @@ pub struct World {
     fingerprint: u64,
     /// Whether lights are part of the configuration (the model has colours).
     with_lights: bool,
+    /// Where the robots live: which moves are edges.
+    space: Space,
+    /// Moves that left along no edge (into a wall, off a ring): refused, the robot stayed.
+    refused_moves: u64,
 }
 
 impl std::fmt::Debug for World {
@@ -81,6 +87,8 @@ impl World {
             multiplicity_points: 0,
             fingerprint: 0,
             with_lights,
+            space: Space::Grid,
+            refused_moves: 0,
         };
         for s in 0..n {
             w.enter(w.positions[s]);
@@ -93,6 +101,39 @@ impl World {
         w.max_multiplicity_points = w.multiplicity_points;
         w.check_invariants();
         w
+    }
+
+    /// The same world in `space` (the infinite grid unless told), whose every robot must stand
+    /// on a node of it (the scenario's validation says so first).
+    pub fn within(mut self, space: Space) -> Result<World, MoveError> {
+        if let Some(&at) = self.positions.iter().find(|p| !space.contains(**p)) {
+            return Err(MoveError::NotANode {
+                at,
+                space: space.describe(),
+            });
+        }
+        self.space = space;
+        Ok(self)
+    }
+
+    /// The same world with these starting colours (index = slot; lights only).
+    pub fn lit(mut self, lights: &[u8]) -> World {
+        if self.with_lights {
+            for (l, &c) in self.lights.iter_mut().zip(lights) {
+                *l = c;
+            }
+            self.fingerprint = self.compute_fingerprint();
+        }
+        self
+    }
+
+    pub fn space(&self) -> Space {
+        self.space
+    }
+
+    /// Moves refused because they left along no edge of the space (the robot stayed).
+    pub fn refused_moves(&self) -> u64 {
+        self.refused_moves
     }
 
     pub fn len(&self) -> usize {
@@ -164,9 +205,12 @@ impl World {
         lights: &[u8],
         referee: Box<dyn Referee>,
         memory: &[Point],
+        space: Space,
     ) -> World {
         let with_lights = !lights.is_empty();
         let mut w = World::new(positions, inputs, referee, with_lights);
+        debug_assert!(w.positions.iter().all(|p| space.contains(*p)));
+        w.space = space;
         for (slot, &c) in lights.iter().enumerate() {
             if let Some(l) = w.lights.get_mut(slot) {
                 *l = c;
@@ -245,7 +289,8 @@ impl World {
 
     /// Applies one batch of moves at once (one robot, or an SSYNC round): every move is a single
     /// step by construction; collisions are judged on the configuration after the whole batch.
-    /// Returns whether any robot moved.
+    /// A move along no edge of the space is refused and counted, and its robot stays. Returns
+    /// whether any robot moved.
     pub fn apply(&mut self, batch: &[(Slot, Move)]) -> Result<bool, MoveError> {
         let n = self.positions.len();
         if let Some(&(s, _)) = batch.iter().find(|(s, _)| *s as usize >= n) {
@@ -272,7 +317,10 @@ impl World {
                 continue;
             }
             let from = self.positions[slot as usize];
-            let to = from.step(mv);
+            let Some(to) = self.space.step(from, mv) else {
+                self.refused_moves += 1;
+                continue;
+            };
             if !in_world(to) {
                 return Err(MoveError::OutOfRange { slot, at: to });
             }
@@ -293,6 +341,12 @@ impl World {
             self.position(slot).ok_or(MoveError::UnknownSlot(slot))?;
             if !in_world(to) {
                 return Err(MoveError::OutOfRange { slot, at: to });
+            }
+            if !self.space.contains(to) {
+                return Err(MoveError::NotANode {
+                    at: to,
+                    space: self.space.describe(),
+                });
             }
         }
         for &(slot, to) in robots {
@@ -354,6 +408,10 @@ impl World {
                 self.occupancy.values().filter(|&&c| c >= 2).count()
             );
             debug_assert!(self.occupancy.values().all(|&c| c > 0));
+            debug_assert!(
+                self.positions.iter().all(|p| self.space.contains(*p)),
+                "every robot stands on a node of the space"
+            );
         }
     }
 }
@@ -397,6 +455,28 @@ mod tests {
             Box::new(Meetings),
             lights,
         )
+    }
+
+    #[test]
+    fn a_ring_wraps_and_a_move_along_no_edge_is_refused() {
+        let mut w = world(&[(0, 0), (3, 0)], false)
+            .within(Space::Ring { n: 4 })
+            .unwrap();
+        assert!(w.apply(&[(1, Move::RIGHT)]).unwrap());
+        assert_eq!(w.position(1), Some(Point::new(0, 0)));
+        assert_eq!(w.collisions(), 1);
+        assert!(!w.apply(&[(0, Move::UP)]).unwrap());
+        assert_eq!(w.refused_moves(), 1);
+        assert_eq!(w.position(0), Some(Point::new(0, 0)));
+        let mut g = world(&[(0, 0)], false)
+            .within(Space::FiniteGrid { w: 2, h: 2 })
+            .unwrap();
+        assert!(!g.apply(&[(0, Move::LEFT)]).unwrap());
+        assert!(g.apply(&[(0, Move::UP)]).unwrap());
+        assert_eq!(g.refused_moves(), 1);
+        assert!(g.teleport(&[(0, Point::new(5, 5))]).is_err());
+        let outside = world(&[(0, 0), (4, 0)], false).within(Space::Ring { n: 4 });
+        assert!(matches!(outside, Err(MoveError::NotANode { .. })));
     }
 
     #[test]

@@ -136,10 +136,30 @@ pub struct PatternSection {
     pub points: toml::Value,
 }
 
+/// Where a robot starts as a scenario writes it: a node number on a ring or line, `[x, y]` on
+/// a grid.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum At {
+    Node(i64),
+    Point([i64; 2]),
+}
+
+impl At {
+    /// How a scenario in `space` writes the node `p`.
+    pub fn of(p: Point, space: grid::Space) -> At {
+        if space.is_one_dimensional() {
+            At::Node(p.x)
+        } else {
+            At::Point([p.x, p.y])
+        }
+    }
+}
+
 /// One robot: where it starts, and the algorithm's keys (its private input, e.g. `team`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RobotEntry {
-    pub at: [i64; 2],
+    pub at: At,
     #[serde(flatten)]
     pub keys: Table,
 }
@@ -246,14 +266,30 @@ impl Scenario {
         }
     }
 
-    /// A fresh world at the start, judged by the problem's referee.
-    pub fn world(&self, prepared: &Prepared) -> World {
+    /// Every robot's colour at the start, as its algorithm gives it.
+    pub fn starting_lights(&self, prepared: &Prepared) -> Vec<u8> {
+        self.inputs
+            .iter()
+            .map(|&i| prepared.plugin.starting_light(i))
+            .collect()
+    }
+
+    /// A fresh world at the start in the model's space, judged by the problem's referee.
+    /// Refused when a robot stands on no node of the space (a scenario built as a value).
+    pub fn world(&self, prepared: &Prepared) -> Result<World, ScenarioError> {
         World::new(
             self.positions.clone(),
             self.inputs.clone(),
             prepared.configured.problem.referee(&self.inputs),
             self.model.colors > 0,
         )
+        .lit(&self.starting_lights(prepared))
+        .within(self.model.space)
+        .map_err(|e| ScenarioError::Invalid {
+            path: PathBuf::from("<scenario>"),
+            field: "robots".into(),
+            message: e.to_string(),
+        })
     }
 
     /// The file form, for writing generated scenarios and run logs.
@@ -287,7 +323,7 @@ impl Scenario {
                         keys.insert(ROBOT_AGENT_KEY.into(), toml::Value::Array(cmd));
                     }
                     RobotEntry {
-                        at: [p.x, p.y],
+                        at: At::of(*p, self.model.space),
                         keys,
                     }
                 })

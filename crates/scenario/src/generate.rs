@@ -146,7 +146,7 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
             .iter()
             .zip(&g.inputs)
             .map(|(p, i)| RobotEntry {
-                at: [p.x, p.y],
+                at: crate::file::At::of(*p, g.model.space),
                 keys: plugin.input_table(*i),
             })
             .collect(),

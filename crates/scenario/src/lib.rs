@@ -10,7 +10,7 @@ pub mod sweep;
 mod validate;
 
 pub use file::{
-    coordinate_problem, DelayEntry, PatternSection, Prepared, RobotEntry, Scenario, ScenarioError,
-    ScenarioFile, SchedulerSection, MAX_ROBOTS, MAX_SCENARIO_BYTES,
+    coordinate_problem, At, DelayEntry, PatternSection, Prepared, RobotEntry, Scenario,
+    ScenarioError, ScenarioFile, SchedulerSection, MAX_ROBOTS, MAX_SCENARIO_BYTES,
 };
 pub use generate::{generate, GenSpec, GenerateError};

@@ -2,12 +2,50 @@
 //! scheduler, delays, faults), then the algorithm's own through its plug-in (parameters, robot
 //! inputs, the model it requires, its preconditions on the start). Every error names its field.
 
-use crate::file::{coordinate_problem, Scenario, ScenarioError, ScenarioFile, MAX_ROBOTS};
+use crate::file::{coordinate_problem, At, Scenario, ScenarioError, ScenarioFile, MAX_ROBOTS};
 use algorithm::params::Table;
 use algorithm::{ModelOptions, Start};
-use grid::Point;
+use grid::{Point, Space};
 use model::{Delay, DEFAULT_LAND, DEFAULT_LOOK};
 use std::path::Path;
+
+/// The node a robot's `at` names in `space`, or why it names none.
+fn node(at: At, space: Space) -> Result<Point, String> {
+    let p = match (at, space.is_one_dimensional()) {
+        (At::Node(v), true) => Point::new(v, 0),
+        (At::Point(c), false) => Point::new(c[0], c[1]),
+        (At::Node(v), false) => {
+            return Err(format!(
+                "{v} is a node number, but in a {} a robot stands at [x, y]",
+                space.describe()
+            ))
+        }
+        (At::Point(c), true) => {
+            return Err(format!(
+                "{c:?} is a point, but on a {} a robot stands at its node number",
+                space.describe()
+            ))
+        }
+    };
+    if let Some(why) = coordinate_problem([p.x, p.y]) {
+        return Err(why);
+    }
+    if !space.contains(p) {
+        let what = match space {
+            Space::Ring { n } => format!(
+                "node {} is not on the ring of {n} nodes (0 to {})",
+                p.x,
+                n - 1
+            ),
+            Space::FiniteGrid { w, h } => {
+                format!("{p} is outside the finite grid {w} x {h} (0 <= x < {w}, 0 <= y < {h})")
+            }
+            _ => format!("{p} is not a node of the {}", space.describe()),
+        };
+        return Err(what);
+    }
+    Ok(p)
+}
 
 pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioError> {
     let bad = |field: String, message: String| ScenarioError::Invalid {
@@ -53,11 +91,11 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     };
     let mut agent_commands = Vec::with_capacity(file.robots.len());
     for (i, r) in file.robots.iter().enumerate() {
-        if let Some(why) = coordinate_problem(r.at) {
-            return Err(bad(format!("robots[{i}].at"), why));
-        }
-        let p = Point::new(r.at[0], r.at[1]);
-        if let Some(j) = seen.insert(p, i) {
+        let p = node(r.at, model.space).map_err(|why| bad(format!("robots[{i}].at"), why))?;
+        if let Some(j) = seen
+            .insert(p, i)
+            .filter(|_| !plugin.allows_towers_at_start())
+        {
             return Err(bad(
                 format!("robots[{i}].at"),
                 format!("{p} is also the start of robots[{j}]: start positions must be distinct"),

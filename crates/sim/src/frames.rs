@@ -141,7 +141,10 @@ pub fn run_frames(log: &RunLog) -> Result<RunFrames, ReplayError> {
         });
         last_world = Some(w.clone());
     })?;
-    let world = last_world.unwrap_or_else(|| scn.world(&prepared));
+    let world = match last_world {
+        Some(w) => w,
+        None => scn.world(&prepared)?,
+    };
     let goal = world.goal();
     let goal_reached = goal == algorithm::Goal::Reached;
     let targets = problem.targets(world.positions(), &scn.inputs, &goal);

@@ -105,7 +105,7 @@ pub fn run_steps(
     let robogram = &*prepared.configured.robogram;
     let labels = prepared.plugin.labels();
     let n = scn.robots();
-    let mut world = scn.world(&prepared);
+    let mut world = scn.world(&prepared)?;
     let mut checker = ChaCha8Rng::seed_from_u64(scn.seed ^ 0x5eed_c0de);
     let mut phases = vec![RobotPhase::Idle; n];
     let mut pending: Vec<Option<Pending>> = (0..n).map(|_| None).collect();
@@ -280,7 +280,8 @@ pub fn run_steps(
         activations,
         epochs: epochs.count(),
         move_lower_bound: problem.move_lower_bound(&scn.start()),
-        irregular_decisions: irregular,
+        // A move along no edge of the space is refused by the world, and irregular.
+        irregular_decisions: irregular + world.refused_moves(),
         stale_landings,
         max_enabled,
         moves_by_label,

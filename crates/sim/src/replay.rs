@@ -142,7 +142,7 @@ pub fn replay_observed(
     let prepared = scn.prepare()?;
     let robogram = &*prepared.configured.robogram;
     let decides = prepared.plugin.decides_in_process();
-    let mut world = scn.world(&prepared);
+    let mut world = scn.world(&prepared)?;
     let n = world.len();
     let mut history = History::new();
     remember(&mut history, &world);

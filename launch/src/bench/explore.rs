@@ -71,8 +71,12 @@ fn sweep(
     threads: usize,
 ) -> anyhow::Result<ExploreRow> {
     let template = two_teams(robots, apf, 0)?;
-    let starts =
-        all_starts(&template, side, template.model.frames()).map_err(anyhow::Error::msg)?;
+    let starts = all_starts(
+        &template,
+        side,
+        &explore::starts::start_group(&template.model),
+    )
+    .map_err(anyhow::Error::msg)?;
     let began = Instant::now();
     let next = Mutex::new(starts.iter());
     let totals = Mutex::new((0u64, 0u64, 0usize, 0usize, 0f64));
@@ -179,12 +183,7 @@ fn reference(robots: usize, apf: i64) -> anyhow::Result<Vec<ReferenceRow>> {
     // The model must own what it explores for the checker's threads: the one scenario of the
     // benchmark is leaked for the process's lifetime.
     let scn: &'static Scenario = Box::leak(Box::new(scn));
-    let x = Explorer::new(
-        scn,
-        prepared.configured,
-        prepared.plugin.labels(),
-        opts(false),
-    );
+    let x = Explorer::new(scn, prepared, opts(false));
     let start = x.start_state();
     let model = Reference {
         explorer: Mutex::new(x),

@@ -33,7 +33,9 @@ pub fn compute_per_look(plugin: &dyn Plugin, n: usize, samples: usize) -> f64 {
         return f64::NAN;
     };
     let robogram = &*prepared.configured.robogram;
-    let world = scn.world(&prepared);
+    let Ok(world) = scn.world(&prepared) else {
+        return f64::NAN;
+    };
     let snap: Vec<Occupied> = world.occupied();
     let frames = scn.model.frames();
     let mut times = Vec::with_capacity(samples);

@@ -64,6 +64,10 @@ pub struct Args {
     /// With --all-starts: the folder for the counterexamples of violating starts.
     #[arg(long)]
     counterexamples: Option<PathBuf>,
+    /// With --all-starts: also count the family's shared graph (the union of every start's
+    /// classes and edges, Simulant's convention for its published counts).
+    #[arg(long)]
+    shared_graph: bool,
 }
 
 pub fn run(a: Args) -> CliResult {
@@ -164,7 +168,7 @@ fn sweep(a: &Args, opts: Options) -> CliResult {
     if a.side <= 0 {
         return Err(anyhow!("--box must be positive").into());
     }
-    let group: Vec<grid::Iso> = template.model.frames().to_vec();
+    let group = explore::starts::start_group(&template.model);
     let starts = all_starts(&template, a.side, &group).map_err(|e| anyhow!("{e}"))?;
     if starts.is_empty() {
         return Err(anyhow!(
@@ -213,6 +217,18 @@ fn sweep(a: &Args, opts: Options) -> CliResult {
             outcome.largest_states,
             outcome.deepest
         );
+    }
+    if a.shared_graph && !outcome.stopped {
+        let scenarios: Vec<scenario::Scenario> =
+            starts.iter().map(|s| s.scenario.clone()).collect();
+        match explore::shared_graph(&scenarios, &sweep_opts.explore) {
+            Ok(g) if a.json => print_json(&g),
+            Ok(g) => println!(
+                "shared graph of the {} starts: {} states, {} edges",
+                g.starts, g.states, g.edges
+            ),
+            Err(e) => eprintln!("shared graph not counted: {e}"),
+        }
     }
     for e in &outcome.errors {
         eprintln!("failed: {e}");

@@ -12,7 +12,7 @@ pub use rules::{Phase, Rules, Situation, Step};
 
 use algorithm::gen::{box_problem, default_spread, shape_box, start_positions};
 use algorithm::params::{self, points_value, ParamError, ParamInfo, Table};
-use algorithm::{
+use algorithm::{GRID_ONLY, 
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
     Start,
@@ -239,6 +239,7 @@ impl Plugin for BoseApf {
             axes: Axes::None,
             unlimited_visibility: true,
             colors: 0,
+            spaces: GRID_ONLY,
         }
     }
 

@@ -23,7 +23,7 @@ pub use robogram::{decide, decide_with, Decision, Defect, Stage, TwoTeams, LABEL
 pub use team::Team;
 
 use algorithm::params::{self, ParamError, ParamInfo, Table};
-use algorithm::{
+use algorithm::{GRID_ONLY, 
     Axes, Configured, GenRequest, Generated, Input, LabelInfo, ModelOptions, Multiplicity,
     Plugin, Requirements,
 };
@@ -102,6 +102,7 @@ impl Plugin for TwoTeamsPlugin {
             axes: Axes::None,
             unlimited_visibility: true,
             colors: 0,
+            spaces: GRID_ONLY,
         }
     }
 

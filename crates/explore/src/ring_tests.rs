@@ -1,0 +1,208 @@
+//! The ring algorithms of the literature against their published verdicts
+//! (`docs/algorithms/ring.md`): every start of each family under FSYNC, the verdicts with and
+//! without reduction, and the shared graph's counts beside Simulant's.
+
+use crate::starts::{all_starts, start_group};
+use crate::{explore, shared_graph, Options, Semantics, SharedGraph};
+use scenario::Scenario;
+use std::path::Path;
+
+fn opts(reduction: bool) -> Options {
+    Options {
+        semantics: Semantics::Fsync,
+        max_states: 1_000_000,
+        box_limit: 64,
+        reduction,
+    }
+}
+
+/// A scenario of `algorithm` on a ring of `n` nodes with robots at `nodes` (and `robot` keys).
+pub(crate) fn ring_scenario(
+    algorithm: &str,
+    extra: &str,
+    model: &str,
+    n: u32,
+    robots: &[(i64, &str)],
+) -> Scenario {
+    let mut text = format!(
+        "[scheduler]\nkind = \"fsync\"\n[algorithm]\nname = \"{algorithm}\"\n{extra}\n[model]\n\
+         space = {{ ring = {n} }}\n{model}\n"
+    );
+    for (at, keys) in robots {
+        text.push_str(&format!("[[robots]]\nat = {at}\n{keys}\n"));
+    }
+    Scenario::from_toml(&text, Path::new("<ring test>")).unwrap()
+}
+
+const P04_MODEL: &str = "multiplicity = \"strong\"";
+const P03_MODEL: &str = "multiplicity = \"strong\"\nvisibility = 1\ncolors = 2";
+
+/// P04's published family: N = 4..12, {0, b, c} with 0 <= b <= c < N, the periodic start out.
+fn p04_family(reading: &str) -> Vec<(u32, Scenario)> {
+    let extra = format!("reading = \"{reading}\"");
+    let mut v = Vec::new();
+    for n in 4..=12u32 {
+        for b in 0..n as i64 {
+            for c in b..n as i64 {
+                let periodic = n % 3 == 0 && b == n as i64 / 3 && c == 2 * n as i64 / 3;
+                if periodic {
+                    continue;
+                }
+                let r = [(0, ""), (b, ""), (c, "")];
+                v.push((
+                    n,
+                    ring_scenario("ring-gathering-3", &extra, P04_MODEL, n, &r),
+                ));
+            }
+        }
+    }
+    v
+}
+
+fn holds(scn: &Scenario, reduction: bool) -> Vec<bool> {
+    let r = explore(scn, opts(reduction), &mut |_, _| {})
+        .unwrap()
+        .report;
+    assert!(r.complete, "{}", r.text());
+    r.verdicts.iter().map(|v| v.holds).collect()
+}
+
+#[test]
+fn ring_gathering_3_gathers_from_all_351_starts_and_the_literal_reading_stalls_at_4() {
+    let family = p04_family("strategy");
+    assert_eq!(family.len(), 351);
+    for (n, scn) in &family {
+        let r = explore(scn, opts(true), &mut |_, _| {}).unwrap().report;
+        assert!(
+            r.complete && !r.violated,
+            "N = {n} {:?}:\n{}",
+            scn.positions,
+            r.text()
+        );
+    }
+    // The literal reading: the pair stays, the single robot is equidistant and stays.
+    let stall = ring_scenario(
+        "ring-gathering-3",
+        "reading = \"literal\"",
+        P04_MODEL,
+        4,
+        &[(0, ""), (0, ""), (2, "")],
+    );
+    let r = explore(&stall, opts(true), &mut |_, _| {}).unwrap().report;
+    assert!(r.violated);
+    assert_eq!(r.states, 1, "a one-state stall:\n{}", r.text());
+    let failed: Vec<&str> = r
+        .verdicts
+        .iter()
+        .filter(|v| !v.holds)
+        .map(|v| v.property)
+        .collect();
+    assert_eq!(failed, ["no terminal state outside the goal"]);
+}
+
+#[test]
+fn ring_exploration_luminous_explores_from_all_40_starts() {
+    let mut count = 0;
+    for n in 3..=12u32 {
+        for colours in [
+            ["", "", ""],
+            ["light = 1", "", ""],
+            ["", "", "light = 1"],
+            ["light = 1", "", "light = 1"],
+        ] {
+            let r: Vec<(i64, &str)> = (0..3).map(|k| (k, colours[k as usize])).collect();
+            let scn = ring_scenario("ring-exploration-luminous", "", P03_MODEL, n, &r);
+            let rep = explore(&scn, opts(true), &mut |_, _| {}).unwrap().report;
+            assert!(
+                rep.complete && !rep.violated,
+                "N = {n} {colours:?}:\n{}",
+                rep.text()
+            );
+            count += 1;
+        }
+    }
+    assert_eq!(count, 40);
+}
+
+#[test]
+fn reduced_and_unreduced_ring_explorations_agree_and_the_reduced_graph_is_never_larger() {
+    for (_, scn) in p04_family("strategy").iter().step_by(7) {
+        assert_eq!(holds(scn, true), holds(scn, false), "{:?}", scn.positions);
+        let plain = shared_graph(std::slice::from_ref(scn), &opts(false)).unwrap();
+        let reduced = shared_graph(std::slice::from_ref(scn), &opts(true)).unwrap();
+        assert!(reduced.states <= plain.states);
+    }
+    let stall = ring_scenario(
+        "ring-gathering-3",
+        "reading = \"literal\"",
+        P04_MODEL,
+        4,
+        &[(0, ""), (0, ""), (2, "")],
+    );
+    assert_eq!(holds(&stall, true), holds(&stall, false));
+}
+
+/// The shared graph of each N's starts (one per class, as `--all-starts` enumerates them).
+pub(crate) fn shared_per_n(
+    algorithm: &str,
+    extra: &str,
+    model: &str,
+    robots: &[(i64, &str)],
+    sizes: std::ops::RangeInclusive<u32>,
+) -> Vec<(u32, SharedGraph)> {
+    sizes
+        .map(|n| {
+            let template = ring_scenario(algorithm, extra, model, n, robots);
+            let starts = all_starts(&template, 1, &start_group(&template.model)).unwrap();
+            let scns: Vec<Scenario> = starts.into_iter().map(|s| s.scenario).collect();
+            (n, shared_graph(&scns, &opts(true)).unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn the_shared_graphs_of_the_ring_families() {
+    let p04 = shared_per_n(
+        "ring-gathering-3",
+        "",
+        P04_MODEL,
+        &[(0, ""), (1, ""), (2, "")],
+        4..=12,
+    );
+    let states: usize = p04.iter().map(|(_, g)| g.states).sum();
+    let edges: usize = p04.iter().map(|(_, g)| g.edges).sum();
+    eprintln!(
+        "P04 per N: {p04:?}\nP04 total: {states} states, {edges} edges in {} graphs",
+        p04.len()
+    );
+    assert!(states > 0 && edges >= states - p04.len());
+}
+
+/// P03's family for one N: robots on nodes 0, 1, 2 coloured WWW, GWW, WWG, GWG.
+fn p03_starts(n: u32) -> Vec<Scenario> {
+    [
+        ["", "", ""],
+        ["light = 1", "", ""],
+        ["", "", "light = 1"],
+        ["light = 1", "", "light = 1"],
+    ]
+    .iter()
+    .map(|c| {
+        let r: Vec<(i64, &str)> = (0..3).map(|k| (k, c[k as usize])).collect();
+        ring_scenario("ring-exploration-luminous", "", P03_MODEL, n, &r)
+    })
+    .collect()
+}
+
+#[test]
+fn the_shared_graphs_of_the_exploration_family() {
+    let per_n: Vec<(u32, SharedGraph)> = (3..=12)
+        .map(|n| (n, shared_graph(&p03_starts(n), &opts(true)).unwrap()))
+        .collect();
+    let states: usize = per_n.iter().map(|(_, g)| g.states).sum();
+    let edges: usize = per_n.iter().map(|(_, g)| g.edges).sum();
+    eprintln!(
+        "P03 per N: {per_n:?}\nP03 total: {states} states, {edges} edges in {} graphs",
+        per_n.len()
+    );
+}
