@@ -140,6 +140,8 @@ pub struct AlgorithmInfo {
     pub generator_axes: Vec<KeyInfo>,
     pub labels: Vec<&'static str>,
     pub requires: String,
+    /// The spaces it runs in ("grid", "ring", "line", "finite grid").
+    pub spaces: Vec<&'static str>,
 }
 
 fn keys(k: &'static [algorithm::ParamInfo]) -> Vec<KeyInfo> {
@@ -180,6 +182,7 @@ impl AlgorithmInfo {
                     generator_axes: keys(p.gen_axes()),
                     labels: p.labels().iter().map(|l| l.name).collect(),
                     requires: requires.join(", "),
+                    spaces: r.spaces.iter().map(|k| k.name()).collect(),
                 }
             })
             .collect()
@@ -205,6 +208,7 @@ impl AlgorithmInfo {
             &self.generator_axes,
         ));
         s.push_str(&format!("  labels: {}\n", self.labels.join(", ")));
+        s.push_str(&format!("  spaces: {}\n", self.spaces.join(", ")));
         s.push_str(&format!("  requires: {}\n\n", self.requires));
         s
     }

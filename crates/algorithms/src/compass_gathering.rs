@@ -17,12 +17,12 @@
 
 use algorithm::gen::any_distinct_start;
 use algorithm::params::{self, ParamError, ParamInfo, Table};
-use algorithm::{GRID_ONLY, 
+use algorithm::{
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
     Start,
 };
-use grid::{Move, Point};
+use grid::{Move, Point, SpaceKind};
 use std::sync::Arc;
 
 pub struct CompassGathering;
@@ -139,7 +139,8 @@ impl Plugin for CompassGathering {
             axes: Axes::Compass,
             unlimited_visibility: true,
             colors: 0,
-            spaces: GRID_ONLY,
+            // Every step stays inside the robots' bounding box: walls are never reached.
+            spaces: &[SpaceKind::Grid, SpaceKind::FiniteGrid, SpaceKind::Line],
         }
     }
 

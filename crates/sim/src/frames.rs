@@ -48,8 +48,13 @@ pub struct RunFrames {
     pub algorithm: String,
     pub robots: Vec<RobotStyle>,
     pub initial: Vec<Point>,
-    /// Colours of the lights (0: no lights); every light starts at colour 0.
+    /// Each robot's colour at the start (its algorithm's starting light; 0 without lights).
+    pub initial_lights: Vec<u8>,
+    /// Colours of the lights (0: no lights).
     pub colors: u8,
+    /// The space the robots live in: pictures draw a ring as a circle, a finite grid with its
+    /// walls.
+    pub space: grid::Space,
     pub steps: Vec<FrameStep>,
     /// Where the problem's targets lie in the world, for a run whose frame was fixed (the
     /// formed pattern); `None` otherwise.
@@ -91,7 +96,8 @@ impl RunFrames {
 
     /// Every robot's light at frame `k`.
     pub fn lights_at(&self, k: usize) -> Vec<u8> {
-        let mut lights = vec![0; self.initial.len()];
+        let mut lights = self.initial_lights.clone();
+        lights.resize(self.initial.len(), 0);
         for s in self.steps.iter().take(k) {
             if let Some((slot, c)) = s.lit {
                 if let Some(l) = lights.get_mut(slot as usize) {
@@ -168,6 +174,19 @@ pub fn run_frames(log: &RunLog) -> Result<RunFrames, ReplayError> {
     if scn.positions.is_empty() {
         (min, max) = (Point::ORIGIN, Point::ORIGIN);
     }
+    // A finite space is drawn whole.
+    match scn.model.space {
+        grid::Space::Ring { n } => (min, max) = (Point::ORIGIN, Point::new(n as i64 - 1, 0)),
+        grid::Space::FiniteGrid { w, h } => {
+            (min, max) = (Point::ORIGIN, Point::new(w as i64 - 1, h as i64 - 1))
+        }
+        grid::Space::Grid | grid::Space::Line => {}
+    }
+    let initial_lights = if scn.model.colors > 0 {
+        scn.starting_lights(&prepared)
+    } else {
+        vec![0; scn.robots()]
+    };
     let mut roles: Vec<&'static str> = Vec::new();
     let robots = scn
         .inputs
@@ -192,7 +211,9 @@ pub fn run_frames(log: &RunLog) -> Result<RunFrames, ReplayError> {
         algorithm: scn.algorithm.clone(),
         robots,
         initial: scn.positions.clone(),
+        initial_lights,
         colors: scn.model.colors,
+        space: scn.model.space,
         steps,
         targets,
         targets_from,

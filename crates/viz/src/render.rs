@@ -29,19 +29,144 @@ pub const LIGHT_PALETTE: [&str; 8] = [
     "#bbbbbb", "#e41a1c", "#4daf4a", "#984ea3", "#ff7f00", "#a6cee3", "#f781bf", "#000000",
 ];
 
-/// One frame as an SVG figure: the grid, robots by role, their lights, multiplicity points,
+/// Where a picture puts each node: the grid's cells (y up, as in the paper), or a ring's nodes
+/// on a circle (node 0 at the top, numbers growing clockwise).
+struct Layout {
+    /// Pixels per cell (the size robots are drawn at).
+    cell: i64,
+    width: i64,
+    height: i64,
+    min: Point,
+    /// The grid's cells wide and tall, padding included.
+    h: i64,
+    ring: Option<u32>,
+}
+
+const PAD: i64 = 1;
+/// The height of the caption above a figure.
+const CAPTION: i64 = 28;
+/// A ring's radius, in pixels.
+const RING_RADIUS: f64 = 300.0;
+
+impl Layout {
+    fn of(frames: &RunFrames) -> Layout {
+        let (min, max) = (frames.min, frames.max);
+        if let grid::Space::Ring { n } = frames.space {
+            let spacing = 2.0 * std::f64::consts::PI * RING_RADIUS / n.max(1) as f64;
+            let cell = (spacing * 0.9).clamp(4.0, 40.0) as i64;
+            let side = (2.0 * RING_RADIUS) as i64 + 2 * cell;
+            return Layout {
+                cell,
+                width: side,
+                height: side + CAPTION,
+                min,
+                h: 0,
+                ring: Some(n),
+            };
+        }
+        let w = max.x - min.x + 1 + 2 * PAD;
+        let h = max.y - min.y + 1 + 2 * PAD;
+        let cell: i64 = (720 / w.max(h)).clamp(4, 40);
+        Layout {
+            cell,
+            width: w * cell,
+            height: h * cell + CAPTION,
+            min,
+            h,
+            ring: None,
+        }
+    }
+
+    /// The pixel centre of node `p`.
+    fn at(&self, p: Point) -> (f64, f64) {
+        match self.ring {
+            Some(n) => {
+                let a = 2.0 * std::f64::consts::PI * p.x as f64 / n.max(1) as f64;
+                let c = self.width as f64 / 2.0;
+                (
+                    c + RING_RADIUS * a.sin(),
+                    CAPTION as f64 + c - RING_RADIUS * a.cos(),
+                )
+            }
+            None => {
+                let x = (p.x - self.min.x + PAD) * self.cell + self.cell / 2;
+                let y = (self.h - 1 - (p.y - self.min.y + PAD)) * self.cell + self.cell / 2;
+                (x as f64, (y + CAPTION) as f64)
+            }
+        }
+    }
+}
+
+/// The space itself: a grid's lines, a finite grid's walls, a ring's circle and nodes.
+fn draw_space(s: &mut String, frames: &RunFrames, l: &Layout) {
+    let cell = l.cell;
+    if let Some(n) = l.ring {
+        let c = l.width as f64 / 2.0;
+        let _ = writeln!(
+            s,
+            r##"<circle class="ring" cx="{c}" cy="{:.1}" r="{RING_RADIUS}" fill="none" stroke="#cccccc" stroke-width="2"/>"##,
+            CAPTION as f64 + c
+        );
+        for v in 0..n as i64 {
+            let (x, y) = l.at(Point::new(v, 0));
+            let _ = write!(
+                s,
+                r##"<circle cx="{x:.1}" cy="{y:.1}" r="3" fill="#cccccc"/>"##
+            );
+            if n <= 64 {
+                let (tx, ty) = (
+                    c + (x - c) * 1.12,
+                    CAPTION as f64 + c + (y - CAPTION as f64 - c) * 1.12,
+                );
+                let _ = write!(
+                    s,
+                    r##"<text x="{tx:.1}" y="{ty:.1}" font-family="sans-serif" font-size="11" fill="#888" text-anchor="middle">{v}</text>"##
+                );
+            }
+        }
+        let _ = writeln!(s);
+        return;
+    }
+    if cell >= 6 {
+        let (w, h) = (l.width / cell, l.h);
+        let _ = write!(s, r##"<g stroke="#eeeeee" stroke-width="1">"##);
+        for i in 0..=w {
+            let _ = write!(
+                s,
+                r#"<line x1="{0}" y1="{CAPTION}" x2="{0}" y2="{1}"/>"#,
+                i * cell,
+                l.height
+            );
+        }
+        for j in 0..=h {
+            let y = j * cell + CAPTION;
+            let _ = write!(s, r#"<line x1="0" y1="{y}" x2="{}" y2="{y}"/>"#, l.width);
+        }
+        let _ = writeln!(s, "</g>");
+    }
+    if let grid::Space::FiniteGrid { w, h } = frames.space {
+        let (x0, y1) = l.at(Point::new(0, h as i64 - 1));
+        let half = cell as f64 / 2.0;
+        let _ = writeln!(
+            s,
+            r##"<rect class="walls" x="{:.1}" y="{:.1}" width="{}" height="{}" fill="none" stroke="#555555" stroke-width="3"/>"##,
+            x0 - half,
+            y1 - half,
+            w as i64 * cell,
+            h as i64 * cell
+        );
+    }
+}
+
+/// One frame as an SVG figure: the space, robots by role, their lights, multiplicity points,
 /// the problem's targets (once the frame is fixed), and the robots a collision hit.
 pub fn render_svg(frames: &RunFrames, frame: usize) -> String {
     let frame = frame.min(frames.len() - 1);
     let pos = frames.positions_at(frame);
-    let pad = 1;
-    let (min, max) = (frames.min, frames.max);
-    let w = max.x - min.x + 1 + 2 * pad;
-    let h = max.y - min.y + 1 + 2 * pad;
-    let cell: i64 = (720 / w.max(h)).clamp(4, 40);
-    let (width, height) = (w * cell, h * cell + 28);
-    let cx = |x: i64| (x - min.x + pad) * cell + cell / 2;
-    let cy = |y: i64| (h - 1 - (y - min.y + pad)) * cell + cell / 2 + 28;
+    let l = Layout::of(frames);
+    let (cell, width, height) = (l.cell, l.width, l.height);
+    let cx = |p: Point| l.at(p).0;
+    let cy = |p: Point| l.at(p).1;
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -57,29 +182,14 @@ pub fn render_svg(frames: &RunFrames, frame: usize) -> String {
         pos.len(),
         escape_html(&frames.scheduler)
     );
-    if cell >= 6 {
-        let _ = write!(s, r##"<g stroke="#eeeeee" stroke-width="1">"##);
-        for i in 0..=w {
-            let _ = write!(
-                s,
-                r#"<line x1="{0}" y1="28" x2="{0}" y2="{1}"/>"#,
-                i * cell,
-                height
-            );
-        }
-        for j in 0..=h {
-            let y = j * cell + 28;
-            let _ = write!(s, r#"<line x1="0" y1="{y}" x2="{width}" y2="{y}"/>"#);
-        }
-        let _ = writeln!(s, "</g>");
-    }
+    draw_space(&mut s, frames, &l);
     if let (Some(targets), true) = (&frames.targets, frame >= frames.targets_from) {
         for t in targets {
             let _ = writeln!(
                 s,
-                r##"<rect x="{}" y="{}" width="{}" height="{}" fill="none" stroke="#2ca02c" stroke-width="{}"/>"##,
-                cx(t.x) - cell * 9 / 20,
-                cy(t.y) - cell * 9 / 20,
+                r##"<rect x="{:.1}" y="{:.1}" width="{}" height="{}" fill="none" stroke="#2ca02c" stroke-width="{}"/>"##,
+                cx(*t) - (cell * 9 / 20) as f64,
+                cy(*t) - (cell * 9 / 20) as f64,
                 cell * 9 / 10,
                 cell * 9 / 10,
                 (cell / 10).max(1)
@@ -90,7 +200,7 @@ pub fn render_svg(frames: &RunFrames, frame: usize) -> String {
     let lights = frames.lights_at(frame);
     for ((p, style), light) in pos.iter().zip(&frames.robots).zip(&lights) {
         let fill = escape_html(&style.fill);
-        let (x, y) = (cx(p.x) as f64, cy(p.y) as f64);
+        let (x, y) = (cx(*p), cy(*p));
         let _ = match style.shape {
             0 => writeln!(s, r#"<circle cx="{x}" cy="{y}" r="{r:.1}" fill="{fill}"/>"#),
             1 => writeln!(
@@ -136,9 +246,9 @@ pub fn render_svg(frames: &RunFrames, frame: usize) -> String {
         };
         let _ = writeln!(
             s,
-            r#"<circle cx="{}" cy="{}" r="{:.1}" fill="none" stroke="{color}" stroke-width="{}"><title>{c} robots</title></circle>"#,
-            cx(p.x),
-            cy(p.y),
+            r#"<circle cx="{:.1}" cy="{:.1}" r="{:.1}" fill="none" stroke="{color}" stroke-width="{}"><title>{c} robots</title></circle>"#,
+            cx(p),
+            cy(p),
             cell as f64 * 0.48,
             (cell / 8).max(2)
         );
