@@ -5,7 +5,7 @@ import json
 import pathlib
 
 from robots_agent import frames
-from robots_agent.look import Model, observe
+from robots_agent.look import Model, Space, observe
 
 FIX = json.loads((pathlib.Path(__file__).parent / "fixtures" / "frames.json").read_text())
 
@@ -40,3 +40,22 @@ def test_looks_match_the_rust_observe_under_every_model_and_frame():
 
 def test_a_look_without_the_robot_itself_is_refused():
     assert observe([(0, 0, 1, 0)], (5, 5), 0, 0, Model()) is None
+
+
+def test_looks_in_every_space_match_the_rust_observe():
+    for case in FIX["space_looks"]:
+        model = Model(radius=case["radius"], space=Space.from_setup(case["space"]))
+        snapshot = [tuple(c) for c in case["snapshot"]]
+        look = observe(snapshot, tuple(case["me"]), 0, case["frame"], model)
+        assert [[c.x, c.y] for c in look.cells] == case["cells"], case
+        assert look.ring_nodes == case["ring_nodes"], case
+        assert list(look.room) == case["room"], case
+
+
+def test_an_unknown_space_is_refused():
+    try:
+        Space.from_setup({"graph": "g.toml"})
+    except ValueError as e:
+        assert "unknown space" in str(e)
+    else:
+        raise AssertionError("a graph space was accepted")

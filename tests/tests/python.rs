@@ -462,8 +462,78 @@ fn frames_fixture() -> String {
     let doc = serde_json::json!({
         "snapshot": snapshot.iter().map(|&(x, y, c, l)| serde_json::json!([x, y, c, l])).collect::<Vec<_>>(),
         "me": [2, 1], "my_light": 3,
-        "apply": apply, "to_world": to_world, "looks": looks});
+        "apply": apply, "to_world": to_world, "looks": looks,
+        "space_looks": space_looks()});
     serde_json::to_string_pretty(&doc).unwrap() + "\n"
+}
+
+/// Looks in the other spaces: a ring (seen whole and myopically), the line, a finite grid's
+/// walls, in every frame each space offers, with what the Look shows of the space.
+fn space_looks() -> Vec<serde_json::Value> {
+    use algorithm::{observe, ModelOptions, Occupied, Visibility};
+    use grid::{Dir, Point, Space};
+    let cells = |v: &[(i64, i64)]| -> Vec<Occupied> {
+        v.iter()
+            .map(|&(x, y)| Occupied {
+                at: Point::new(x, y),
+                count: 1,
+                lights: 0,
+            })
+            .collect()
+    };
+    let cases = [
+        (
+            Space::Ring { n: 8 },
+            None,
+            cells(&[(0, 0), (1, 0), (4, 0), (6, 0)]),
+            Point::new(1, 0),
+        ),
+        (
+            Space::Ring { n: 8 },
+            Some(1),
+            cells(&[(0, 0), (1, 0), (4, 0), (7, 0)]),
+            Point::new(0, 0),
+        ),
+        (
+            Space::Line,
+            Some(3),
+            cells(&[(-2, 0), (1, 0), (5, 0)]),
+            Point::new(1, 0),
+        ),
+        (
+            Space::FiniteGrid { w: 4, h: 3 },
+            Some(2),
+            cells(&[(0, 1), (2, 2), (3, 0)]),
+            Point::new(0, 1),
+        ),
+        (
+            Space::FiniteGrid { w: 4, h: 3 },
+            None,
+            cells(&[(0, 1), (2, 2), (3, 0)]),
+            Point::new(2, 2),
+        ),
+    ];
+    let mut out = Vec::new();
+    for (space, radius, snapshot, me) in cases {
+        let model = ModelOptions {
+            space,
+            visibility: radius.map_or(Visibility::Unlimited, Visibility::Radius),
+            ..ModelOptions::default()
+        };
+        for &f in model.frames() {
+            let look = observe(&snapshot, me, 0, f, &model).unwrap();
+            let room: Vec<Option<u64>> = [Dir::Up, Dir::Down, Dir::Left, Dir::Right]
+                .map(|d| look.room(d))
+                .to_vec();
+            out.push(serde_json::json!({
+                "space": serde_json::to_value(space).unwrap(), "radius": radius,
+                "snapshot": snapshot.iter().map(|o| [o.at.x, o.at.y, 1, 0]).collect::<Vec<_>>(),
+                "me": [me.x, me.y], "frame": f.index(),
+                "cells": look.cells().iter().map(|c| [c.at.x, c.at.y]).collect::<Vec<_>>(),
+                "ring_nodes": look.ring_nodes(), "room": room}));
+        }
+    }
+    out
 }
 
 #[test]
@@ -481,4 +551,31 @@ fn the_python_package_passes_its_own_tests() {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+#[test]
+fn a_python_robot_runs_on_a_finite_grid_and_on_the_line() {
+    let Some(py) = python_env() else { return };
+    for (space, robots) in [
+        (
+            "space = { grid = [5, 4] }",
+            "[[robots]]\nat = [0, 3]\n[[robots]]\nat = [4, 0]\n[[robots]]\nat = [2, 2]\n",
+        ),
+        (
+            "space = \"line\"",
+            "[[robots]]\nat = -3\n[[robots]]\nat = 4\n[[robots]]\nat = 9\n",
+        ),
+    ] {
+        let text = format!(
+            "[algorithm]\nname = \"external\"\ngoal = \"gathering\"\n[model]\n{space}\n\
+             axes = \"compass\"\nmultiplicity = \"none\"\n[agents]\ncommand = [\"{}\", \"-m\", \
+             \"robots_agent.examples.compass_gathering\"]\n{robots}",
+            py.display()
+        );
+        let scn = TempFile::with("python-space.toml", text.as_bytes());
+        let report = run_report(&scn.0, &[]);
+        check_run(&report, 3);
+        assert_eq!(report["irregular_decisions"], 0, "{report}");
+        clean(&report);
+    }
 }
