@@ -359,10 +359,10 @@ pub struct SharedGraph {
 /// Explores every start of `family` (one space, one model) and counts their shared graph.
 /// `Err` names a start whose exploration was incomplete (a limit) or refused.
 pub fn shared_graph(family: &[Scenario], opts: &Options) -> Result<SharedGraph, String> {
-    use std::collections::HashSet;
-    type Key = Box<[u8]>;
-    let mut states: HashSet<Key> = HashSet::new();
-    let mut edges: HashSet<(Key, Key)> = HashSet::new();
+    use std::collections::{HashMap, HashSet};
+    // Each class once, by key; edges as pairs of class numbers.
+    let mut classes: HashMap<Box<[u8]>, u32> = HashMap::new();
+    let mut edges: HashSet<(u32, u32)> = HashSet::new();
     for (k, scn) in family.iter().enumerate() {
         let prepared = scn.prepare_in_process().map_err(|e| e.to_string())?;
         let mut x = Explorer::new(scn, prepared, opts.clone());
@@ -370,18 +370,24 @@ pub fn shared_graph(family: &[Scenario], opts: &Options) -> Result<SharedGraph, 
         if let Some(why) = &x.truncated {
             return Err(format!("start {k}: {why}"));
         }
-        for id in 0..x.states() as u32 {
-            let from: Box<[u8]> = x.key_of(id).into();
-            states.insert(from.clone());
-            let (a, b) = (x.edge_start[id as usize], x.edge_start[id as usize + 1]);
+        let mut class = |key: &[u8]| -> u32 {
+            let next = classes.len() as u32;
+            *classes.entry(key.into()).or_insert(next)
+        };
+        let ids: Vec<u32> = (0..x.states() as u32)
+            .map(|id| class(x.key_of(id)))
+            .collect();
+        for (id, &from) in ids.iter().enumerate() {
+            let (a, b) = (x.edge_start[id], x.edge_start[id + 1]);
             for e in &x.edges[a as usize..b as usize] {
-                edges.insert((from.clone(), x.key_of(e.to).into()));
+                edges.insert((from, ids[e.to as usize]));
             }
         }
     }
+    let states = classes.len();
     Ok(SharedGraph {
         starts: family.len(),
-        states: states.len(),
+        states,
         edges: edges.len(),
     })
 }

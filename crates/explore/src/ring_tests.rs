@@ -140,6 +140,37 @@ fn reduced_and_unreduced_ring_explorations_agree_and_the_reduced_graph_is_never_
         &[(0, ""), (0, ""), (2, "")],
     );
     assert_eq!(holds(&stall, true), holds(&stall, false));
+    for n in 3..=12 {
+        for scn in p03_starts(n) {
+            assert_eq!(holds(&scn, true), holds(&scn, false), "P03 N = {n}");
+            let plain = shared_graph(std::slice::from_ref(&scn), &opts(false)).unwrap();
+            let reduced = shared_graph(std::slice::from_ref(&scn), &opts(true)).unwrap();
+            assert!(reduced.states <= plain.states);
+        }
+    }
+    // P07 under ASYNC, robots told apart (fairness is per robot).
+    let model = "multiplicity = \"none\"\nvisibility = 1\ncolors = 3";
+    for (n, nodes) in [(5, &[0, 1, 2][..]), (7, &[0, 1, 2]), (5, &[0, 0, 1, 2])] {
+        let r: Vec<(i64, &str)> = nodes.iter().map(|&x| (x, "")).collect();
+        let scn = ring_scenario("ring-gathering-luminous-async", "", model, n, &r);
+        let async_opts = |reduction| Options {
+            semantics: Semantics::Async,
+            ..opts(reduction)
+        };
+        let a = explore(&scn, async_opts(true), &mut |_, _| {})
+            .unwrap()
+            .report;
+        let b = explore(&scn, async_opts(false), &mut |_, _| {})
+            .unwrap()
+            .report;
+        assert!(
+            a.complete && b.complete && !a.violated && !b.violated,
+            "{}\n{}",
+            a.text(),
+            b.text()
+        );
+        assert!(a.states <= b.states);
+    }
 }
 
 /// The shared graph of each N's starts (one per class, as `--all-starts` enumerates them).

@@ -40,11 +40,196 @@ pub struct ReferenceRow {
     pub states_per_s: f64,
 }
 
+/// One ring family of the literature explored whole (`docs/algorithms/ring.md`): every start
+/// of every ring size, and the shared graph's counts (Simulant's convention).
+#[derive(Clone, Debug, Serialize)]
+pub struct RingFamilyRow {
+    pub work: String,
+    pub semantics: Semantics,
+    pub starts: usize,
+    /// Distinct states and edges of the shared graphs, summed over the ring sizes.
+    pub states: usize,
+    pub edges: usize,
+    pub seconds: f64,
+    /// The states the per-start explorations stored, per second.
+    pub states_per_s: f64,
+    pub violated: usize,
+    pub peak_rss_kib: u64,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct ExploreBench {
     pub threads: usize,
     pub rows: Vec<ExploreRow>,
     pub reference: Vec<ReferenceRow>,
+    pub rings: Vec<RingFamilyRow>,
+}
+
+/// A ring family: for each ring size, the template scenario whose starts `--all-starts`
+/// enumerates (`None`: the given starts only).
+struct RingFamily {
+    work: &'static str,
+    semantics: Semantics,
+    sizes: std::ops::RangeInclusive<u32>,
+    /// The scenario text for ring size N, robots included (the template, or every start).
+    scenarios: fn(u32) -> Vec<String>,
+    /// Whether the scenarios are templates whose every start is explored.
+    templates: bool,
+}
+
+fn ring_text(algorithm: &str, extra: &str, model: &str, n: u32, robots: &[(i64, &str)]) -> String {
+    let mut t = format!(
+        "[algorithm]\nname = \"{algorithm}\"\n{extra}\n[model]\nspace = {{ ring = {n} }}\n{model}\n"
+    );
+    for (at, keys) in robots {
+        t.push_str(&format!("[[robots]]\nat = {at}\n{keys}\n"));
+    }
+    t
+}
+
+const RING_FAMILIES: [RingFamily; 6] = [
+    RingFamily {
+        work: "P04 ring-gathering-3, N = 4..12",
+        semantics: Semantics::Fsync,
+        sizes: 4..=12,
+        scenarios: |n| {
+            vec![ring_text(
+                "ring-gathering-3",
+                "",
+                "multiplicity = \"strong\"",
+                n,
+                &[(0, ""), (1, ""), (2, "")],
+            )]
+        },
+        templates: true,
+    },
+    RingFamily {
+        work: "P04, literal reading, N = 4..12",
+        semantics: Semantics::Fsync,
+        sizes: 4..=12,
+        scenarios: |n| {
+            vec![ring_text(
+                "ring-gathering-3",
+                "reading = \"literal\"",
+                "multiplicity = \"strong\"",
+                n,
+                &[(0, ""), (1, ""), (2, "")],
+            )]
+        },
+        templates: true,
+    },
+    RingFamily {
+        work: "P03 ring-exploration-luminous, N = 3..12",
+        semantics: Semantics::Fsync,
+        sizes: 3..=12,
+        scenarios: |n| {
+            let model = "multiplicity = \"strong\"\nvisibility = 1\ncolors = 2";
+            [
+                ["", "", ""],
+                ["light = 1", "", ""],
+                ["", "", "light = 1"],
+                ["light = 1", "", "light = 1"],
+            ]
+            .iter()
+            .map(|c| {
+                let r: Vec<(i64, &str)> = (0..3).map(|k| (k, c[k as usize])).collect();
+                ring_text("ring-exploration-luminous", "", model, n, &r)
+            })
+            .collect()
+        },
+        templates: false,
+    },
+    RingFamily {
+        work: "P07 ring-gathering-luminous-async, N = 5..7",
+        semantics: Semantics::Async,
+        sizes: 5..=7,
+        scenarios: |n| {
+            let model = "multiplicity = \"none\"\nvisibility = 1\ncolors = 3";
+            let mut v = vec![ring_text(
+                "ring-gathering-luminous-async",
+                "",
+                model,
+                n,
+                &[(0, ""), (1, ""), (2, "")],
+            )];
+            if n == 5 {
+                for r in [[0, 0, 1, 2], [0, 1, 1, 2]] {
+                    let r: Vec<(i64, &str)> = r.iter().map(|&x| (x, "")).collect();
+                    v.push(ring_text("ring-gathering-luminous-async", "", model, n, &r));
+                }
+            }
+            v
+        },
+        templates: false,
+    },
+    RingFamily {
+        work: "P07, N = 9, 5 robots on {0..4}",
+        semantics: Semantics::Async,
+        sizes: 9..=9,
+        scenarios: |n| vec![p07_block(n, 5)],
+        templates: false,
+    },
+    RingFamily {
+        work: "P07, N = 11, 7 robots on {0..6}",
+        semantics: Semantics::Async,
+        sizes: 11..=11,
+        scenarios: |n| vec![p07_block(n, 7)],
+        templates: false,
+    },
+];
+
+/// P07 with `k` robots on the block 0..k of a ring of `n`.
+fn p07_block(n: u32, k: i64) -> String {
+    let robots: Vec<(i64, &str)> = (0..k).map(|x| (x, "")).collect();
+    let model = "multiplicity = \"none\"\nvisibility = 1\ncolors = 3";
+    ring_text("ring-gathering-luminous-async", "", model, n, &robots)
+}
+
+/// Explores one ring family whole and counts its shared graphs.
+fn ring_family(f: &RingFamily) -> anyhow::Result<RingFamilyRow> {
+    let opts = Options {
+        semantics: f.semantics,
+        ..opts(true)
+    };
+    let (mut starts, mut states, mut edges, mut violated) = (0, 0, 0, 0);
+    // The explorations that give the verdicts are timed; counting the union is not.
+    let (mut seconds, mut peak, mut explored) = (0.0, 0, 0usize);
+    for n in f.sizes.clone() {
+        let mut family = Vec::new();
+        for text in (f.scenarios)(n) {
+            let scn = Scenario::from_toml(&text, std::path::Path::new("<ring family>"))?;
+            if f.templates {
+                let group = explore::starts::start_group(&scn.model);
+                let all = all_starts(&scn, 1, &group).map_err(anyhow::Error::msg)?;
+                family.extend(all.into_iter().map(|s| s.scenario));
+            } else {
+                family.push(scn);
+            }
+        }
+        let timed = Instant::now();
+        for scn in &family {
+            let r = explore(scn, opts.clone(), &mut |_, _| {})?.report;
+            violated += r.violated as usize;
+            explored += r.states;
+        }
+        seconds += timed.elapsed().as_secs_f64();
+        peak = peak.max(explore::peak_rss_kib());
+        let g = explore::shared_graph(&family, &opts).map_err(anyhow::Error::msg)?;
+        starts += g.starts;
+        states += g.states;
+        edges += g.edges;
+    }
+    Ok(RingFamilyRow {
+        work: f.work.into(),
+        semantics: f.semantics,
+        starts,
+        states,
+        edges,
+        seconds,
+        states_per_s: explored as f64 / seconds.max(1e-9),
+        violated,
+        peak_rss_kib: peak,
+    })
 }
 
 fn opts(reduction: bool) -> Options {
@@ -234,10 +419,15 @@ pub fn explore_bench(quick: bool, threads: usize) -> anyhow::Result<ExploreBench
         rows.push(single(n, 3.min(n as i64 - 3), false)?);
     }
     let reference = reference(reference_n, 3.min(reference_n as i64 - 3))?;
+    let rings = RING_FAMILIES
+        .iter()
+        .map(ring_family)
+        .collect::<anyhow::Result<Vec<_>>>()?;
     Ok(ExploreBench {
         threads,
         rows,
         reference,
+        rings,
     })
 }
 
@@ -287,6 +477,31 @@ pub fn explore_table(b: &ExploreBench) -> String {
             out,
             "  {:<32} {:>10} distinct {:>11} generated {:>8.2} s {:>11.0} distinct/s",
             r.engine, r.states, r.generated, r.seconds, r.states_per_s
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nring families of the literature: every start explored for its verdicts (seconds, \
+         states/s and peak memory of that pass), states and edges of the shared graph per ring size:"
+    );
+    let _ = writeln!(
+        out,
+        "{:<44} {:>6} {:>7} {:>7} {:>7} {:>8} {:>10} {:>6} {:>10}",
+        "work", "sem.", "starts", "states", "edges", "seconds", "states/s", "viol.", "peak KiB"
+    );
+    for r in &b.rings {
+        let _ = writeln!(
+            out,
+            "{:<44} {:>6} {:>7} {:>7} {:>7} {:>8.3} {:>10.0} {:>6} {:>10}",
+            r.work,
+            r.semantics.name(),
+            r.starts,
+            r.states,
+            r.edges,
+            r.seconds,
+            r.states_per_s,
+            r.violated,
+            r.peak_rss_kib
         );
     }
     out
