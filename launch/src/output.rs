@@ -142,6 +142,10 @@ pub struct AlgorithmInfo {
     pub requires: String,
     /// The spaces it runs in ("grid", "ring", "line", "finite grid").
     pub spaces: Vec<&'static str>,
+    /// How many robots it takes ("at least 1", "exactly 3").
+    pub robots: String,
+    /// The synchrony it is proved under ("fsync", "ssync", "async").
+    pub proved_under: &'static str,
 }
 
 fn keys(k: &'static [algorithm::ParamInfo]) -> Vec<KeyInfo> {
@@ -183,6 +187,8 @@ impl AlgorithmInfo {
                     labels: p.labels().iter().map(|l| l.name).collect(),
                     requires: requires.join(", "),
                     spaces: r.spaces.iter().map(|k| k.name()).collect(),
+                    robots: p.robot_count().describe(),
+                    proved_under: p.synchrony().name(),
                 }
             })
             .collect()
@@ -209,6 +215,10 @@ impl AlgorithmInfo {
         ));
         s.push_str(&format!("  labels: {}\n", self.labels.join(", ")));
         s.push_str(&format!("  spaces: {}\n", self.spaces.join(", ")));
+        s.push_str(&format!(
+            "  robots: {}; proved under: {}\n",
+            self.robots, self.proved_under
+        ));
         s.push_str(&format!("  requires: {}\n\n", self.requires));
         s
     }

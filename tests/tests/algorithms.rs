@@ -9,8 +9,15 @@ fn names() -> Vec<&'static str> {
     algorithms::all().iter().map(|p| p.name()).collect()
 }
 
-/// A generated scenario of `algorithm`, through `launch gen`.
+/// The robot count nearest to `n` that `algorithm` takes (ring algorithms take 2 or 3).
+fn robots_for(algorithm: &str, n: usize) -> usize {
+    algorithms::find(algorithm).unwrap().robot_count().fit(n)
+}
+
+/// A generated scenario of `algorithm` with `robots_for(algorithm, robots)` robots, through
+/// `launch gen` (which writes the scheduler the algorithm is proved under).
 fn gen(algorithm: &str, robots: usize, seed: u64) -> TempFile {
+    let robots = robots_for(algorithm, robots);
     let mut args: Vec<String> = vec![
         "gen".into(),
         "--algorithm".into(),
@@ -76,6 +83,7 @@ fn sim_replay_and_render_work_for_every_algorithm() {
 fn run_over_every_transport_with_a_trace_and_a_fault_works_for_every_algorithm() {
     for name in names() {
         let scn = gen(name, 10, 8);
+        let n = robots_for(name, 10);
         for transport in ["iceoryx2", "uds", "zenoh"] {
             let trace = TempFile::empty(&format!("{name}-{transport}.json"));
             let v = run_with(
@@ -88,7 +96,7 @@ fn run_over_every_transport_with_a_trace_and_a_fault_works_for_every_algorithm()
                     "--latency".into(),
                 ],
             );
-            check_run(&v, 10);
+            check_run(&v, n);
             assert_eq!(v["algorithm"], name);
             assert!(v["latency"]["cycle_latency"].is_object(), "{v}");
             let t: serde_json::Value =
@@ -100,12 +108,13 @@ fn run_over_every_transport_with_a_trace_and_a_fault_works_for_every_algorithm()
             &scn.0,
             &[
                 "--fault".into(),
-                "crash-restart:target=random:after_moves=3:delay_ms=100".into(),
+                // At once: a ring algorithm's whole run can be one round of moves.
+                "crash-restart:target=random:at_ms=0:delay_ms=100".into(),
                 "--log".into(),
                 log.0.clone().into(),
             ],
         );
-        check_run(&v, 10);
+        check_run(&v, n);
         assert!(
             v["faults"][0]["effect"]
                 .as_str()
@@ -257,8 +266,9 @@ fn the_live_terminal_view_works_for_every_algorithm() {
             "0".into(),
         ]);
         let view = String::from_utf8_lossy(&out.stderr);
+        let n = robots_for(name, 8);
         assert!(
-            view.contains(&format!("8 robots of {name}")),
+            view.contains(&format!("{n} robots of {name}")),
             "{name}: {view}"
         );
         assert!(String::from_utf8_lossy(&out.stdout).contains("outcome: success"));

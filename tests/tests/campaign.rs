@@ -34,6 +34,26 @@ fn policy() -> impl Strategy<Value = Policy> {
     ]
 }
 
+/// `policy`, or the algorithm's own synchrony where `policy` is a weaker adversary than the one
+/// its correctness is proved under (an FSYNC algorithm runs only under FSYNC).
+fn within_claim(policy: Policy, proved: algorithm::Synchrony) -> Policy {
+    use algorithm::Synchrony;
+    let of = |p: Policy| match p {
+        Policy::Fsync => Synchrony::Fsync,
+        Policy::Ssync => Synchrony::Ssync,
+        Policy::Async | Policy::AsyncAdversarial => Synchrony::Async,
+    };
+    if of(policy) <= proved {
+        policy
+    } else {
+        match proved {
+            Synchrony::Fsync => Policy::Fsync,
+            Synchrony::Ssync => Policy::Ssync,
+            Synchrony::Async => Policy::Async,
+        }
+    }
+}
+
 /// (robots, apf): every split with at least 3 gather robots, robots up to `max`.
 fn split(max: usize) -> impl Strategy<Value = (usize, usize)> {
     (4usize..=max).prop_flat_map(|r| (Just(r), 1usize..=r - 3))
@@ -87,6 +107,8 @@ proptest! {
     ) {
         let all = algorithms::all();
         let plugin = all[which % all.len()];
+        let robots = plugin.robot_count().fit(robots);
+        let policy = within_claim(policy, plugin.synchrony());
         let mut spec = GenSpec::new(plugin.name(), robots, seed).shape(shape).policy(policy);
         for a in plugin.gen_axes().iter().filter(|a| a.required) {
             spec = spec.axis(a.key, 1 + (seed % (robots as u64 - 3)) as i64);

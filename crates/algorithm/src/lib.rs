@@ -19,5 +19,5 @@ pub use model::{
 pub use params::{ParamError, ParamInfo};
 pub use plugin::{
     activate, Activation, Configured, GenRequest, Generated, Goal, Input, Landmark, Moved, Plugin,
-    Problem, Referee, Refusal, Robogram, Start, StartShape, Style,
+    Problem, Referee, Refusal, Robogram, RobotCount, Start, StartShape, Style, Synchrony,
 };

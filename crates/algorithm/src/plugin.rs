@@ -227,6 +227,49 @@ pub struct Generated {
     pub model: ModelOptions,
 }
 
+/// The synchrony an algorithm's correctness is proved under (its paper's scheduler): a run
+/// under a weaker adversary is outside its claim. Ordered from the strongest synchrony.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Synchrony {
+    Fsync,
+    Ssync,
+    Async,
+}
+
+impl Synchrony {
+    pub fn name(self) -> &'static str {
+        match self {
+            Synchrony::Fsync => "fsync",
+            Synchrony::Ssync => "ssync",
+            Synchrony::Async => "async",
+        }
+    }
+}
+
+/// How many robots an algorithm takes.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RobotCount {
+    AtLeast(usize),
+    Exactly(usize),
+}
+
+impl RobotCount {
+    /// The count nearest to `n` that the algorithm takes.
+    pub fn fit(self, n: usize) -> usize {
+        match self {
+            RobotCount::AtLeast(k) => n.max(k),
+            RobotCount::Exactly(k) => k,
+        }
+    }
+
+    pub fn describe(self) -> String {
+        match self {
+            RobotCount::AtLeast(k) => format!("at least {k}"),
+            RobotCount::Exactly(k) => format!("exactly {k}"),
+        }
+    }
+}
+
 /// One registered algorithm. Adding an algorithm is one module implementing this plus one
 /// registry line; nothing else in the workspace names it.
 pub trait Plugin: Send + Sync {
@@ -274,6 +317,15 @@ pub trait Plugin: Send + Sync {
     /// algorithm's robots start with given colours).
     fn starting_light(&self, _input: Input) -> u8 {
         0
+    }
+    /// The synchrony its correctness is proved under (`launch gen` writes it; campaigns run it
+    /// under this adversary and the weaker ones only where it claims them).
+    fn synchrony(&self) -> Synchrony {
+        Synchrony::Async
+    }
+    /// How many robots it takes.
+    fn robot_count(&self) -> RobotCount {
+        RobotCount::AtLeast(1)
     }
     /// Whether a robot's input only picks its starting colour (its robogram never reads the
     /// input, its referee never judges by it): robots are then interchangeable once started,

@@ -12,7 +12,7 @@ use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
-    Start, Visibility,
+    RobotCount, Start, Synchrony, Visibility,
 };
 use grid::{Move, Point, Space, SpaceKind};
 use std::collections::BTreeSet;
@@ -193,6 +193,14 @@ impl Plugin for RingExplorationLuminous {
 
     fn labels(&self) -> &'static [LabelInfo] {
         &LABELS
+    }
+
+    fn synchrony(&self) -> Synchrony {
+        Synchrony::Fsync
+    }
+
+    fn robot_count(&self) -> RobotCount {
+        RobotCount::Exactly(3)
     }
 
     fn requires(&self) -> Requirements {

@@ -11,7 +11,7 @@ use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
-    Start, Visibility,
+    RobotCount, Start, Synchrony, Visibility,
 };
 use grid::{Move, Point, Space, SpaceKind};
 use rand::SeedableRng;
@@ -179,6 +179,14 @@ impl Plugin for RingGathering3 {
 
     fn labels(&self) -> &'static [LabelInfo] {
         &LABELS
+    }
+
+    fn synchrony(&self) -> Synchrony {
+        Synchrony::Fsync
+    }
+
+    fn robot_count(&self) -> RobotCount {
+        RobotCount::Exactly(3)
     }
 
     fn requires(&self) -> Requirements {

@@ -13,7 +13,7 @@ use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
-    Start, Visibility,
+    RobotCount, Start, Synchrony, Visibility,
 };
 use grid::{Move, Point, Space, SpaceKind};
 use rand::{Rng, SeedableRng};
@@ -188,6 +188,14 @@ impl Plugin for RingGatheringLuminousAsync {
 
     fn labels(&self) -> &'static [LabelInfo] {
         &LABELS
+    }
+
+    fn synchrony(&self) -> Synchrony {
+        Synchrony::Async
+    }
+
+    fn robot_count(&self) -> RobotCount {
+        RobotCount::AtLeast(3)
     }
 
     fn requires(&self) -> Requirements {

@@ -12,7 +12,7 @@ use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
-    Start, Visibility,
+    RobotCount, Start, Synchrony, Visibility,
 };
 use grid::{Move, Point, Space, SpaceKind};
 use rand::{Rng, SeedableRng};
@@ -109,6 +109,14 @@ impl Plugin for RingStandupRendezvous {
 
     fn labels(&self) -> &'static [LabelInfo] {
         &LABELS
+    }
+
+    fn synchrony(&self) -> Synchrony {
+        Synchrony::Fsync
+    }
+
+    fn robot_count(&self) -> RobotCount {
+        RobotCount::Exactly(2)
     }
 
     fn requires(&self) -> Requirements {

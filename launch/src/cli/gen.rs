@@ -43,8 +43,10 @@ pub struct Args {
     spread: i64,
     #[arg(long, value_enum, default_value_t = Shape::Box)]
     shape: Shape,
-    #[arg(long, value_enum, default_value = "async")]
-    scheduler: PolicyArg,
+    /// The scheduler to write (default: the one the algorithm is proved under, `launch
+    /// algorithms` says which).
+    #[arg(long, value_enum)]
+    scheduler: Option<PolicyArg>,
 }
 
 pub(crate) fn parse_axis(s: &str) -> Result<(String, i64), String> {
@@ -58,11 +60,12 @@ pub(crate) fn parse_axis(s: &str) -> Result<(String, i64), String> {
 }
 
 pub fn run(a: Args) -> CliResult {
-    let policy = match a.scheduler {
-        PolicyArg::Fsync => Policy::Fsync,
-        PolicyArg::Ssync => Policy::Ssync,
-        PolicyArg::Async => Policy::Async,
-        PolicyArg::AsyncAdversarial => Policy::AsyncAdversarial,
+    let proved = algorithms::find(&a.algorithm).map(|p| p.synchrony());
+    let policy = match (a.scheduler, proved) {
+        (Some(PolicyArg::Fsync), _) | (None, Some(algorithm::Synchrony::Fsync)) => Policy::Fsync,
+        (Some(PolicyArg::Ssync), _) | (None, Some(algorithm::Synchrony::Ssync)) => Policy::Ssync,
+        (Some(PolicyArg::AsyncAdversarial), _) => Policy::AsyncAdversarial,
+        (Some(PolicyArg::Async), _) | (None, _) => Policy::Async,
     };
     let shape = match a.shape {
         Shape::Box => StartShape::Box,
