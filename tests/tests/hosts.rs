@@ -789,3 +789,32 @@ fn a_workers_agents_hold_no_host_secret_and_what_they_fork_ends_with_the_run() {
     );
     drop(worker);
 }
+
+#[test]
+fn a_ring_run_across_hosts_succeeds_and_replays() {
+    let secret = secret_file("ring.secret", "the-ring-worker-secret-0123456789");
+    let (_worker, endpoint, _log) = worker_on_loopback(&secret.0);
+    let hosts = hosts_file(&secret.0, &[&endpoint]);
+    let mut text = String::from(
+        "seed = 5\n[algorithm]\nname = \"ring-gathering-luminous-async\"\n[model]\n\
+         space = { ring = 9 }\nmultiplicity = \"none\"\nvisibility = 1\ncolors = 3\n",
+    );
+    for at in [0, 0, 1, 2, 2, 3, 4, 4] {
+        text.push_str(&format!("[[robots]]\nat = {at}\n"));
+    }
+    let scn = TempFile::with("ring-hosts.toml", text.as_bytes());
+    let log = TempFile::empty("ring-hosts.robolog");
+    let v = run_with(
+        &scn.0,
+        &[
+            "--hosts".into(),
+            hosts.0.clone().into(),
+            "--log".into(),
+            log.0.clone().into(),
+        ],
+    );
+    check_run(&v, 8);
+    assert_eq!(v["hosts"][0]["robots"], 8, "{v}");
+    let out = launch_ok(["replay".as_ref(), log.0.as_os_str()]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+}
