@@ -46,7 +46,13 @@ pub struct Options {
     pub box_limit: i64,
     /// Identify states up to the isometries of the model's frame group, not only translation.
     pub reduction: bool,
+    /// Before any step the adversary may crash a correct robot, up to this many in all (a
+    /// crashed robot keeps its node, is still seen, and never acts again).
+    pub crash: usize,
 }
+
+/// The label of an edge where the adversary crashed a robot: no robot's activity.
+pub(crate) const CRASH_LABEL: u32 = u32::MAX;
 
 /// One robot's decision in one frame, as the world sees it.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -231,6 +237,7 @@ impl<'a> Explorer<'a> {
             vec![0; n]
         };
         State {
+            crashed: 0,
             positions: self.scn.positions.clone(),
             lights,
             phases: vec![None; n],
@@ -454,6 +461,7 @@ impl<'a> Explorer<'a> {
     /// `transitions_with` into `out` (cleared first), reusing its storage.
     fn transitions_into(&mut self, s: &State, outcomes: &[Outcome], out: &mut Vec<Transition>) {
         out.clear();
+        self.crashes_into(s, out);
         let n = s.positions.len();
         let mut world = None;
         let mut movers = s
@@ -463,7 +471,7 @@ impl<'a> Explorer<'a> {
             .count();
         match self.opts.semantics {
             Semantics::Async => {
-                for i in 0..n {
+                for i in (0..n).filter(|&i| s.crashed >> i & 1 == 0) {
                     let r = i as Slot;
                     match s.phases[i] {
                         Some(mv) if mv.is_stay() => out.push(Transition {
@@ -499,15 +507,37 @@ impl<'a> Explorer<'a> {
         }
     }
 
+    /// The adversary's crashes from `s`: one transition per correct robot while fewer than
+    /// `Options::crash` robots have crashed (its held move, if any, never lands).
+    fn crashes_into(&self, s: &State, out: &mut Vec<Transition>) {
+        if (s.crashed.count_ones() as usize) >= self.opts.crash {
+            return;
+        }
+        for i in (0..s.positions.len()).filter(|&i| s.crashed >> i & 1 == 0) {
+            let mut next = s.clone();
+            next.crashed |= 1 << i;
+            next.phases[i] = None;
+            out.push(Transition {
+                step: Step::Idle,
+                next: Next::Moved(next, Effects::default()),
+            });
+        }
+    }
+
     /// SSYNC and FSYNC: a full cycle of each subset of robots (every robot under FSYNC), in
     /// every combination of the members' distinct outcomes.
     fn rounds(&mut self, s: &State, outcomes: &[Outcome], out: &mut Vec<Transition>) {
         let n = s.positions.len();
+        // Crashed robots take part in no round.
+        let correct = ((1u64 << n) - 1) & !u64::from(s.crashed);
         let subsets: Vec<u64> = if self.opts.semantics == Semantics::Fsync {
-            vec![(1u64 << n) - 1]
+            vec![correct]
         } else {
-            (1..(1u64 << n)).collect()
+            (1..(1u64 << n)).filter(|m| m & !correct == 0).collect()
         };
+        if correct == 0 {
+            return;
+        }
         let choices: Vec<Vec<(Iso, Outcome)>> = (0..n)
             .map(|i| {
                 let mut v = Vec::new();
@@ -636,7 +666,9 @@ impl<'a> Explorer<'a> {
         let f = self.frames.len();
         let n = s.positions.len();
         let problem = self.configured.problem.clone();
+        let correct = |i: &usize| s.crashed >> i & 1 == 0;
         let enabled = (0..n)
+            .filter(correct)
             .filter(|&i| outcomes[i * f..(i + 1) * f].iter().any(|o| !o.mv.is_stay()))
             .count();
         if problem.claims_unique_mover() && enabled > 1 {
@@ -646,12 +678,15 @@ impl<'a> Explorer<'a> {
                 format!("{enabled} robots would move"),
             );
         }
-        let irregular = outcomes.iter().find(|o| {
-            !self
-                .labels
-                .get(o.label.0 as usize)
-                .is_some_and(|l| l.regular)
-        });
+        let irregular = (0..n)
+            .filter(correct)
+            .flat_map(|i| &outcomes[i * f..(i + 1) * f])
+            .find(|o| {
+                !self
+                    .labels
+                    .get(o.label.0 as usize)
+                    .is_some_and(|l| l.regular)
+            });
         if let Some(o) = irregular {
             let name = self
                 .labels
@@ -664,7 +699,7 @@ impl<'a> Explorer<'a> {
             );
         }
         let space = self.scn.model.space;
-        let off_edge = (0..n).find(|&i| {
+        let off_edge = (0..n).filter(correct).find(|&i| {
             outcomes[i * f..(i + 1) * f]
                 .iter()
                 .any(|o| space.step(s.positions[i], o.mv).is_none())
@@ -680,7 +715,7 @@ impl<'a> Explorer<'a> {
             );
         }
         let quiet = s.phases.iter().all(|p| p.is_none_or(|m| m.is_stay()))
-            && (0..n).all(|i| {
+            && (0..n).filter(correct).all(|i| {
                 outcomes[i * f..(i + 1) * f].iter().all(|o| {
                     o.mv.is_stay() && o.light.is_none_or(|c| !self.lights || c == s.lights[i])
                 })
@@ -794,7 +829,10 @@ impl<'a> Explorer<'a> {
                 };
                 self.edges.push(Edge {
                     to,
-                    label: edge_label(&step),
+                    label: match step {
+                        Step::Idle => CRASH_LABEL,
+                        _ => edge_label(&step),
+                    },
                 });
                 if fx.collision {
                     self.violate("no collision", to, format!("after {}", step_text(&step)));
@@ -861,6 +899,7 @@ pub(crate) fn step_text(step: &Step) -> String {
             "a round of robots {:?}",
             robots.iter().map(|r| r.0).collect::<Vec<_>>()
         ),
-        Step::Idle => "nothing".into(),
+        // The explorer's only idle step: the adversary crashes a robot (crashes_into).
+        Step::Idle => "the adversary crashes a robot".into(),
     }
 }

@@ -66,6 +66,12 @@ pub fn check_limits(robots: usize, opts: &Options) -> Result<(), String> {
             opts.max_states
         ));
     }
+    if opts.crash > robots {
+        return Err(format!(
+            "--crash {}: the adversary cannot crash more robots than the {robots} there are",
+            opts.crash
+        ));
+    }
     if opts.box_limit > MAX_BOX_LIMIT {
         return Err(format!(
             "--box-limit {} is above {MAX_BOX_LIMIT}",
@@ -122,6 +128,8 @@ pub struct ExploreReport {
     pub semantics: Semantics,
     /// "translation" or "translation + N isometries".
     pub reduction: String,
+    /// The most robots the adversary may crash (0: none).
+    pub crash: usize,
     /// Distinct states (after the reduction).
     pub states: usize,
     /// Transitions generated (edges of the graph, to new or known states).
@@ -265,6 +273,7 @@ pub fn explore(
             robots: scn.robots(),
             semantics: opts.semantics,
             reduction: reduction_text(scn, opts.reduction, x.group.len(), x.codec.anonymous),
+            crash: opts.crash,
             states,
             transitions: x.transitions,
             depth: x.depth,
@@ -301,8 +310,12 @@ fn invalid(field: &str, message: String) -> ScenarioError {
 impl ExploreReport {
     /// The human form.
     pub fn text(&self) -> String {
+        let crash = match self.crash {
+            0 => String::new(),
+            f => format!(", the adversary crashes up to {f}"),
+        };
         let mut s = format!(
-            "{} robots of {}, {} semantics, states up to {}\n\
+            "{} robots of {}, {} semantics{crash}, states up to {}\n\
              states {}  transitions {}  depth {}  {:.2} s  ({:.0} states/s)\n\
              peak memory {} KiB, {:.0} bytes per stored state\n",
             self.robots,

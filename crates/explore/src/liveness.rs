@@ -1,7 +1,7 @@
 //! Liveness: the strongly connected components of the explored graph restricted to states
 //! outside the goal (Tarjan's algorithm, iterative), and whether one of them holds a fair cycle:
 //! one in which every live robot Looks and every held move lands (ASYNC), or every robot takes
-//! part in a round (SSYNC). A component holds such a cycle exactly when it holds an edge of
+//! part in a round (SSYNC); a robot the adversary crashed owes nothing. A component holds such a cycle exactly when it holds an edge of
 //! each required kind, since a strongly connected component can visit all its edges in one
 //! closed walk; the walk itself is the counterexample.
 
@@ -89,10 +89,14 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
     out
 }
 
-/// The edge kinds a fair cycle must contain, as labels (see `Edge::label`).
-fn required(x: &Explorer, robots: usize) -> Vec<Box<dyn Fn(u32) -> bool>> {
+/// The edge kinds a fair cycle must contain, as labels (see `Edge::label`): every robot but
+/// the crashed ones (`crashed`, a bit per robot: crashes never undo, so a component's states
+/// share them).
+fn required(x: &Explorer, robots: usize, crashed: u32) -> Vec<Box<dyn Fn(u32) -> bool>> {
+    let live = move |r: &u32| crashed >> r & 1 == 0;
     match x.opts.semantics {
         Semantics::Async => (0..robots as u32)
+            .filter(live)
             .flat_map(|r| {
                 let look: Box<dyn Fn(u32) -> bool> = Box::new(move |l| l == r << 1);
                 let land: Box<dyn Fn(u32) -> bool> = Box::new(move |l| l == (r << 1 | 1));
@@ -100,6 +104,7 @@ fn required(x: &Explorer, robots: usize) -> Vec<Box<dyn Fn(u32) -> bool>> {
             })
             .collect(),
         Semantics::Ssync => (0..robots as u32)
+            .filter(live)
             .map(|r| -> Box<dyn Fn(u32) -> bool> { Box::new(move |m| m >> r & 1 == 1) })
             .collect(),
         Semantics::Fsync => vec![Box::new(|_| true)],
@@ -145,11 +150,11 @@ fn path_within(
 /// states are the terminal-state check's business, not a livelock.
 pub(crate) fn fair_livelock(x: &Explorer) -> Option<Livelock> {
     let robots = x.scn.robots();
-    let needs = required(x, robots);
     for comp in components(x) {
         if comp.iter().all(|&v| x.terminal[v as usize]) {
             continue;
         }
+        let needs = required(x, robots, x.state(comp[0]).crashed);
         let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
         // One internal edge of each required kind.
         let mut chosen: Vec<(u32, u32, u32)> = Vec::new();

@@ -13,6 +13,7 @@ fn opts(reduction: bool) -> Options {
         max_states: 1_000_000,
         box_limit: 64,
         reduction,
+        crash: 0,
     }
 }
 
@@ -235,5 +236,99 @@ fn the_shared_graphs_of_the_exploration_family() {
     eprintln!(
         "P03 per N: {per_n:?}\nP03 total: {states} states, {edges} edges in {} graphs",
         per_n.len()
+    );
+}
+
+const P06_MODEL: &str = "multiplicity = \"none\"";
+
+fn crash_opts(crash: usize) -> Options {
+    Options {
+        crash,
+        ..opts(true)
+    }
+}
+
+#[test]
+fn the_crash_adversary_on_a_hand_computed_instance() {
+    // {0, 2} on a ring of 8, at most one crash. The classes (robots interchangeable, up to D_8):
+    // {0, 2}; gathered; {0 crashed, 2}; {0 crashed, 1}; gathered with one crashed. Transitions
+    // generated: the start's two crashes and its round, the gathered state's two crashes and
+    // its round, and one round from each of the three crashed states.
+    let scn = ring_scenario(
+        "ring-standup-rendezvous",
+        "",
+        P06_MODEL,
+        8,
+        &[(0, ""), (2, "")],
+    );
+    let r = explore(&scn, crash_opts(1), &mut |_, _| {}).unwrap().report;
+    assert!(r.complete && !r.violated, "{}", r.text());
+    assert_eq!((r.states, r.transitions), (5, 9), "{}", r.text());
+    let none = explore(&scn, crash_opts(0), &mut |_, _| {}).unwrap().report;
+    assert_eq!(none.states, 2);
+}
+
+#[test]
+fn ring_standup_rendezvous_meets_from_all_40_starts_despite_one_crash() {
+    let mut count = 0;
+    let mut graph = SharedGraph::default();
+    for n in (6..=20u32).step_by(2) {
+        let starts: Vec<Scenario> = (2..n as i64)
+            .step_by(2)
+            .filter(|d| 2 * d != n as i64)
+            .map(|d| {
+                ring_scenario(
+                    "ring-standup-rendezvous",
+                    "",
+                    P06_MODEL,
+                    n,
+                    &[(0, ""), (d, "")],
+                )
+            })
+            .collect();
+        for scn in &starts {
+            let r = explore(scn, crash_opts(1), &mut |_, _| {}).unwrap().report;
+            assert!(
+                r.complete && !r.violated,
+                "N = {n} {:?}:\n{}",
+                scn.positions,
+                r.text()
+            );
+            // Reduced and unreduced, with the crashes: the same verdicts.
+            let plain = explore(
+                scn,
+                Options {
+                    crash: 1,
+                    ..opts(false)
+                },
+                &mut |_, _| {},
+            );
+            let plain = plain.unwrap().report;
+            let holds =
+                |r: &crate::ExploreReport| r.verdicts.iter().map(|v| v.holds).collect::<Vec<_>>();
+            assert_eq!(holds(&r), holds(&plain));
+            assert!(r.states <= plain.states);
+            count += 1;
+        }
+        let g = shared_graph(&starts, &crash_opts(1)).unwrap();
+        graph.starts += g.starts;
+        graph.states += g.states;
+        graph.edges += g.edges;
+    }
+    assert_eq!(count, 40);
+    eprintln!("P06 with one crash: {graph:?}");
+    // A crash breaks P04: the pair stays as a tower while its single robot is crashed.
+    let p04 = ring_scenario(
+        "ring-gathering-3",
+        "",
+        P04_MODEL,
+        8,
+        &[(0, ""), (1, ""), (4, "")],
+    );
+    assert!(
+        explore(&p04, crash_opts(1), &mut |_, _| {})
+            .unwrap()
+            .report
+            .violated
     );
 }

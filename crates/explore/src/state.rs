@@ -26,7 +26,13 @@ pub struct State {
     pub phases: Vec<Phase>,
     /// What the referee remembers (in the same coordinates as the positions).
     pub memory: Vec<Point>,
+    /// The robots the adversary crashed (bit i: robot i): they keep their node, are still
+    /// seen, and never act again.
+    pub crashed: u32,
 }
+
+/// The phase byte's flag for a crashed robot.
+const CRASHED: u8 = 0x80;
 
 impl State {
     /// The smallest box (width, height) around every robot.
@@ -72,6 +78,7 @@ impl State {
                 .map(|ph| ph.map(|m| g.iso.apply_move(m)))
                 .collect(),
             memory: self.memory.iter().map(|p| space.image(g, *p)).collect(),
+            crashed: self.crashed,
         }
         .normalized_in(space)
     }
@@ -136,6 +143,7 @@ impl Codec {
             lights: Vec::with_capacity(self.n),
             phases: Vec::with_capacity(self.n),
             memory: Vec::new(),
+            crashed: 0,
         };
         self.decode_into(b, &mut s);
         s
@@ -148,11 +156,16 @@ impl Codec {
         s.lights.clear();
         s.phases.clear();
         s.memory.clear();
+        s.crashed = 0;
         for i in 0..self.n {
             s.positions
                 .push(Point::new(i16_at(4 * i), i16_at(4 * i + 2)));
             s.lights.push(b[self.light_at(i)]);
-            s.phases.push(match b[self.phase_at(i)] {
+            let phase = b[self.phase_at(i)];
+            if phase & CRASHED != 0 {
+                s.crashed |= 1 << i;
+            }
+            s.phases.push(match phase & !CRASHED {
                 0 => None,
                 c => Move::from_code(c - 1),
             });
@@ -194,7 +207,12 @@ impl Codec {
             let Some(b) = bytes(image[i]) else {
                 return false;
             };
-            robots[i] = (b, s.lights[i], Self::phase_byte(s.phases[i], g.iso));
+            let crashed = if s.crashed >> i & 1 == 1 { CRASHED } else { 0 };
+            robots[i] = (
+                b,
+                s.lights[i],
+                Self::phase_byte(s.phases[i], g.iso) | crashed,
+            );
         }
         if self.anonymous {
             robots[..self.n].sort_unstable();
@@ -389,6 +407,7 @@ mod tests {
             lights: vec![0, 1, 0],
             phases: vec![None, Some(Move::UP), None],
             memory: vec![Point::new(3, 5)],
+            crashed: 0,
         }
     }
 
@@ -451,6 +470,7 @@ mod tests {
             lights: vec![1, 0, 0],
             phases: vec![None; 3],
             memory: vec![Point::new(0, 0), Point::new(1, 0), Point::new(6, 0)],
+            crashed: 0b010,
         };
         let c = Codec::new(3, ring);
         assert_eq!(c.memory, 7);
@@ -480,6 +500,7 @@ mod tests {
         let mut permuted = s.clone();
         permuted.positions.swap(0, 2);
         permuted.lights.swap(0, 2);
+        // Robot 1 (crashed) stays in the middle of the swap.
         let (mut a, mut b) = (Vec::new(), Vec::new());
         anonymous.canonical(&s, &group, &mut a).unwrap();
         anonymous.canonical(&permuted, &group, &mut b).unwrap();

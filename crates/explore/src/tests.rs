@@ -12,6 +12,7 @@ fn opts(semantics: Semantics, reduction: bool) -> Options {
         max_states: 2_000_000,
         box_limit: 40,
         reduction,
+        crash: 0,
     }
 }
 

@@ -59,6 +59,8 @@ pub(crate) fn run_log(x: &Explorer, steps: Vec<Step>) -> Result<RunLog, String> 
         check_unique_mover: false,
         record_log: true,
     };
+    // A crash is no step of the runtime: the crashed robot is simply never scheduled again.
+    let steps: Vec<Step> = steps.into_iter().filter(|s| *s != Step::Idle).collect();
     let mut script = Script::new(steps);
     let r = sim::run_steps(x.scn, &opts, &mut script, "explore", &mut |_| {})
         .map_err(|e| e.to_string())?;

@@ -75,6 +75,8 @@ struct RingFamily {
     scenarios: fn(u32) -> Vec<String>,
     /// Whether the scenarios are templates whose every start is explored.
     templates: bool,
+    /// The most robots the adversary may crash.
+    crash: usize,
 }
 
 fn ring_text(algorithm: &str, extra: &str, model: &str, n: u32, robots: &[(i64, &str)]) -> String {
@@ -87,7 +89,7 @@ fn ring_text(algorithm: &str, extra: &str, model: &str, n: u32, robots: &[(i64, 
     t
 }
 
-const RING_FAMILIES: [RingFamily; 6] = [
+const RING_FAMILIES: [RingFamily; 7] = [
     RingFamily {
         work: "P04 ring-gathering-3, N = 4..12",
         semantics: Semantics::Fsync,
@@ -102,6 +104,7 @@ const RING_FAMILIES: [RingFamily; 6] = [
             )]
         },
         templates: true,
+        crash: 0,
     },
     RingFamily {
         work: "P04, literal reading, N = 4..12",
@@ -117,6 +120,7 @@ const RING_FAMILIES: [RingFamily; 6] = [
             )]
         },
         templates: true,
+        crash: 0,
     },
     RingFamily {
         work: "P03 ring-exploration-luminous, N = 3..12",
@@ -138,6 +142,7 @@ const RING_FAMILIES: [RingFamily; 6] = [
             .collect()
         },
         templates: false,
+        crash: 0,
     },
     RingFamily {
         work: "P07 ring-gathering-luminous-async, N = 5..7",
@@ -161,6 +166,32 @@ const RING_FAMILIES: [RingFamily; 6] = [
             v
         },
         templates: false,
+        crash: 0,
+    },
+    RingFamily {
+        work: "P06 ring-standup-rendezvous, one crash",
+        semantics: Semantics::Fsync,
+        sizes: 6..=20,
+        scenarios: |n| {
+            if n % 2 == 1 {
+                return Vec::new();
+            }
+            (2..n as i64)
+                .step_by(2)
+                .filter(|d| 2 * d != n as i64)
+                .map(|d| {
+                    ring_text(
+                        "ring-standup-rendezvous",
+                        "",
+                        "multiplicity = \"none\"",
+                        n,
+                        &[(0, ""), (d, "")],
+                    )
+                })
+                .collect()
+        },
+        templates: false,
+        crash: 1,
     },
     RingFamily {
         work: "P07, N = 9, 5 robots on {0..4}",
@@ -168,6 +199,7 @@ const RING_FAMILIES: [RingFamily; 6] = [
         sizes: 9..=9,
         scenarios: |n| vec![p07_block(n, 5)],
         templates: false,
+        crash: 0,
     },
     RingFamily {
         work: "P07, N = 11, 7 robots on {0..6}",
@@ -175,6 +207,7 @@ const RING_FAMILIES: [RingFamily; 6] = [
         sizes: 11..=11,
         scenarios: |n| vec![p07_block(n, 7)],
         templates: false,
+        crash: 0,
     },
 ];
 
@@ -189,6 +222,7 @@ fn p07_block(n: u32, k: i64) -> String {
 fn ring_family(f: &RingFamily) -> anyhow::Result<RingFamilyRow> {
     let opts = Options {
         semantics: f.semantics,
+        crash: f.crash,
         ..opts(true)
     };
     let (mut starts, mut states, mut edges, mut violated) = (0, 0, 0, 0);
@@ -238,6 +272,7 @@ fn opts(reduction: bool) -> Options {
         max_states: BENCH_MAX_STATES,
         box_limit: BENCH_BOX_LIMIT,
         reduction,
+        crash: 0,
     }
 }
 

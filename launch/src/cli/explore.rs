@@ -36,6 +36,10 @@ pub struct Args {
     /// Identify states up to translation only, not up to the model's isometries.
     #[arg(long)]
     no_reduction: bool,
+    /// The adversary may crash up to this many robots, before any step (a crashed robot keeps
+    /// its node, is still seen, never acts again).
+    #[arg(long, default_value_t = 0)]
+    crash: usize,
     /// Worker threads (--all-starts explores starts side by side; default: every core).
     #[arg(long)]
     threads: Option<usize>,
@@ -80,6 +84,7 @@ pub fn run(a: Args) -> CliResult {
         max_states: a.max_states,
         box_limit: a.box_limit,
         reduction: !a.no_reduction,
+        crash: a.crash,
     };
     if a.all_starts {
         return sweep(&a, opts);
