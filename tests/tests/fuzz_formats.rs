@@ -27,6 +27,8 @@ fn edits() -> impl Strategy<Value = Vec<Edit>> {
 /// The seed files: one valid file of each format, made by real runs.
 struct Seeds {
     scenario: Vec<u8>,
+    /// A scenario in another space (a ring of luminous robots with towers).
+    ring_scenario: Vec<u8>,
     sweep: Vec<u8>,
     run_log: Vec<u8>,
     trace: Vec<u8>,
@@ -84,8 +86,14 @@ fn seeds() -> &'static Seeds {
             trace_file.0.clone().into(),
         ]);
         let trace = std::fs::read(&trace_file.0).unwrap();
+        let ring_scenario =
+            b"seed = 2\n[algorithm]\nname = \"ring-gathering-luminous-async\"\n[model]\n\
+            space = { ring = 9 }\nmultiplicity = \"none\"\nvisibility = 1\ncolors = 3\n\
+            [[robots]]\nat = 0\n[[robots]]\nat = 1\n[[robots]]\nat = 1\n[[robots]]\nat = 2\n"
+                .to_vec();
         Seeds {
             scenario,
+            ring_scenario,
             sweep,
             run_log,
             trace,
@@ -105,6 +113,16 @@ proptest! {
         if let Ok(scn) = scenario::Scenario::from_toml(&text, std::path::Path::new("fuzz")) {
             // A scenario that validates must also run: briefly.
             let mut scn = scn;
+            scn.max_activations = Some(2000);
+            let _ = sim::run_in_process(&scn, &sim::SimOptions::default());
+        }
+    }
+
+    #[test]
+    fn scenario_files_in_other_spaces_never_panic(e in edits()) {
+        let bytes = apply(&seeds().ring_scenario, &e);
+        let text = String::from_utf8_lossy(&bytes);
+        if let Ok(mut scn) = scenario::Scenario::from_toml(&text, std::path::Path::new("fuzz")) {
             scn.max_activations = Some(2000);
             let _ = sim::run_in_process(&scn, &sim::SimOptions::default());
         }

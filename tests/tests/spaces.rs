@@ -186,6 +186,10 @@ fn bad_spaces_and_positions_are_refused_naming_the_field() {
                 .into(),
             vec!["robots[1].at", "outside the finite grid 3 x 2"],
         ),
+        (
+            p04("{ ring = 8 }", &format!("{three}[[faults]]\nkind = \"teleport\"\ntarget = 0\nat_ms = 5\nto = [3, 1]\n")),
+            vec!["faults[0].to", "not a node of the ring of 8 nodes"],
+        ),
     ];
     for (k, (text, what)) in cases.iter().enumerate() {
         let f = TempFile::with(&format!("bad-space-{k}.toml"), text.as_bytes());

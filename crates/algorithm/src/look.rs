@@ -317,6 +317,25 @@ mod tests {
         assert_eq!(look.room(left_in_frame), Some(0));
     }
 
+    fn space_and_nodes() -> impl Strategy<Value = (Space, Vec<Point>)> {
+        let space = prop_oneof![
+            Just(Space::Line),
+            (3u32..16).prop_map(|n| Space::Ring { n }),
+            (1u32..7, 1u32..7).prop_map(|(w, h)| Space::FiniteGrid { w, h }),
+        ];
+        (space, proptest::collection::vec((0i64..40, 0i64..40), 1..8)).prop_map(|(space, v)| {
+            let node = |(a, b): (i64, i64)| match space {
+                Space::Ring { n } => Point::new(a % n as i64, 0),
+                Space::FiniteGrid { w, h } => Point::new(a % w as i64, b % h as i64),
+                _ => Point::new(a - 20, 0),
+            };
+            let mut nodes: Vec<Point> = v.into_iter().map(node).collect();
+            nodes.sort_unstable();
+            nodes.dedup();
+            (space, nodes)
+        })
+    }
+
     proptest! {
         /// A Look holds exactly what the model allows: every robot within the radius and no
         /// other, counts as the detection mode tells them, lights only with lights.
@@ -352,6 +371,48 @@ mod tests {
                 for c in look.cells() {
                     prop_assert!(snap.iter().any(|o| o.at.minus(here) == c.at));
                 }
+            }
+        }
+
+        /// In every space a Look holds exactly the robots within the radius, each at its
+        /// distance (frames keep distances), a ring's offsets in (-n/2, n/2], and the ring's
+        /// size only when the whole ring is in sight.
+        #[test]
+        fn a_look_in_any_space_holds_the_visible_robots_at_their_distances(
+            (space, nodes) in space_and_nodes(), r in proptest::option::of(1u64..6),
+            f in 0usize..8, me in 0usize..8
+        ) {
+            let model = ModelOptions {
+                space,
+                visibility: r.map_or(Visibility::Unlimited, Visibility::Radius),
+                ..ModelOptions::default()
+            };
+            let frames = model.frames();
+            let frame = frames[f % frames.len()];
+            let here = nodes[me % nodes.len()];
+            let snap: Vec<Occupied> = nodes
+                .iter()
+                .map(|&at| Occupied { at, count: 1, lights: 0 })
+                .collect();
+            let look = observe(&snap, here, 0, frame, &model).unwrap();
+            let visible = nodes.iter().filter(|p| model.sees(space.distance(here, **p))).count();
+            prop_assert_eq!(look.cells().len(), visible);
+            let mut distances: Vec<u64> = nodes
+                .iter()
+                .map(|p| space.distance(here, *p))
+                .filter(|d| model.sees(*d))
+                .collect();
+            let mut seen: Vec<u64> = look
+                .points()
+                .map(|p| p.x.unsigned_abs() + p.y.unsigned_abs())
+                .collect();
+            distances.sort_unstable();
+            seen.sort_unstable();
+            prop_assert_eq!(seen, distances);
+            if let Space::Ring { n } = space {
+                let n = n as i64;
+                prop_assert!(look.points().all(|p| p.y == 0 && 2 * p.x > -n && 2 * p.x <= n));
+                prop_assert_eq!(look.ring_nodes().is_some(), model.sees((n / 2) as u64));
             }
         }
     }

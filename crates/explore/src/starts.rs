@@ -85,6 +85,45 @@ fn family_nodes(space: Space, side: i64) -> Vec<Point> {
     }
 }
 
+/// How many nodes a family's robots are placed on (`family_nodes`, without making them).
+fn family_size(space: Space, side: i64) -> u128 {
+    match space {
+        Space::Grid => (side as u128) * (side as u128),
+        Space::Line => side as u128,
+        _ => u128::from(space.nodes().unwrap_or(0)),
+    }
+}
+
+/// Refuses, from the count alone, a family with more placements than an enumeration looks at.
+fn refuse_large_families(
+    box_cells: u128,
+    n: usize,
+    towers: bool,
+    inputs: &[Input],
+) -> Result<(), String> {
+    if !towers && n as u128 > box_cells {
+        return Err(format!(
+            "{n} robots do not fit the {box_cells} nodes of the family"
+        ));
+    }
+    // Placements with towers are multisets: C(cells + n - 1, n).
+    let choose_from = if towers {
+        box_cells + n as u128 - 1
+    } else {
+        box_cells
+    };
+    match candidate_count(choose_from, inputs) {
+        Some(c) if c <= MAX_CANDIDATES as u128 => Ok(()),
+        count => {
+            let count = count.map_or("more than 2^128".to_string(), |c| c.to_string());
+            Err(format!(
+                "the family has {count} placements of {n} robots on {box_cells} nodes, more \
+                 than the {MAX_CANDIDATES} an enumeration looks at: take a smaller box or fewer robots"
+            ))
+        }
+    }
+}
+
 /// The symmetries a family's starts are told apart up to under `model`: the space's own, for
 /// the model's frames.
 pub fn start_group(model: &algorithm::ModelOptions) -> Vec<Symmetry> {
@@ -132,34 +171,8 @@ pub fn all_starts(
         return Err(format!("a box of side {side} is not a box"));
     }
     let towers = algorithms::find(&template.algorithm).is_some_and(|p| p.allows_towers_at_start());
-    let box_cells = match space {
-        Space::Grid => (side as u128) * (side as u128),
-        Space::Line => side as u128,
-        _ => u128::from(space.nodes().unwrap_or(0)),
-    };
-    // Placements with towers are multisets: C(cells + n - 1, n).
-    let choose_from = if towers {
-        box_cells + n as u128 - 1
-    } else {
-        box_cells
-    };
-    if !towers && n as u128 > box_cells {
-        return Err(format!(
-            "{n} robots do not fit the {} nodes of the family",
-            box_cells
-        ));
-    }
-    // Refused from the count, before anything is enumerated or allocated.
-    match candidate_count(choose_from, &template.inputs) {
-        Some(c) if c <= MAX_CANDIDATES as u128 => {}
-        count => {
-            let count = count.map_or("more than 2^128".to_string(), |c| c.to_string());
-            return Err(format!(
-                "the family has {count} placements of {n} robots on {box_cells} nodes, more \
-                 than the {MAX_CANDIDATES} an enumeration looks at: take a smaller box or fewer robots"
-            ));
-        }
-    }
+    let box_cells = family_size(space, side);
+    refuse_large_families(box_cells, n, towers, &template.inputs)?;
     // Allocated only now that the count is known to be small.
     let cells = family_nodes(space, side);
     let orders = arrangements(&template.inputs);

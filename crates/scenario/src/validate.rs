@@ -146,6 +146,15 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     for (i, f) in file.faults.iter().enumerate() {
         let spec = crate::faults::validate(f, positions.len())
             .map_err(|(field, msg)| bad(format!("faults[{i}].{field}"), msg))?;
+        if let Some(to) = spec.to.filter(|p| !model.space.contains(*p)) {
+            return Err(bad(
+                format!("faults[{i}].to"),
+                format!(
+                    "{to} is not a node of the {} (on a ring or the line, node v is [v, 0])",
+                    model.space.describe()
+                ),
+            ));
+        }
         faults.push(spec);
     }
     if file.max_activations == Some(0) {

@@ -114,6 +114,31 @@ impl RunFrames {
     }
 }
 
+/// The smallest box holding every robot in every frame; a finite space whole.
+fn drawn_box(scn: &scenario::Scenario, steps: &[FrameStep]) -> (Point, Point) {
+    match scn.model.space {
+        grid::Space::Ring { n } => return (Point::ORIGIN, Point::new(n as i64 - 1, 0)),
+        grid::Space::FiniteGrid { w, h } => {
+            return (Point::ORIGIN, Point::new(w as i64 - 1, h as i64 - 1))
+        }
+        grid::Space::Grid | grid::Space::Line => {}
+    }
+    if scn.positions.is_empty() {
+        return (Point::ORIGIN, Point::ORIGIN);
+    }
+    let mut min = Point::new(i64::MAX, i64::MAX);
+    let mut max = Point::new(i64::MIN, i64::MIN);
+    let all = scn
+        .positions
+        .iter()
+        .chain(steps.iter().flat_map(|s| s.moved.iter().map(|m| &m.1)));
+    for p in all {
+        min = Point::new(min.x.min(p.x), min.y.min(p.y));
+        max = Point::new(max.x.max(p.x), max.y.max(p.y));
+    }
+    (min, max)
+}
+
 /// Replays `log` (checking it, as `launch replay` does) and records every change.
 pub fn run_frames(log: &RunLog) -> Result<RunFrames, ReplayError> {
     let scn = log_scenario(log, Path::new("<run log>"))?;
@@ -161,27 +186,7 @@ pub fn run_frames(log: &RunLog) -> Result<RunFrames, ReplayError> {
                 .is_some_and(|name| labels.iter().any(|l| l.name == name && l.shows_targets))
         })
         .map_or(steps.len() + 1, |i| i + 1);
-    let mut min = Point::new(i64::MAX, i64::MAX);
-    let mut max = Point::new(i64::MIN, i64::MIN);
-    let all = scn
-        .positions
-        .iter()
-        .chain(steps.iter().flat_map(|s| s.moved.iter().map(|m| &m.1)));
-    for p in all {
-        min = Point::new(min.x.min(p.x), min.y.min(p.y));
-        max = Point::new(max.x.max(p.x), max.y.max(p.y));
-    }
-    if scn.positions.is_empty() {
-        (min, max) = (Point::ORIGIN, Point::ORIGIN);
-    }
-    // A finite space is drawn whole.
-    match scn.model.space {
-        grid::Space::Ring { n } => (min, max) = (Point::ORIGIN, Point::new(n as i64 - 1, 0)),
-        grid::Space::FiniteGrid { w, h } => {
-            (min, max) = (Point::ORIGIN, Point::new(w as i64 - 1, h as i64 - 1))
-        }
-        grid::Space::Grid | grid::Space::Line => {}
-    }
+    let (min, max) = drawn_box(&scn, &steps);
     let initial_lights = if scn.model.colors > 0 {
         scn.starting_lights(&prepared)
     } else {
