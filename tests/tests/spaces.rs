@@ -198,3 +198,51 @@ fn bad_spaces_and_positions_are_refused_naming_the_field() {
         }
     }
 }
+
+#[test]
+fn gen_places_robots_in_the_space_asked_for_or_says_it_cannot() {
+    for (algorithm, robots, space) in [
+        ("compass-gathering", "5", "grid:4x3"),
+        ("compass-gathering", "5", "line"),
+        ("ring-gathering-3", "3", "ring:11"),
+        ("ring-gathering-luminous-async", "9", "ring:9"),
+    ] {
+        let out = launch_ok([
+            "gen",
+            "--algorithm",
+            algorithm,
+            "--robots",
+            robots,
+            "--space",
+            space,
+        ]);
+        let scn = TempFile::with("gen-space.toml", &out.stdout);
+        let sim = launch_ok([OsString::from("sim"), scn.0.clone().into(), "--json".into()]);
+        let v: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+        assert_eq!(v["success"], true, "{algorithm} in {space}: {v}");
+    }
+    for (algorithm, robots, space, why) in [
+        (
+            "compass-gathering",
+            "4",
+            "ring:7",
+            "no smallest robot on a ring",
+        ),
+        ("compass-gathering", "40", "grid:3x3", "do not fit"),
+        ("bose-apf", "6", "line", "does not place robots in a line"),
+        ("ring-gathering-3", "3", "line", "rings only"),
+    ] {
+        let out = launch([
+            "gen",
+            "--algorithm",
+            algorithm,
+            "--robots",
+            robots,
+            "--space",
+            space,
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{algorithm} {space}: {err}");
+        assert!(err.contains(why), "{algorithm} {space}: {err}");
+    }
+}

@@ -199,6 +199,9 @@ pub struct GenRequest {
     pub shape: StartShape,
     /// The algorithm's own generator axes (`Plugin::gen_axes`), e.g. the two-team APF size.
     pub axes: BTreeMap<String, i64>,
+    /// The space to generate in (`None`: the generator's own default); a generator that cannot
+    /// place robots in it says so.
+    pub space: Option<grid::Space>,
 }
 
 impl GenRequest {
@@ -209,6 +212,7 @@ impl GenRequest {
             spread: 0,
             shape: StartShape::Box,
             axes: BTreeMap::new(),
+            space: None,
         }
     }
 

@@ -20,9 +20,9 @@ use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
     Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
     ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
-    Start,
+    Start, StartShape,
 };
-use grid::{Move, Point, SpaceKind};
+use grid::{Move, Point, Space, SpaceKind};
 use std::sync::Arc;
 
 pub struct CompassGathering;
@@ -74,6 +74,26 @@ impl Robogram for Walk {
             d
         }
     }
+}
+
+/// `req.robots` distinct random nodes of a `w × h` finite grid.
+fn distinct_nodes(req: &GenRequest, w: u32, h: u32) -> Result<Vec<Point>, String> {
+    use rand::seq::SliceRandom;
+    use rand::SeedableRng;
+    let cells = w as usize * h as usize;
+    if req.robots == 0 || req.robots > cells {
+        return Err(format!(
+            "{} robots do not fit the {cells} nodes of a {w} x {h} grid",
+            req.robots
+        ));
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(req.seed);
+    let all: Vec<Point> = (0..h as i64)
+        .flat_map(|y| (0..w as i64).map(move |x| Point::new(x, y)))
+        .collect();
+    let mut v: Vec<Point> = all.choose_multiple(&mut rng, req.robots).copied().collect();
+    v.sort_unstable();
+    Ok(v)
 }
 
 /// The problem: every robot on one vertex; meeting on the way is allowed.
@@ -174,12 +194,27 @@ impl Plugin for CompassGathering {
 
     /// Any distinct start will do (symmetric ones too: the compass breaks every symmetry).
     fn generate(&self, req: &GenRequest) -> Result<Generated, String> {
-        let positions = any_distinct_start(req)?;
+        let space = req.space.unwrap_or(Space::Grid);
+        let positions = match space {
+            Space::Grid => any_distinct_start(req)?,
+            Space::Line => {
+                let line = GenRequest {
+                    shape: StartShape::Line,
+                    ..req.clone()
+                };
+                any_distinct_start(&line)?
+            }
+            Space::FiniteGrid { w, h } => distinct_nodes(req, w, h)?,
+            Space::Ring { .. } => {
+                return Err("compass gathering has no smallest robot on a ring".into())
+            }
+        };
         Ok(Generated {
             inputs: vec![Input(0); positions.len()],
             positions,
             params: Table::new(),
             model: ModelOptions {
+                space,
                 multiplicity: Multiplicity::None,
                 axes: Axes::Compass,
                 ..ModelOptions::default()

@@ -259,6 +259,13 @@ pub(crate) const GEN_AXES: [ParamInfo; 1] = [ParamInfo {
 
 /// The ring size a generator request asks for.
 pub(crate) fn ring_nodes(req: &GenRequest) -> Result<u32, String> {
+    match req.space {
+        Some(Space::Ring { n }) => return Ok(n),
+        Some(other) => {
+            return Err(format!("it runs on rings only, not on a {}", other.describe()))
+        }
+        None => {}
+    }
     let n = req.axis("nodes").unwrap_or(8);
     u32::try_from(n)
         .ok()

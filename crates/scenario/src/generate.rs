@@ -68,6 +68,12 @@ impl GenSpec {
         self
     }
 
+    /// Generate in this space (the generator's default otherwise).
+    pub fn space(mut self, space: grid::Space) -> GenSpec {
+        self.request.space = Some(space);
+        self
+    }
+
     pub fn spread(mut self, spread: i64) -> GenSpec {
         self.request.spread = spread;
         self
@@ -127,6 +133,14 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
         }
     }
     let g = drawer.generate(&spec.request).map_err(refused)?;
+    if let Some(space) = spec.request.space.filter(|s| *s != g.model.space) {
+        return Err(refused(format!(
+            "{}'s generator does not place robots in a {} (it generated in a {})",
+            drawer.name(),
+            space.describe(),
+            g.model.space.describe()
+        )));
+    }
     let mut algorithm = g.params.clone();
     algorithm.extend(spec.params.clone());
     algorithm.insert("name".into(), plugin.name().into());

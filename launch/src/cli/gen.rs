@@ -47,6 +47,36 @@ pub struct Args {
     /// algorithms` says which).
     #[arg(long, value_enum)]
     scheduler: Option<PolicyArg>,
+    /// The space to generate in: `grid`, `line`, `ring:N` or `grid:WxH` (default: the
+    /// generator's own).
+    #[arg(long, value_parser = parse_space)]
+    space: Option<grid::Space>,
+}
+
+/// `--space`: "grid", "line", "ring:N", "grid:WxH".
+pub(crate) fn parse_space(s: &str) -> Result<grid::Space, String> {
+    let bad = || format!("{s:?} is not a space: grid, line, ring:N or grid:WxH");
+    let number = |t: &str, least: u32| -> Result<u32, String> {
+        t.parse::<u32>()
+            .ok()
+            .filter(|v| (least..=grid::MAX_SPACE_SIDE).contains(v))
+            .ok_or_else(bad)
+    };
+    match s.split_once(':') {
+        None if s == "grid" => Ok(grid::Space::Grid),
+        None if s == "line" => Ok(grid::Space::Line),
+        Some(("ring", n)) => Ok(grid::Space::Ring {
+            n: number(n, grid::MIN_RING_NODES)?,
+        }),
+        Some(("grid", wh)) => {
+            let (w, h) = wh.split_once('x').ok_or_else(bad)?;
+            Ok(grid::Space::FiniteGrid {
+                w: number(w, 1)?,
+                h: number(h, 1)?,
+            })
+        }
+        _ => Err(bad()),
+    }
 }
 
 pub(crate) fn parse_axis(s: &str) -> Result<(String, i64), String> {
@@ -77,6 +107,9 @@ pub fn run(a: Args) -> CliResult {
         .spread(a.spread)
         .shape(shape)
         .policy(policy);
+    if let Some(space) = a.space {
+        spec = spec.space(space);
+    }
     if let Some(k) = a.apf {
         spec = spec.axis("apf", k);
     }
