@@ -49,6 +49,33 @@ pub struct Options {
     /// Before any step the adversary may crash a correct robot, up to this many in all (a
     /// crashed robot keeps its node, is still seen, and never acts again).
     pub crash: usize,
+    /// ASYNC only: Look, Compute and Move as separate events (a light changes at the Compute
+    /// event, a position at the Move event); otherwise Look and Compute are one event.
+    pub separate_events: bool,
+}
+
+/// A transition that is the adversary's or a robot's but no step of today's runtimes: the
+/// explorer's own events.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub(crate) enum Pseudo {
+    /// The adversary crashes this robot.
+    Crash(usize),
+    /// This robot Computes (separate events): its pending colour shows from now on.
+    Compute(usize),
+}
+
+impl Pseudo {
+    pub(crate) fn text(self) -> String {
+        match self {
+            Pseudo::Crash(r) => format!("the adversary crashes robot {r}"),
+            Pseudo::Compute(r) => format!("robot {r} Computes"),
+        }
+    }
+}
+
+/// The label of a Compute edge of robot r: no Look and no landing (fairness asks for those).
+pub(crate) fn compute_label(r: usize) -> u32 {
+    1 << 31 | r as u32
 }
 
 /// The label of an edge where the adversary crashed a robot: no robot's activity.
@@ -62,10 +89,12 @@ pub(crate) struct Outcome {
     pub label: Label,
 }
 
-/// A transition from a state: the step a runtime takes, and where it leads.
+/// A transition from a state: the step a runtime takes (`Step::Idle` for the explorer's own
+/// events, named by `pseudo`), and where it leads.
 pub(crate) struct Transition {
     pub step: Step,
     pub next: Next,
+    pub pseudo: Option<Pseudo>,
 }
 
 pub(crate) enum Next {
@@ -187,6 +216,7 @@ impl<'a> Explorer<'a> {
             terminating: configured.problem.terminating(),
             codec: Codec {
                 anonymous,
+                separate: opts.separate_events,
                 ..Codec::new(scn.robots(), space)
             },
             frames,
@@ -238,6 +268,12 @@ impl<'a> Explorer<'a> {
         };
         State {
             crashed: 0,
+            looked: 0,
+            pending_lights: if self.codec.separate {
+                vec![None; n]
+            } else {
+                Vec::new()
+            },
             positions: self.scn.positions.clone(),
             lights,
             phases: vec![None; n],
@@ -435,11 +471,11 @@ impl<'a> Explorer<'a> {
 
     /// Every transition from `s`: the step a runtime would take, the next state, and what a
     /// landing did.
-    pub(crate) fn successors(&mut self, s: &State) -> Vec<(Step, State, Effects)> {
+    pub(crate) fn successors(&mut self, s: &State) -> Vec<(Step, State, Option<Pseudo>)> {
         let mut out = Vec::new();
         for t in self.transitions_from(s) {
-            let (next, fx) = t.next.materialize(s);
-            out.push((t.step, next, fx));
+            let (next, _) = t.next.materialize(s);
+            out.push((t.step, next, t.pseudo));
         }
         out
     }
@@ -473,6 +509,10 @@ impl<'a> Explorer<'a> {
             Semantics::Async => {
                 for i in (0..n).filter(|&i| s.crashed >> i & 1 == 0) {
                     let r = i as Slot;
+                    if s.looked >> i & 1 == 1 {
+                        out.push(Self::compute(s, i));
+                        continue;
+                    }
                     match s.phases[i] {
                         Some(mv) if mv.is_stay() => out.push(Transition {
                             step: Step::Land { robot: r },
@@ -481,6 +521,7 @@ impl<'a> Explorer<'a> {
                                 phase: None,
                                 light: None,
                             },
+                            pseudo: None,
                         }),
                         Some(mv) => {
                             movers -= 1;
@@ -488,7 +529,21 @@ impl<'a> Explorer<'a> {
                             out.push(Transition {
                                 step: Step::Land { robot: r },
                                 next: Next::Moved(next, fx),
+                                pseudo: None,
                             });
+                        }
+                        None if self.opts.separate_events => {
+                            self.for_distinct(outcomes, i, |frame, o| {
+                                let mut next = s.clone();
+                                next.phases[i] = Some(o.mv);
+                                next.looked |= 1 << i;
+                                next.pending_lights[i] = o.light.filter(|_| self.lights);
+                                out.push(Transition {
+                                    step: Step::Look { robot: r, frame },
+                                    next: Next::Moved(next, Effects::default()),
+                                    pseudo: None,
+                                })
+                            })
                         }
                         None => self.for_distinct(outcomes, i, |frame, o| {
                             out.push(Transition {
@@ -498,12 +553,28 @@ impl<'a> Explorer<'a> {
                                     phase: Some(o.mv),
                                     light: o.light.filter(|_| self.lights),
                                 },
+                                pseudo: None,
                             })
                         }),
                     }
                 }
             }
             Semantics::Ssync | Semantics::Fsync => self.rounds(s, outcomes, out),
+        }
+    }
+
+    /// Separate events: robot `i`, which Looked, Computes: the colour it decided shows from
+    /// now on; its move stays held for its Move event.
+    fn compute(s: &State, i: usize) -> Transition {
+        let mut next = s.clone();
+        next.looked &= !(1 << i);
+        if let Some(c) = next.pending_lights.get_mut(i).and_then(Option::take) {
+            next.lights[i] = c;
+        }
+        Transition {
+            step: Step::Idle,
+            next: Next::Moved(next, Effects::default()),
+            pseudo: Some(Pseudo::Compute(i)),
         }
     }
 
@@ -517,9 +588,14 @@ impl<'a> Explorer<'a> {
             let mut next = s.clone();
             next.crashed |= 1 << i;
             next.phases[i] = None;
+            next.looked &= !(1 << i);
+            if let Some(p) = next.pending_lights.get_mut(i) {
+                *p = None;
+            }
             out.push(Transition {
                 step: Step::Idle,
                 next: Next::Moved(next, Effects::default()),
+                pseudo: Some(Pseudo::Crash(i)),
             });
         }
     }
@@ -564,6 +640,7 @@ impl<'a> Explorer<'a> {
                 out.push(Transition {
                     step: Step::Round { robots },
                     next: Next::Moved(next, fx),
+                    pseudo: None,
                 });
                 // The next combination (odometer).
                 let mut k = 0;
@@ -714,7 +791,8 @@ impl<'a> Explorer<'a> {
                 ),
             );
         }
-        let quiet = s.phases.iter().all(|p| p.is_none_or(|m| m.is_stay()))
+        let quiet = s.looked == 0
+            && s.phases.iter().all(|p| p.is_none_or(|m| m.is_stay()))
             && (0..n).filter(correct).all(|i| {
                 outcomes[i * f..(i + 1) * f].iter().all(|o| {
                     o.mv.is_stay() && o.light.is_none_or(|c| !self.lights || c == s.lights[i])
@@ -822,16 +900,17 @@ impl<'a> Explorer<'a> {
                     changed.phases[robot] = s.phases[robot];
                     changed.lights[robot] = s.lights[robot];
                 }
-                let step = t.step;
+                let (step, pseudo) = (t.step, t.pseudo);
                 let Some(to) = to else {
                     self.boxed_out += 1;
                     continue;
                 };
                 self.edges.push(Edge {
                     to,
-                    label: match step {
-                        Step::Idle => CRASH_LABEL,
-                        _ => edge_label(&step),
+                    label: match pseudo {
+                        Some(Pseudo::Crash(_)) => CRASH_LABEL,
+                        Some(Pseudo::Compute(r)) => compute_label(r),
+                        None => edge_label(&step),
                     },
                 });
                 if fx.collision {

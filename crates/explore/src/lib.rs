@@ -66,6 +66,12 @@ pub fn check_limits(robots: usize, opts: &Options) -> Result<(), String> {
             opts.max_states
         ));
     }
+    if opts.separate_events && opts.semantics != Semantics::Async {
+        return Err(
+            "--events look+compute+move separates the events of ASYNC cycles: give --policy async"
+                .into(),
+        );
+    }
     if opts.crash > robots {
         return Err(format!(
             "--crash {}: the adversary cannot crash more robots than the {robots} there are",
@@ -130,6 +136,8 @@ pub struct ExploreReport {
     pub reduction: String,
     /// The most robots the adversary may crash (0: none).
     pub crash: usize,
+    /// Whether Look, Compute and Move were separate events.
+    pub separate_events: bool,
     /// Distinct states (after the reduction).
     pub states: usize,
     /// Transitions generated (edges of the graph, to new or known states).
@@ -228,14 +236,13 @@ pub fn explore(
             let start = x.start_state();
             let (steps, _) = witness::steps_along(&mut x, start, &path)
                 .map_err(|e| invalid("counterexample", e))?;
-            let log =
-                witness::run_log(&x, steps.clone()).map_err(|e| invalid("counterexample", e))?;
+            let log = witness::run_log(&x, &steps).map_err(|e| invalid("counterexample", e))?;
             let c = Counterexample {
                 property: v.property,
                 kind: "path",
-                steps: describe(&steps),
+                steps: steps.iter().map(witness::WalkStep::text).collect(),
             };
-            (Some(c), Some(log))
+            (Some(c), log)
         }
         (None, Some(l)) => {
             let path = witness::tree_path(&x, l.entry);
@@ -248,14 +255,13 @@ pub fn explore(
                 .map_err(|e| invalid("counterexample", e))?;
             steps.extend(once);
             steps.extend(twice);
-            let log =
-                witness::run_log(&x, steps.clone()).map_err(|e| invalid("counterexample", e))?;
+            let log = witness::run_log(&x, &steps).map_err(|e| invalid("counterexample", e))?;
             let c = Counterexample {
                 property: "no fair livelock outside the goal",
                 kind: "lasso",
-                steps: describe(&steps),
+                steps: steps.iter().map(witness::WalkStep::text).collect(),
             };
-            (Some(c), Some(log))
+            (Some(c), log)
         }
         (None, None) => (None, None),
     };
@@ -274,6 +280,7 @@ pub fn explore(
             semantics: opts.semantics,
             reduction: reduction_text(scn, opts.reduction, x.group.len(), x.codec.anonymous),
             crash: opts.crash,
+            separate_events: opts.separate_events,
             states,
             transitions: x.transitions,
             depth: x.depth,
@@ -310,10 +317,13 @@ fn invalid(field: &str, message: String) -> ScenarioError {
 impl ExploreReport {
     /// The human form.
     pub fn text(&self) -> String {
-        let crash = match self.crash {
+        let mut crash = match self.crash {
             0 => String::new(),
             f => format!(", the adversary crashes up to {f}"),
         };
+        if self.separate_events {
+            crash.push_str(", Look, Compute and Move apart");
+        }
         let mut s = format!(
             "{} robots of {}, {} semantics{crash}, states up to {}\n\
              states {}  transitions {}  depth {}  {:.2} s  ({:.0} states/s)\n\

@@ -14,6 +14,7 @@ fn opts(reduction: bool) -> Options {
         box_limit: 64,
         reduction,
         crash: 0,
+        separate_events: false,
     }
 }
 
@@ -331,4 +332,31 @@ fn ring_standup_rendezvous_meets_from_all_40_starts_despite_one_crash() {
             .report
             .violated
     );
+}
+
+#[test]
+fn ring_gathering_luminous_async_gathers_from_its_5_starts_with_look_compute_and_move_apart() {
+    let model = "multiplicity = \"none\"\nvisibility = 1\ncolors = 3";
+    let starts: [(u32, &[i64]); 5] = [
+        (5, &[0, 1, 2]),
+        (6, &[0, 1, 2]),
+        (7, &[0, 1, 2]),
+        (5, &[0, 0, 1, 2]),
+        (5, &[0, 1, 1, 2]),
+    ];
+    for (n, nodes) in starts {
+        let r: Vec<(i64, &str)> = nodes.iter().map(|&x| (x, "")).collect();
+        let scn = ring_scenario("ring-gathering-luminous-async", "", model, n, &r);
+        let apart = Options {
+            semantics: Semantics::Async,
+            separate_events: true,
+            ..opts(true)
+        };
+        let rep = explore(&scn, apart, &mut |_, _| {}).unwrap().report;
+        assert!(
+            rep.complete && !rep.violated,
+            "N = {n} {nodes:?}:\n{}",
+            rep.text()
+        );
+    }
 }

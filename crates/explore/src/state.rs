@@ -29,10 +29,18 @@ pub struct State {
     /// The robots the adversary crashed (bit i: robot i): they keep their node, are still
     /// seen, and never act again.
     pub crashed: u32,
+    /// With Look, Compute and Move as separate events: the robots that Looked and have not
+    /// Computed yet (bit i), and the colour each will show at its Compute.
+    pub looked: u32,
+    pub pending_lights: Vec<Option<u8>>,
 }
 
 /// The phase byte's flag for a crashed robot.
 const CRASHED: u8 = 0x80;
+/// The phase byte's flag for a robot that Looked and has not Computed (separate events).
+const LOOKED: u8 = 0x40;
+/// A pending light byte: none.
+const NO_PENDING: u8 = 0xff;
 
 impl State {
     /// The smallest box (width, height) around every robot.
@@ -79,6 +87,8 @@ impl State {
                 .collect(),
             memory: self.memory.iter().map(|p| space.image(g, *p)).collect(),
             crashed: self.crashed,
+            looked: self.looked,
+            pending_lights: self.pending_lights.clone(),
         }
         .normalized_in(space)
     }
@@ -93,6 +103,9 @@ pub struct Codec {
     pub memory: usize,
     /// Robots are interchangeable (FSYNC, one input for all): a key holds them sorted.
     pub anonymous: bool,
+    /// Look, Compute and Move are separate events: a key also holds each robot's pending
+    /// light (one more byte a robot).
+    pub separate: bool,
 }
 
 fn memory_for(space: Space) -> usize {
@@ -114,12 +127,17 @@ impl Codec {
             space,
             memory: memory_for(space),
             anonymous: false,
+            separate: false,
         }
     }
 
     /// Bytes of one encoded state.
     pub fn stride(&self) -> usize {
-        self.n * ROBOT_BYTES + 1 + 4 * self.memory
+        self.n * ROBOT_BYTES + 1 + 4 * self.memory + if self.separate { self.n } else { 0 }
+    }
+
+    fn pending_at(&self, i: usize) -> usize {
+        self.place() + 2 * self.n + i
     }
 
     /// The encoding's layout: every robot's position (x, y as i16), then the referee's memory
@@ -144,6 +162,8 @@ impl Codec {
             phases: Vec::with_capacity(self.n),
             memory: Vec::new(),
             crashed: 0,
+            looked: 0,
+            pending_lights: Vec::new(),
         };
         self.decode_into(b, &mut s);
         s
@@ -157,6 +177,8 @@ impl Codec {
         s.phases.clear();
         s.memory.clear();
         s.crashed = 0;
+        s.looked = 0;
+        s.pending_lights.clear();
         for i in 0..self.n {
             s.positions
                 .push(Point::new(i16_at(4 * i), i16_at(4 * i + 2)));
@@ -165,7 +187,14 @@ impl Codec {
             if phase & CRASHED != 0 {
                 s.crashed |= 1 << i;
             }
-            s.phases.push(match phase & !CRASHED {
+            if phase & LOOKED != 0 {
+                s.looked |= 1 << i;
+            }
+            if self.separate {
+                let l = b[self.pending_at(i)];
+                s.pending_lights.push((l != NO_PENDING).then_some(l));
+            }
+            s.phases.push(match phase & !(CRASHED | LOOKED) {
                 0 => None,
                 c => Move::from_code(c - 1),
             });
@@ -202,25 +231,36 @@ impl Codec {
             Some([x[0], x[1], y[0], y[1]])
         };
         // Each robot's place, light and phase byte; sorted when robots are interchangeable.
-        let mut robots = [([0u8; 4], 0u8, 0u8); crate::MAX_ROBOTS];
+        let mut robots = [([0u8; 4], 0u8, 0u8, 0u8); crate::MAX_ROBOTS];
         for i in 0..self.n {
             let Some(b) = bytes(image[i]) else {
                 return false;
             };
-            let crashed = if s.crashed >> i & 1 == 1 { CRASHED } else { 0 };
+            let flags = if s.crashed >> i & 1 == 1 { CRASHED } else { 0 }
+                | if s.looked >> i & 1 == 1 { LOOKED } else { 0 };
+            let pending = s
+                .pending_lights
+                .get(i)
+                .copied()
+                .flatten()
+                .unwrap_or(NO_PENDING);
             robots[i] = (
                 b,
                 s.lights[i],
-                Self::phase_byte(s.phases[i], g.iso) | crashed,
+                Self::phase_byte(s.phases[i], g.iso) | flags,
+                pending,
             );
         }
         if self.anonymous {
             robots[..self.n].sort_unstable();
         }
-        for (i, (b, light, phase)) in robots.iter().take(self.n).enumerate() {
+        for (i, (b, light, phase, pending)) in robots.iter().take(self.n).enumerate() {
             out[4 * i..4 * i + 4].copy_from_slice(b);
             out[self.light_at(i)] = *light;
             out[self.phase_at(i)] = *phase;
+            if self.separate {
+                out[self.pending_at(i)] = *pending;
+            }
         }
         let o = self.n * 4;
         let k = s.memory.len();
@@ -316,7 +356,7 @@ impl Codec {
         ties: &mut Vec<usize>,
     ) -> bool {
         // Sorted robots move when one robot's bytes change: nothing to patch then.
-        if self.anonymous || !self.place_ties(s, group, ties) {
+        if self.anonymous || self.separate || !self.place_ties(s, group, ties) {
             return false;
         }
         let st = self.stride();
@@ -408,6 +448,8 @@ mod tests {
             phases: vec![None, Some(Move::UP), None],
             memory: vec![Point::new(3, 5)],
             crashed: 0,
+            looked: 0,
+            pending_lights: Vec::new(),
         }
     }
 
@@ -471,6 +513,8 @@ mod tests {
             phases: vec![None; 3],
             memory: vec![Point::new(0, 0), Point::new(1, 0), Point::new(6, 0)],
             crashed: 0b010,
+            looked: 0,
+            pending_lights: Vec::new(),
         };
         let c = Codec::new(3, ring);
         assert_eq!(c.memory, 7);

@@ -13,6 +13,7 @@ fn opts(semantics: Semantics, reduction: bool) -> Options {
         box_limit: 40,
         reduction,
         crash: 0,
+        separate_events: false,
     }
 }
 
@@ -163,4 +164,32 @@ fn skipping_the_mirror_precondition_is_found() {
         .insert("planted_defect".into(), "skip-mirror-check".into());
     good.prepare().unwrap();
     found(&bad, &good, "no irregular decision", "path");
+}
+
+#[test]
+fn separate_look_compute_and_move_events_on_a_hand_computed_instance() {
+    // One compass-gathering robot with status lights: it has arrived and its light turns 3.
+    // Look and Compute as one event: (idle, 0) -> (held stay, 3) -> (idle, 3) -> (held, 3):
+    // 3 states. Apart: (idle, 0) -> (looked, will show 3, shows 0) -> (held, 3) -> (idle, 3)
+    // -> (looked, will show 3, shows 3) -> (held, 3): 5 states.
+    let text = "[algorithm]\nname = \"compass-gathering\"\nstatus_lights = true\n[model]\n\
+                axes = \"compass\"\nmultiplicity = \"none\"\ncolors = 4\n[[robots]]\nat = [0, 0]\n";
+    let scn = Scenario::from_toml(text, std::path::Path::new("<test>")).unwrap();
+    let one = explore(&scn, opts(Semantics::Async, true), &mut |_, _| {})
+        .unwrap()
+        .report;
+    assert_eq!(one.states, 3, "{}", one.text());
+    let apart = Options {
+        separate_events: true,
+        ..opts(Semantics::Async, true)
+    };
+    let r = explore(&scn, apart, &mut |_, _| {}).unwrap().report;
+    assert_eq!(r.states, 5, "{}", r.text());
+    assert!(!r.violated && !one.violated);
+    // Only ASYNC cycles have events to separate.
+    let fsync = Options {
+        separate_events: true,
+        ..opts(Semantics::Fsync, true)
+    };
+    assert!(crate::check_limits(1, &fsync).is_err());
 }

@@ -77,6 +77,8 @@ struct RingFamily {
     templates: bool,
     /// The most robots the adversary may crash.
     crash: usize,
+    /// Look, Compute and Move as separate events (ASYNC).
+    separate: bool,
 }
 
 fn ring_text(algorithm: &str, extra: &str, model: &str, n: u32, robots: &[(i64, &str)]) -> String {
@@ -89,7 +91,7 @@ fn ring_text(algorithm: &str, extra: &str, model: &str, n: u32, robots: &[(i64, 
     t
 }
 
-const RING_FAMILIES: [RingFamily; 7] = [
+const RING_FAMILIES: [RingFamily; 8] = [
     RingFamily {
         work: "P04 ring-gathering-3, N = 4..12",
         semantics: Semantics::Fsync,
@@ -105,6 +107,7 @@ const RING_FAMILIES: [RingFamily; 7] = [
         },
         templates: true,
         crash: 0,
+        separate: false,
     },
     RingFamily {
         work: "P04, literal reading, N = 4..12",
@@ -121,6 +124,7 @@ const RING_FAMILIES: [RingFamily; 7] = [
         },
         templates: true,
         crash: 0,
+        separate: false,
     },
     RingFamily {
         work: "P03 ring-exploration-luminous, N = 3..12",
@@ -143,30 +147,25 @@ const RING_FAMILIES: [RingFamily; 7] = [
         },
         templates: false,
         crash: 0,
+        separate: false,
     },
     RingFamily {
         work: "P07 ring-gathering-luminous-async, N = 5..7",
         semantics: Semantics::Async,
         sizes: 5..=7,
-        scenarios: |n| {
-            let model = "multiplicity = \"none\"\nvisibility = 1\ncolors = 3";
-            let mut v = vec![ring_text(
-                "ring-gathering-luminous-async",
-                "",
-                model,
-                n,
-                &[(0, ""), (1, ""), (2, "")],
-            )];
-            if n == 5 {
-                for r in [[0, 0, 1, 2], [0, 1, 1, 2]] {
-                    let r: Vec<(i64, &str)> = r.iter().map(|&x| (x, "")).collect();
-                    v.push(ring_text("ring-gathering-luminous-async", "", model, n, &r));
-                }
-            }
-            v
-        },
+        scenarios: p07_starts,
         templates: false,
         crash: 0,
+        separate: false,
+    },
+    RingFamily {
+        work: "P07, Look, Compute and Move apart",
+        semantics: Semantics::Async,
+        sizes: 5..=7,
+        scenarios: p07_starts,
+        templates: false,
+        crash: 0,
+        separate: true,
     },
     RingFamily {
         work: "P06 ring-standup-rendezvous, one crash",
@@ -192,6 +191,7 @@ const RING_FAMILIES: [RingFamily; 7] = [
         },
         templates: false,
         crash: 1,
+        separate: false,
     },
     RingFamily {
         work: "P07, N = 9, 5 robots on {0..4}",
@@ -200,6 +200,7 @@ const RING_FAMILIES: [RingFamily; 7] = [
         scenarios: |n| vec![p07_block(n, 5)],
         templates: false,
         crash: 0,
+        separate: false,
     },
     RingFamily {
         work: "P07, N = 11, 7 robots on {0..6}",
@@ -208,8 +209,29 @@ const RING_FAMILIES: [RingFamily; 7] = [
         scenarios: |n| vec![p07_block(n, 7)],
         templates: false,
         crash: 0,
+        separate: false,
     },
 ];
+
+/// P07's published starts on a ring of `n`: {0, 1, 2}, and at N = 5 also {0, 0, 1, 2} and
+/// {0, 1, 1, 2}.
+fn p07_starts(n: u32) -> Vec<String> {
+    let model = "multiplicity = \"none\"\nvisibility = 1\ncolors = 3";
+    let mut v = vec![ring_text(
+        "ring-gathering-luminous-async",
+        "",
+        model,
+        n,
+        &[(0, ""), (1, ""), (2, "")],
+    )];
+    if n == 5 {
+        for r in [[0, 0, 1, 2], [0, 1, 1, 2]] {
+            let r: Vec<(i64, &str)> = r.iter().map(|&x| (x, "")).collect();
+            v.push(ring_text("ring-gathering-luminous-async", "", model, n, &r));
+        }
+    }
+    v
+}
 
 /// P07 with `k` robots on the block 0..k of a ring of `n`.
 fn p07_block(n: u32, k: i64) -> String {
@@ -223,6 +245,7 @@ fn ring_family(f: &RingFamily) -> anyhow::Result<RingFamilyRow> {
     let opts = Options {
         semantics: f.semantics,
         crash: f.crash,
+        separate_events: f.separate,
         ..opts(true)
     };
     let (mut starts, mut states, mut edges, mut violated) = (0, 0, 0, 0);
@@ -273,6 +296,7 @@ fn opts(reduction: bool) -> Options {
         box_limit: BENCH_BOX_LIMIT,
         reduction,
         crash: 0,
+        separate_events: false,
     }
 }
 

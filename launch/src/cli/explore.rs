@@ -20,6 +20,14 @@ enum PolicyArg {
     Fsync,
 }
 
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum EventsArg {
+    #[value(name = "look-compute+move")]
+    LookComputeThenMove,
+    #[value(name = "look+compute+move")]
+    Separate,
+}
+
 #[derive(clap::Args)]
 pub struct Args {
     /// The start to explore (with --all-starts: the template whose algorithm, parameters, model
@@ -40,6 +48,11 @@ pub struct Args {
     /// its node, is still seen, never acts again).
     #[arg(long, default_value_t = 0)]
     crash: usize,
+    /// ASYNC cycles as one event for Look and Compute, then the Move (`look-compute+move`,
+    /// the runtimes' own), or as three events (`look+compute+move`: a light shows at the
+    /// Compute, a position at the Move).
+    #[arg(long, value_enum, default_value = "look-compute+move")]
+    events: EventsArg,
     /// Worker threads (--all-starts explores starts side by side; default: every core).
     #[arg(long)]
     threads: Option<usize>,
@@ -85,6 +98,7 @@ pub fn run(a: Args) -> CliResult {
         box_limit: a.box_limit,
         reduction: !a.no_reduction,
         crash: a.crash,
+        separate_events: matches!(a.events, EventsArg::Separate),
     };
     if a.all_starts {
         return sweep(&a, opts);
@@ -114,6 +128,11 @@ pub fn run(a: Args) -> CliResult {
             println!(
                 "written to {} (launch replay / launch render show it)",
                 to.display()
+            );
+        } else if r.counterexample.is_some() {
+            println!(
+                "no run log: a Compute apart from its Look has no runtime counterpart yet (the \
+                 steps above are the counterexample)"
             );
         }
     }
