@@ -360,3 +360,62 @@ fn ring_gathering_luminous_async_gathers_from_its_5_starts_with_look_compute_and
         );
     }
 }
+
+/// P03 under the convention of Simulant's ring model as its public code shows it
+/// (`packages/core/src/models/ring.ts`: every configuration carries its round number, so no two
+/// rounds share a state) and its graph builder (a goal state is not expanded): the execution
+/// tree unrolled by round from the starts, robots told apart, no symmetry, a state per (round,
+/// configuration), an edge per parent link and one from a root to each start. States and
+/// edges: per N, and in all.
+fn p03_by_rounds(n: u32) -> (usize, usize) {
+    use crate::Explorer;
+    use std::collections::{HashMap, HashSet};
+    let mut index: HashMap<Vec<u8>, usize> = HashMap::new();
+    let mut succ: Vec<HashSet<usize>> = Vec::new();
+    let mut goal: Vec<bool> = Vec::new();
+    let mut roots = HashSet::new();
+    for scn in p03_starts(n) {
+        let prepared = scn.prepare_in_process().unwrap();
+        let mut x = Explorer::new(&scn, prepared, opts(false));
+        x.run(&mut |_, _| {});
+        let ids: Vec<usize> = (0..x.states() as u32)
+            .map(|i| {
+                let next = index.len();
+                let id = *index.entry(x.key_of(i).to_vec()).or_insert(next);
+                if id == succ.len() {
+                    succ.push(HashSet::new());
+                    goal.push(false);
+                }
+                id
+            })
+            .collect();
+        roots.insert(ids[0]);
+        for (i, &v) in ids.iter().enumerate() {
+            goal[v] = x.goal[i];
+            for e in &x.edges[x.edge_start[i] as usize..x.edge_start[i + 1] as usize] {
+                succ[v].insert(ids[e.to as usize]);
+            }
+        }
+    }
+    let mut level = roots;
+    let (mut states, mut edges) = (level.len(), level.len());
+    while !level.is_empty() {
+        let mut next = HashSet::new();
+        for &v in level.iter().filter(|&&v| !goal[v]) {
+            edges += succ[v].len();
+            next.extend(succ[v].iter().copied());
+        }
+        states += next.len();
+        level = next;
+    }
+    (states, edges)
+}
+
+#[test]
+fn p03_by_rounds_comes_within_3_states_of_simulants_count() {
+    let (states, edges): (usize, usize) = (3..=12)
+        .map(p03_by_rounds)
+        .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    // Simulant: 290 states and 290 edges; a tree has as many edges as states here.
+    assert_eq!((states, edges), (287, 287));
+}
