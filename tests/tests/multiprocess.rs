@@ -325,8 +325,17 @@ fn agents_run_at_the_niceness_asked_for_and_the_servers_do_not() {
         .spawn()
         .unwrap();
     let pid = child.id();
+    // Every agent forked, and both servers: 16 robot-agent processes (the hatchery forks them
+    // without exec, so they carry its command line; counting processes alone could be met by
+    // the hatchery and 15 agents).
+    let agents_forked = || {
+        run_processes_of(pid)
+            .iter()
+            .filter(|p| command_of(**p).contains("robot-agent"))
+            .count()
+    };
     wait_until(
-        || run_processes_of(pid).len() >= 18,
+        || agents_forked() >= 16 && run_processes_of(pid).len() >= 18,
         "all processes of the run",
     );
     let procs = run_processes_of(pid);

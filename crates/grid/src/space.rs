@@ -16,9 +16,11 @@ pub const MIN_RING_NODES: u32 = 3;
 /// The largest ring or finite-grid side a scenario may ask for.
 pub const MAX_SPACE_SIDE: u32 = 1 << 20;
 
-/// A space of the model (`[model] space`).
+/// A space of the model (`[model] space`). Deserialized only within the sizes a scenario may
+/// ask for (a ring of at least 3 nodes, sides of at least 1), so no arithmetic on a space can
+/// divide by zero.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+#[serde(rename_all = "kebab-case", try_from = "SpaceFields")]
 pub enum Space {
     /// The infinite square grid Z² (the default).
     #[default]
@@ -29,6 +31,43 @@ pub enum Space {
     Line,
     /// The w × h grid, whose walls robots see within their visibility.
     FiniteGrid { w: u32, h: u32 },
+}
+
+/// `Space` as its fields are written, checked into a `Space` by `TryFrom`.
+#[derive(Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum SpaceFields {
+    Grid,
+    Ring { n: u32 },
+    Line,
+    FiniteGrid { w: u32, h: u32 },
+}
+
+impl TryFrom<SpaceFields> for Space {
+    type Error = String;
+
+    fn try_from(f: SpaceFields) -> Result<Space, String> {
+        let side = |v: u32, least: u32, what: &str| {
+            if (least..=MAX_SPACE_SIDE).contains(&v) {
+                Ok(v)
+            } else {
+                Err(format!(
+                    "{what} {v} is not from {least} to {MAX_SPACE_SIDE}"
+                ))
+            }
+        };
+        Ok(match f {
+            SpaceFields::Grid => Space::Grid,
+            SpaceFields::Line => Space::Line,
+            SpaceFields::Ring { n } => Space::Ring {
+                n: side(n, MIN_RING_NODES, "a ring of")?,
+            },
+            SpaceFields::FiniteGrid { w, h } => Space::FiniteGrid {
+                w: side(w, 1, "a width of")?,
+                h: side(h, 1, "a height of")?,
+            },
+        })
+    }
 }
 
 /// What the robots' frames have in common, as a space reads it.
@@ -289,6 +328,20 @@ mod tests {
                 Point::new(a.rem_euclid(w as i64), b.rem_euclid(h as i64))
             }
         }
+    }
+
+    #[test]
+    fn a_space_read_from_a_file_is_checked() {
+        let ok: Space = serde_json::from_str(r#"{"ring":{"n":5}}"#).unwrap();
+        assert_eq!(ok, Space::Ring { n: 5 });
+        assert!(serde_json::from_str::<Space>(r#"{"ring":{"n":0}}"#).is_err());
+        assert!(serde_json::from_str::<Space>(r#"{"finite-grid":{"w":0,"h":3}}"#).is_err());
+        assert_eq!(
+            serde_json::from_str::<Space>(r#""line""#).unwrap(),
+            Space::Line
+        );
+        let back = serde_json::to_string(&Space::FiniteGrid { w: 4, h: 3 }).unwrap();
+        assert_eq!(back, r#"{"finite-grid":{"w":4,"h":3}}"#);
     }
 
     #[test]
