@@ -246,3 +246,24 @@ fn gen_places_robots_in_the_space_asked_for_or_says_it_cannot() {
         assert!(err.contains(why), "{algorithm} {space}: {err}");
     }
 }
+
+#[test]
+fn luminous_fsync_rounds_run_as_processes_as_they_do_in_process() {
+    // Lights decided in a round show when the round lands: before, a robot Looking after
+    // another's Compute saw the new colour, and this run got stuck in most tries.
+    for seed in 1..=4 {
+        let out = launch_ok([
+            "gen",
+            "--algorithm",
+            "ring-exploration-luminous",
+            "--robots",
+            "3",
+            "--seed",
+            &seed.to_string(),
+        ]);
+        let scn = TempFile::with(&format!("p03-{seed}.toml"), &out.stdout);
+        let log = TempFile::empty(&format!("p03-{seed}.robolog"));
+        check_run(&run(&scn.0, Some(&log.0)), 3);
+        replay_agrees(&log.0);
+    }
+}

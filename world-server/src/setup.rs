@@ -42,6 +42,11 @@ pub struct WorldSetup {
     /// refuses copies of them).
     #[serde(default)]
     pub control_floor: u64,
+    /// Rounds (FSYNC, SSYNC): a light decided in a round shows when the round lands, so that
+    /// every robot of the round Looks at the same configuration, as in the in-process
+    /// runtime. Otherwise (ASYNC) it shows at the end of its robot's Compute.
+    #[serde(default)]
+    pub round_lights: bool,
 }
 
 /// What the world-server reports at the end.

@@ -413,8 +413,12 @@ impl WorldServer {
         self.accepted();
         self.activations += 1;
         debug_assert!(m.seq > self.last_applied[slot], "cycle ids never go back");
+        // A light a round shows only at its landing is a change still to come.
+        let light_to_come = self.setup.round_lights
+            && m.light != NO_LIGHT
+            && self.world.lights().get(slot) != Some(&m.light);
         self.quiescence
-            .looked(m.slot, m.seen_version, !mv.is_stay());
+            .looked(m.slot, m.seen_version, !mv.is_stay() || light_to_come);
         if !self.labels.get(m.label as usize).is_some_and(|l| l.regular) {
             self.irregular += 1;
         }
@@ -436,8 +440,12 @@ impl WorldServer {
             version: m.seen_version,
             world_move: mv,
         })?;
-        // The light changes at the end of the Compute, visible to every later Look.
-        if m.light != NO_LIGHT && self.world.set_light(m.slot, m.light)? {
+        // The light changes at the end of the Compute, visible to every later Look; in a round,
+        // when the round lands (`on_land`).
+        if m.light != NO_LIGHT
+            && !self.setup.round_lights
+            && self.world.set_light(m.slot, m.light)?
+        {
             self.journal.append(&ScheduleEvent::Light {
                 cycle,
                 color: m.light,
@@ -651,6 +659,7 @@ impl WorldServer {
         let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(entries.len());
         let mut cycles: Vec<(Slot, u64, Move)> = Vec::with_capacity(entries.len());
         let mut traced: Vec<CycleRecord> = Vec::new();
+        let mut lit: Vec<(Cycle, u8)> = Vec::new();
         for e in entries {
             let slot = e.slot as usize;
             debug_assert!(
@@ -661,6 +670,16 @@ impl WorldServer {
                 .received
                 .get_mut(slot)
                 .and_then(|r| r.take_if(|r| r.seq == e.seq));
+            if let Some(r) = r
+                .as_ref()
+                .filter(|r| self.setup.round_lights && r.msg.light != NO_LIGHT)
+            {
+                let cycle = Cycle {
+                    robot: e.slot,
+                    seq: r.seq,
+                };
+                lit.push((cycle, r.msg.light));
+            }
             match r {
                 Some(r) if e.flags & LAND_DROP != 0 => {
                     self.accepted();
@@ -717,6 +736,7 @@ impl WorldServer {
                 }
             }
         }
+        self.show_round_lights(link, &lit)?;
         if batch.is_empty() {
             return Ok(());
         }
@@ -776,6 +796,32 @@ impl WorldServer {
                     ..Default::default()
                 },
             )?;
+        }
+        Ok(())
+    }
+
+    /// Rounds: the lights the round's robots decided, shown now that the round lands (before
+    /// its moves, as the in-process runtime does), journalled first and published once.
+    fn show_round_lights(
+        &mut self,
+        link: &mut dyn WorldLink,
+        lit: &[(Cycle, u8)],
+    ) -> anyhow::Result<()> {
+        let mut changed = false;
+        for &(cycle, color) in lit {
+            if self.world.set_light(cycle.robot, color)? {
+                changed = true;
+                self.journal.append(&ScheduleEvent::Light {
+                    cycle,
+                    color,
+                    version_after: self.world.version(),
+                    fingerprint: self.world.fingerprint(),
+                })?;
+            }
+        }
+        if changed {
+            self.journal.flush()?;
+            self.publish(link, false)?;
         }
         Ok(())
     }

@@ -40,6 +40,7 @@ fn setup(name: &str) -> WorldSetup {
         monotonic_ns()
     ));
     WorldSetup {
+        round_lights: false,
         run_id: "test".into(),
         algorithm: Selection::new("two-teams", &params, ModelOptions::default()),
         positions: [(0, 0), (1, 0), (3, 1), (0, 5), (4, 4)]
@@ -268,4 +269,30 @@ fn a_restarted_world_recovers_from_its_journal_and_refuses_a_damaged_one() {
     assert_eq!(std::fs::read(&copy).unwrap(), bytes, "a copy is kept");
     let _ = std::fs::remove_file(&journal);
     let _ = std::fs::remove_file(copy);
+}
+
+#[test]
+fn in_a_round_a_light_shows_when_the_round_lands_and_otherwise_at_the_compute() {
+    for round_lights in [false, true] {
+        let mut s = setup(&format!("lights-{round_lights}"));
+        s.algorithm.model.colors = 2;
+        s.round_lights = round_lights;
+        let (mut w, _hub, mut link, _j) = connected_with(s);
+        let m = MoveMsg {
+            light: 1,
+            ..step(1, 1, Move::Stay, 0)
+        };
+        w.on_move(&mut link, proven(m, AGENT_PORT + 1, 0), AGENT_PORT + 1)
+            .unwrap();
+        // ASYNC: every later Look sees it; a round: its other robots still Look at colour 0.
+        let shown_at_compute = w.world().lights()[1] == 1;
+        assert_eq!(shown_at_compute, !round_lights);
+        let (h, e) = land(1, 1, 1);
+        w.on_land(&mut link, h, &e).unwrap();
+        assert_eq!(
+            w.world().lights()[1],
+            1,
+            "shown by the landing at the latest"
+        );
+    }
 }

@@ -283,6 +283,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         incarnations: Vec::new(),
         incarnation: 0,
         control_floor: 0,
+        round_lights: !scn.policy.is_async(),
     };
     let scheduler_setup = SchedulerSetup {
         run_id: id.clone(),
