@@ -93,6 +93,29 @@ impl Clone for Box<dyn Referee> {
     }
 }
 
+/// The referee of gathering where robots may meet anywhere (towers are no collision): the goal
+/// is every robot on one vertex. Shared by every plug-in whose problem is that.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GatherAnywhere;
+
+impl Referee for GatherAnywhere {
+    fn start(&mut self, _: &[Point], _: &dyn Fn(Point) -> u32) -> u64 {
+        0
+    }
+
+    fn judge(&mut self, _: &[Moved], _: &dyn Fn(Point) -> u32) -> u64 {
+        0
+    }
+
+    fn goal(&self, positions: &[Point]) -> Goal {
+        Goal::all_on_one_vertex(positions)
+    }
+
+    fn box_clone(&self) -> Box<dyn Referee> {
+        Box::new(*self)
+    }
+}
+
 /// A start configuration as the problem is asked about it.
 #[derive(Copy, Clone, Debug)]
 pub struct Start<'a> {

@@ -18,8 +18,8 @@
 use algorithm::gen::any_distinct_start;
 use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
-    Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
-    ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
+    Axes, Configured, Decision, GatherAnywhere, GenRequest, Generated, Input, Label, LabelInfo,
+    Look, ModelOptions, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
     Start, StartShape,
 };
 use grid::{Move, Point, Space, SpaceKind};
@@ -105,33 +105,11 @@ impl Problem for Gathering {
     }
 
     fn referee(&self, _inputs: &[Input]) -> Box<dyn Referee> {
-        Box::new(Meetings)
+        Box::new(GatherAnywhere)
     }
 
     fn move_lower_bound(&self, start: &Start) -> Option<u64> {
         Some(algorithm::bounds::gather_bound(start.positions))
-    }
-}
-
-/// Gathering has no collisions: robots may share a vertex anywhere.
-#[derive(Clone)]
-struct Meetings;
-
-impl Referee for Meetings {
-    fn start(&mut self, _: &[Point], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn judge(&mut self, _: &[Moved], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn goal(&self, positions: &[Point]) -> Goal {
-        Goal::all_on_one_vertex(positions)
-    }
-
-    fn box_clone(&self) -> Box<dyn Referee> {
-        Box::new(self.clone())
     }
 }
 

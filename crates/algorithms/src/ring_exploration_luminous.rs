@@ -121,7 +121,11 @@ impl Referee for Visits {
     }
 
     fn goal(&self, positions: &[Point]) -> Goal {
-        let seen = self.visited.len() + positions.iter().filter(|p| !self.visited.contains(p)).count();
+        let seen = self.visited.len()
+            + positions
+                .iter()
+                .filter(|p| !self.visited.contains(p))
+                .count();
         match self.nodes {
             Some(n) if seen as u64 >= u64::from(n) => Goal::Reached,
             _ => Goal::NotYet {
@@ -218,7 +222,10 @@ impl Plugin for RingExplorationLuminous {
             None => Ok(Input(0)),
             Some(v) => match v.as_integer() {
                 Some(c @ 0..=1) => Ok(Input(c as u32)),
-                _ => Err(ParamError::new("light", format!("{v} is not 0 (W) or 1 (G)"))),
+                _ => Err(ParamError::new(
+                    "light",
+                    format!("{v} is not 0 (W) or 1 (G)"),
+                )),
             },
         }
     }
@@ -258,7 +265,10 @@ impl Plugin for RingExplorationLuminous {
 
     fn generate(&self, req: &GenRequest) -> Result<Generated, String> {
         if req.robots != 3 {
-            return Err(format!("ring-exploration-luminous explores with 3 robots, not {}", req.robots));
+            return Err(format!(
+                "ring-exploration-luminous explores with 3 robots, not {}",
+                req.robots
+            ));
         }
         let n = ring_nodes(req)?;
         // The paper's starts: nodes 0, 1, 2 with colours WWW, GWW, WWG or GWG.
@@ -281,7 +291,7 @@ impl Plugin for RingExplorationLuminous {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use algorithm::{activate, Occupied};
+    use algorithm::activate;
 
     fn model(n: u32) -> ModelOptions {
         ModelOptions {
@@ -293,27 +303,6 @@ mod tests {
         }
     }
 
-    /// (node, colour) of each robot.
-    fn snapshot(robots: &[(i64, u8)]) -> Vec<Occupied> {
-        let mut v = robots.to_vec();
-        v.sort_unstable();
-        let mut out: Vec<Occupied> = Vec::new();
-        for (x, c) in v {
-            match out.last_mut() {
-                Some(o) if o.at.x == x => {
-                    o.count += 1;
-                    o.lights |= 1 << c;
-                }
-                _ => out.push(Occupied {
-                    at: Point::new(x, 0),
-                    count: 1,
-                    lights: 1 << c,
-                }),
-            }
-        }
-        out
-    }
-
     /// The physical step (+1, -1, 0) and new colour of robot `me` in each orientation.
     fn decisions(n: u32, robots: &[(i64, u8)], me: usize) -> Vec<(i64, Option<u8>)> {
         let m = model(n);
@@ -322,8 +311,16 @@ mod tests {
             .iter()
             .map(|&f| {
                 let (x, c) = robots[me];
-                let a = activate(&Rules, &snapshot(robots), Point::new(x, 0), c, f, &m, Input(0))
-                    .unwrap();
+                let a = activate(
+                    &Rules,
+                    &crate::ring_view::snapshot_of(robots),
+                    Point::new(x, 0),
+                    c,
+                    f,
+                    &m,
+                    Input(0),
+                )
+                .unwrap();
                 (a.world_move.vector().x, a.decision.light)
             })
             .collect();
@@ -346,7 +343,10 @@ mod tests {
         assert_eq!(decisions(8, &[(2, G), (3, W), (4, W)], 1), [(-1, None)]);
         assert_eq!(decisions(8, &[(4, G), (3, W), (2, W)], 1), [(1, None)]);
         // Between two Gs: either way.
-        assert_eq!(decisions(8, &[(2, G), (3, W), (4, G)], 1), [(-1, None), (1, None)]);
+        assert_eq!(
+            decisions(8, &[(2, G), (3, W), (4, G)], 1),
+            [(-1, None), (1, None)]
+        );
         // Nothing matches: a tower, or no neighbour.
         assert_eq!(decisions(8, &[(3, W)], 0), [(0, None)]);
         assert_eq!(decisions(8, &[(3, W), (3, G), (4, W)], 2), [(0, None)]);
@@ -358,7 +358,14 @@ mod tests {
         let p = |x| Point::new(x, 0);
         r.start(&[p(0), p(1), p(2)], &|_| 1);
         assert!(matches!(r.goal(&[p(0), p(1), p(2)]), Goal::NotYet { .. }));
-        r.judge(&[Moved { slot: 0, from: p(0), to: p(3) }], &|_| 1);
+        r.judge(
+            &[Moved {
+                slot: 0,
+                from: p(0),
+                to: p(3),
+            }],
+            &|_| 1,
+        );
         assert_eq!(r.goal(&[p(3), p(1), p(2)]), Goal::Reached);
         assert_eq!(r.memory().len(), 4);
     }

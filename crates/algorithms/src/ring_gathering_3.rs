@@ -9,8 +9,8 @@
 use crate::ring_view::{others_going_right, random_nodes};
 use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
-    Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
-    ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
+    Axes, Configured, Decision, GatherAnywhere, GenRequest, Generated, Input, Label, LabelInfo,
+    Look, ModelOptions, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
     RobotCount, Start, Synchrony, Visibility,
 };
 use grid::{Move, Point, Space, SpaceKind};
@@ -103,27 +103,6 @@ impl Robogram for Rules {
 /// The goal: all three on one node. Towers are allowed: no collisions.
 struct Gathering;
 
-#[derive(Clone)]
-struct Meetings;
-
-impl Referee for Meetings {
-    fn start(&mut self, _: &[Point], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn judge(&mut self, _: &[Moved], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn goal(&self, positions: &[Point]) -> Goal {
-        Goal::all_on_one_vertex(positions)
-    }
-
-    fn box_clone(&self) -> Box<dyn Referee> {
-        Box::new(self.clone())
-    }
-}
-
 /// Whether three robots stand on three equally spaced nodes (the start no algorithm gathers).
 fn periodic(positions: &[Point], n: u32) -> bool {
     let mut v: Vec<i64> = positions.iter().map(|p| p.x).collect();
@@ -159,7 +138,7 @@ impl Problem for Gathering {
     }
 
     fn referee(&self, _inputs: &[Input]) -> Box<dyn Referee> {
-        Box::new(Meetings)
+        Box::new(GatherAnywhere)
     }
 }
 
@@ -221,7 +200,10 @@ impl Plugin for RingGathering3 {
 
     fn generate(&self, req: &GenRequest) -> Result<Generated, String> {
         if req.robots != 3 {
-            return Err(format!("ring-gathering-3 gathers 3 robots, not {}", req.robots));
+            return Err(format!(
+                "ring-gathering-3 gathers 3 robots, not {}",
+                req.robots
+            ));
         }
         let n = ring_nodes(req)?;
         let mut rng = ChaCha8Rng::seed_from_u64(req.seed);
@@ -262,7 +244,10 @@ pub(crate) fn ring_nodes(req: &GenRequest) -> Result<u32, String> {
     match req.space {
         Some(Space::Ring { n }) => return Ok(n),
         Some(other) => {
-            return Err(format!("it runs on rings only, not on a {}", other.describe()))
+            return Err(format!(
+                "it runs on rings only, not on a {}",
+                other.describe()
+            ))
         }
         None => {}
     }
@@ -270,7 +255,12 @@ pub(crate) fn ring_nodes(req: &GenRequest) -> Result<u32, String> {
     u32::try_from(n)
         .ok()
         .filter(|n| (grid::MIN_RING_NODES..=grid::MAX_SPACE_SIDE).contains(n))
-        .ok_or_else(|| format!("nodes = {n}: a ring has 3 to {} nodes", grid::MAX_SPACE_SIDE))
+        .ok_or_else(|| {
+            format!(
+                "nodes = {n}: a ring has 3 to {} nodes",
+                grid::MAX_SPACE_SIDE
+            )
+        })
 }
 
 #[cfg(test)]

@@ -11,8 +11,8 @@ use crate::ring_gathering_3::{ring_nodes, GEN_AXES};
 use crate::ring_view::at;
 use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
-    Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
-    ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
+    Axes, Configured, Decision, GatherAnywhere, GenRequest, Generated, Input, Label, LabelInfo,
+    Look, ModelOptions, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
     RobotCount, Start, Synchrony, Visibility,
 };
 use grid::{Move, Point, Space, SpaceKind};
@@ -106,27 +106,6 @@ impl Robogram for Rules {
     }
 }
 
-#[derive(Clone)]
-struct OneNode;
-
-impl Referee for OneNode {
-    fn start(&mut self, _: &[Point], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn judge(&mut self, _: &[Moved], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn goal(&self, positions: &[Point]) -> Goal {
-        Goal::all_on_one_vertex(positions)
-    }
-
-    fn box_clone(&self) -> Box<dyn Referee> {
-        Box::new(self.clone())
-    }
-}
-
 /// The paper's starts: the occupied nodes form one block of at least 3 and an odd number of
 /// nodes, with at least 2 empty nodes outside it.
 fn block_problem(positions: &[Point], n: u32) -> Option<String> {
@@ -140,7 +119,9 @@ fn block_problem(positions: &[Point], n: u32) -> Option<String> {
         ));
     }
     if n < k + 2 {
-        return Some(format!("{k} occupied nodes leave fewer than 2 empty nodes on a ring of {n}"));
+        return Some(format!(
+            "{k} occupied nodes leave fewer than 2 empty nodes on a ring of {n}"
+        ));
     }
     // One block: exactly one occupied node whose left neighbour is empty.
     let set: std::collections::HashSet<i64> = occupied.iter().copied().collect();
@@ -168,7 +149,7 @@ impl Problem for Gathering {
     }
 
     fn referee(&self, _inputs: &[Input]) -> Box<dyn Referee> {
-        Box::new(OneNode)
+        Box::new(GatherAnywhere)
     }
 }
 
@@ -226,14 +207,19 @@ impl Plugin for RingGatheringLuminousAsync {
     fn generate(&self, req: &GenRequest) -> Result<Generated, String> {
         let n = ring_nodes(req)?;
         if req.robots < 3 {
-            return Err(format!("{} robots: the algorithm's starts need at least 3", req.robots));
+            return Err(format!(
+                "{} robots: the algorithm's starts need at least 3",
+                req.robots
+            ));
         }
         // The largest odd block (at least 3 nodes) that leaves 2 nodes empty and that the
         // robots can fill, then the robots dealt onto it: every block node at least once.
         let most = (n.saturating_sub(2) as usize).min(req.robots);
         let k = if most % 2 == 1 { most } else { most - 1 };
         if k < 3 {
-            return Err(format!("a ring of {n} nodes is too small for the algorithm's starts"));
+            return Err(format!(
+                "a ring of {n} nodes is too small for the algorithm's starts"
+            ));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(req.seed);
         let mut positions: Vec<Point> = (0..k as i64).map(|x| Point::new(x, 0)).collect();
@@ -261,7 +247,7 @@ impl Plugin for RingGatheringLuminousAsync {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use algorithm::{activate, Occupied};
+    use algorithm::activate;
 
     fn model(n: u32) -> ModelOptions {
         ModelOptions {
@@ -273,27 +259,6 @@ mod tests {
         }
     }
 
-    /// (node, colour) of each robot.
-    fn snapshot(robots: &[(i64, u8)]) -> Vec<Occupied> {
-        let mut out: Vec<Occupied> = Vec::new();
-        let mut v = robots.to_vec();
-        v.sort_unstable();
-        for (x, c) in v {
-            match out.last_mut() {
-                Some(o) if o.at.x == x => {
-                    o.count += 1;
-                    o.lights |= 1 << c;
-                }
-                _ => out.push(Occupied {
-                    at: Point::new(x, 0),
-                    count: 1,
-                    lights: 1 << c,
-                }),
-            }
-        }
-        out
-    }
-
     /// Robot `me`'s (physical step, new colour) in each orientation.
     fn decisions(robots: &[(i64, u8)], me: usize) -> Vec<(i64, Option<u8>)> {
         let m = model(9);
@@ -302,8 +267,16 @@ mod tests {
             .iter()
             .map(|&f| {
                 let (x, c) = robots[me];
-                let a = activate(&Rules, &snapshot(robots), Point::new(x, 0), c, f, &m, Input(0))
-                    .unwrap();
+                let a = activate(
+                    &Rules,
+                    &crate::ring_view::snapshot_of(robots),
+                    Point::new(x, 0),
+                    c,
+                    f,
+                    &m,
+                    Input(0),
+                )
+                .unwrap();
                 (a.world_move.vector().x, a.decision.light)
             })
             .collect();

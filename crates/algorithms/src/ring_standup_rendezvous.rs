@@ -10,8 +10,8 @@ use crate::ring_gathering_3::{ring_nodes, GEN_AXES};
 use crate::ring_view::others_going_right;
 use algorithm::params::{self, ParamError, ParamInfo, Table};
 use algorithm::{
-    Axes, Configured, Decision, GenRequest, Generated, Goal, Input, Label, LabelInfo, Look,
-    ModelOptions, Moved, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
+    Axes, Configured, Decision, GatherAnywhere, GenRequest, Generated, Input, Label, LabelInfo,
+    Look, ModelOptions, Multiplicity, Plugin, Problem, Referee, Refusal, Requirements, Robogram,
     RobotCount, Start, Synchrony, Visibility,
 };
 use grid::{Move, Point, Space, SpaceKind};
@@ -51,27 +51,6 @@ impl Robogram for Rules {
     }
 }
 
-#[derive(Clone)]
-struct Meeting;
-
-impl Referee for Meeting {
-    fn start(&mut self, _: &[Point], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn judge(&mut self, _: &[Moved], _: &dyn Fn(Point) -> u32) -> u64 {
-        0
-    }
-
-    fn goal(&self, positions: &[Point]) -> Goal {
-        Goal::all_on_one_vertex(positions)
-    }
-
-    fn box_clone(&self) -> Box<dyn Referee> {
-        Box::new(self.clone())
-    }
-}
-
 struct Rendezvous;
 
 impl Problem for Rendezvous {
@@ -89,7 +68,7 @@ impl Problem for Rendezvous {
     }
 
     fn referee(&self, _inputs: &[Input]) -> Box<dyn Referee> {
-        Box::new(Meeting)
+        Box::new(GatherAnywhere)
     }
 }
 
@@ -150,10 +129,15 @@ impl Plugin for RingStandupRendezvous {
         }
         let n = ring_nodes(req)?;
         if n % 2 == 1 || n < 6 {
-            return Err(format!("the paper's starts are on even rings of 6 nodes or more, not {n}"));
+            return Err(format!(
+                "the paper's starts are on even rings of 6 nodes or more, not {n}"
+            ));
         }
         // An even distance d, 2 <= d < n, 2d != n.
-        let choices: Vec<i64> = (2..n as i64).step_by(2).filter(|d| 2 * d != n as i64).collect();
+        let choices: Vec<i64> = (2..n as i64)
+            .step_by(2)
+            .filter(|d| 2 * d != n as i64)
+            .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(req.seed);
         let d = choices[rng.gen_range(0..choices.len())];
         Ok(Generated {

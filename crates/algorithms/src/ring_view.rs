@@ -33,3 +33,25 @@ pub fn random_nodes(rng: &mut impl rand::Rng, robots: usize, n: u32) -> Vec<Poin
     v.sort_unstable();
     v
 }
+
+/// The snapshot of robots at (node, colour) on a ring, for the ring plug-ins' tests.
+#[cfg(test)]
+pub fn snapshot_of(robots: &[(i64, u8)]) -> Vec<algorithm::Occupied> {
+    let mut v = robots.to_vec();
+    v.sort_unstable();
+    let mut out: Vec<algorithm::Occupied> = Vec::new();
+    for (x, c) in v {
+        match out.last_mut() {
+            Some(o) if o.at.x == x => {
+                o.count += 1;
+                o.lights |= 1 << c;
+            }
+            _ => out.push(algorithm::Occupied {
+                at: Point::new(x, 0),
+                count: 1,
+                lights: 1 << c,
+            }),
+        }
+    }
+    out
+}
