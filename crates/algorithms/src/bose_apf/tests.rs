@@ -291,9 +291,11 @@ proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, ..Default::default() })]
 
     /// Random generated starts of 8 to 30 robots, every shape: where the peer's rules form the
-    /// pattern and keep the tail, the fixed rules make no more moves than they do.
+    /// pattern and keep the tail, the fixed rules form it too, with no role change. (They can
+    /// cost more moves than the peer: k = 19, shape 3, the seed in the regressions file, 172
+    /// against 168; docs/algorithms/bose-apf.md.)
     #[test]
-    fn the_repair_costs_nothing_where_the_peer_keeps_its_tail(
+    fn the_fixed_rules_form_the_pattern_where_the_peer_keeps_its_tail(
         k in 8usize..=30, seed in proptest::prelude::any::<u64>(), shape in 0usize..4
     ) {
         let (start, pattern) = generated(k, seed, shape)?;
@@ -301,6 +303,9 @@ proptest::proptest! {
         proptest::prop_assume!(peer.formed && peer.role_changes == 0);
         let fixed = run_sequential(&start, &pattern, Rules::Fixed);
         let (p, f): (u64, u64) = (peer.moves.iter().sum(), fixed.moves.iter().sum());
-        proptest::prop_assert!(fixed.formed && f <= p, "{:?}: peer {} fixed {}", start, p, f);
+        proptest::prop_assert!(
+            fixed.formed && fixed.role_changes == 0,
+            "{:?}: peer {} fixed {} ({:?})", start, p, f, fixed
+        );
     }
 }
