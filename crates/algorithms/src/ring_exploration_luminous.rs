@@ -291,7 +291,6 @@ impl Plugin for RingExplorationLuminous {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use algorithm::activate;
 
     fn model(n: u32) -> ModelOptions {
         ModelOptions {
@@ -305,28 +304,7 @@ mod tests {
 
     /// The physical step (+1, -1, 0) and new colour of robot `me` in each orientation.
     fn decisions(n: u32, robots: &[(i64, u8)], me: usize) -> Vec<(i64, Option<u8>)> {
-        let m = model(n);
-        let mut v: Vec<(i64, Option<u8>)> = m
-            .frames()
-            .iter()
-            .map(|&f| {
-                let (x, c) = robots[me];
-                let a = activate(
-                    &Rules,
-                    &crate::ring_view::snapshot_of(robots),
-                    Point::new(x, 0),
-                    c,
-                    f,
-                    &m,
-                    Input(0),
-                )
-                .unwrap();
-                (a.world_move.vector().x, a.decision.light)
-            })
-            .collect();
-        v.sort_unstable();
-        v.dedup();
-        v
+        crate::ring_view::decisions_of(&Rules, &model(n), robots, me)
     }
 
     #[test]

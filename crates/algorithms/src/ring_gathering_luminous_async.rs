@@ -247,7 +247,6 @@ impl Plugin for RingGatheringLuminousAsync {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use algorithm::activate;
 
     fn model(n: u32) -> ModelOptions {
         ModelOptions {
@@ -261,28 +260,7 @@ mod tests {
 
     /// Robot `me`'s (physical step, new colour) in each orientation.
     fn decisions(robots: &[(i64, u8)], me: usize) -> Vec<(i64, Option<u8>)> {
-        let m = model(9);
-        let mut v: Vec<(i64, Option<u8>)> = m
-            .frames()
-            .iter()
-            .map(|&f| {
-                let (x, c) = robots[me];
-                let a = activate(
-                    &Rules,
-                    &crate::ring_view::snapshot_of(robots),
-                    Point::new(x, 0),
-                    c,
-                    f,
-                    &m,
-                    Input(0),
-                )
-                .unwrap();
-                (a.world_move.vector().x, a.decision.light)
-            })
-            .collect();
-        v.sort_unstable();
-        v.dedup();
-        v
+        crate::ring_view::decisions_of(&Rules, &model(9), robots, me)
     }
 
     #[test]

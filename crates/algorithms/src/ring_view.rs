@@ -55,3 +55,36 @@ pub fn snapshot_of(robots: &[(i64, u8)]) -> Vec<algorithm::Occupied> {
     }
     out
 }
+
+/// The distinct (physical step +1 / -1 / 0, new colour) decisions of the robot `robots[me]`
+/// (node, colour) under `robogram`, over every frame `model` offers: what the ring plug-ins'
+/// rule tests check in both orientations.
+#[cfg(test)]
+pub fn decisions_of(
+    robogram: &dyn algorithm::Robogram,
+    model: &algorithm::ModelOptions,
+    robots: &[(i64, u8)],
+    me: usize,
+) -> Vec<(i64, Option<u8>)> {
+    let (x, c) = robots[me];
+    let snapshot = snapshot_of(robots);
+    let mut v: Vec<(i64, Option<u8>)> = model
+        .frames()
+        .iter()
+        .filter_map(|&f| {
+            algorithm::activate(
+                robogram,
+                &snapshot,
+                Point::new(x, 0),
+                c,
+                f,
+                model,
+                algorithm::Input(0),
+            )
+        })
+        .map(|a| (a.world_move.vector().x, a.decision.light))
+        .collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
