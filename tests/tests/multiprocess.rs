@@ -255,6 +255,25 @@ fn a_killed_launchers_run_dies_and_is_cleaned_by_the_next_run() {
         || run_processes_of(pid).len() >= 18,
         "all processes of the run",
     );
+    // Every process of the run holds the run's marker (under the launcher's shared lock), so a
+    // run whose launcher died is not cleaned while any of its processes still runs.
+    for process in run_processes_of(pid) {
+        let holds = std::fs::read_dir(format!("/proc/{process}/fd"))
+            .map(|fds| {
+                fds.flatten().any(|fd| {
+                    std::fs::read_link(fd.path()).is_ok_and(|t| {
+                        let t = t.to_string_lossy();
+                        t.starts_with(&format!("/dev/shm/robots-run-{pid}x"))
+                            && t.ends_with(".launcher")
+                    })
+                })
+            })
+            .unwrap_or(true); // it ended meanwhile
+        assert!(
+            holds,
+            "process {process} of the run does not hold its marker"
+        );
+    }
     child.kill().unwrap(); // SIGKILL: the launcher cannot clean up
     child.wait().unwrap();
     wait_until(
@@ -264,9 +283,10 @@ fn a_killed_launchers_run_dies_and_is_cleaned_by_the_next_run() {
     // Its domain is now stale (unless a test running beside this one already cleaned it).
     let small = scenario(6, 2, 31);
     check_run(&run(&small.0, None), 6);
+    let left = domain_entries_of(pid);
     assert!(
-        domain_entries_of(pid).is_empty(),
-        "the next run removed the stale domain"
+        left.is_empty(),
+        "the next run left the stale domain's {left:?}"
     );
 }
 

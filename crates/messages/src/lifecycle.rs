@@ -119,10 +119,32 @@ const CLOSE_RANGE_CLOEXEC: libc::c_uint = 4;
 /// Descriptors marked one by one where the kernel has no `close_range` (before Linux 5.11).
 const FALLBACK_CLOEXEC_FDS: libc::c_int = 65_536;
 
-/// Marks every descriptor of this process above standard error close-on-exec. The launcher
-/// calls it before starting processes: it holds every service of the run open, iceoryx2 opens
-/// its files without O_CLOEXEC, and an agent that inherited them held two descriptors per robot
-/// of the run (2,053 each at N = 1000).
+/// The one descriptor every child inherits (the run's marker, shared-locked: `lend_to_children`);
+/// -1 while none is lent.
+static LENT_DESCRIPTOR: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(-1);
+
+/// Makes `fd` the one descriptor that `keep_descriptors_from_children` leaves inheritable. The
+/// launcher lends its run marker, which it holds under a shared `flock`: every process of the run
+/// (and every process those start) then holds the lock, and the kernel drops it only when the
+/// last of them is gone, which is how a later run tells a dead run from one still dying.
+pub fn lend_to_children(fd: std::os::fd::RawFd) {
+    LENT_DESCRIPTOR.store(fd, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Stops lending `fd` (about to be closed), if it is the descriptor lent.
+pub fn take_back_from_children(fd: std::os::fd::RawFd) {
+    let _ = LENT_DESCRIPTOR.compare_exchange(
+        fd,
+        -1,
+        std::sync::atomic::Ordering::SeqCst,
+        std::sync::atomic::Ordering::SeqCst,
+    );
+}
+
+/// Marks every descriptor of this process above standard error close-on-exec, except the one
+/// lent to children. The launcher calls it before starting processes: it holds every service of
+/// the run open, iceoryx2 opens its files without O_CLOEXEC, and an agent that inherited them
+/// held two descriptors per robot of the run (2,053 each at N = 1000).
 pub fn keep_descriptors_from_children() {
     // SAFETY: a raw syscall with integer arguments; it only changes descriptor flags.
     let r = unsafe {
@@ -138,5 +160,10 @@ pub fn keep_descriptors_from_children() {
             // SAFETY: fcntl on a descriptor number; an unused number fails harmlessly.
             unsafe { libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC) };
         }
+    }
+    let lent = LENT_DESCRIPTOR.load(std::sync::atomic::Ordering::SeqCst);
+    if lent > 2 {
+        // SAFETY: fcntl on a descriptor this process holds open for the run's whole length.
+        unsafe { libc::fcntl(lent, libc::F_SETFD, 0) };
     }
 }

@@ -7,6 +7,7 @@
 use messages::Domain;
 use std::fs::{DirBuilder, OpenOptions};
 use std::io::Write;
+use std::os::fd::AsRawFd;
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -36,6 +37,9 @@ pub struct RunFiles {
     /// The launcher's work folder: setup files, journal, summaries, traces (0700).
     pub work: PathBuf,
     marker: PathBuf,
+    /// The marker held open under a shared `flock` and lent to every process of the run, so
+    /// that the lock lasts as long as the last of them (see `run_has_live_processes`).
+    marker_lock: Option<std::fs::File>,
     domain: Domain,
     /// Keep the work folder at the end (a damaged journal the user must see).
     keep_work: bool,
@@ -70,6 +74,47 @@ pub fn write_private_file(path: &Path, bytes: &[u8]) -> Result<(), RunFilesError
     f.write_all(bytes).map_err(create_err(path))
 }
 
+/// Writes a run's marker (`pid start token`) as a new 0600 file and keeps it open under a shared
+/// `flock`, the lock a later run's clean-up must take exclusively before it removes anything.
+fn create_locked_marker(
+    path: &Path,
+    pid: u32,
+    start: u64,
+    token: u64,
+) -> Result<std::fs::File, RunFilesError> {
+    let mut f = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)
+        .map_err(create_err(path))?;
+    f.write_all(format!("{pid} {start} {token}\n").as_bytes())
+        .map_err(create_err(path))?;
+    // SAFETY: flock on a descriptor this function owns.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_SH) } != 0 {
+        return Err(create_err(path)(std::io::Error::last_os_error()));
+    }
+    Ok(f)
+}
+
+/// Whether some process still holds the shared lock of the run whose marker is `path`: its
+/// launcher died, but processes it started (or that those started) are still running and may
+/// still write into the run's folders, so the run is not stale yet. A marker that cannot be
+/// opened without following a link counts as held (nothing is removed on its word).
+fn run_has_live_processes(path: &Path) -> bool {
+    let Ok(f) = OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+        .open(path)
+    else {
+        return true;
+    };
+    // SAFETY: flock on a descriptor this function owns; the lock ends when `f` is closed.
+    unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) != 0 }
+}
+
 /// The start time of process `pid` in clock ticks since boot (`/proc/PID/stat`, field 22), which
 /// tells a live launcher from a later process that got the same pid.
 fn process_start_time(pid: i32) -> Option<u64> {
@@ -93,13 +138,15 @@ impl RunFiles {
         let id = format!("{pid}x{:08x}", token as u32);
         let marker = marker_path(&id);
         let start = process_start_time(pid as i32).unwrap_or(0);
-        write_private_file(&marker, format!("{pid} {start} {token}\n").as_bytes())?;
+        let marker_lock = create_locked_marker(&marker, pid, start, token)?;
+        messages::lifecycle::lend_to_children(marker_lock.as_raw_fd());
         let domain = Domain::for_run(&id);
         let mut files = RunFiles {
             work: temp.join(format!("robots-run-{id}")),
             id,
             token,
             marker,
+            marker_lock: Some(marker_lock),
             domain,
             keep_work: false,
             removed: false,
@@ -143,6 +190,9 @@ impl RunFiles {
             remove_stamped_dir(&self.work, self.token);
         }
         remove_owned_file(&self.marker);
+        if let Some(lock) = self.marker_lock.take() {
+            messages::lifecycle::take_back_from_children(lock.as_raw_fd());
+        }
     }
 }
 
@@ -242,6 +292,10 @@ pub fn clean_stale_runs(temp: &Path) -> usize {
         if alive {
             continue;
         }
+        if run_has_live_processes(&path) {
+            debug!(path = %path.display(), "a dead launcher's processes still run: not yet");
+            continue;
+        }
         remove_domain_files(&Domain::for_run(id), token);
         remove_stamped_dir(&temp.join(format!("robots-run-{id}")), token);
         remove_owned_file(&path);
@@ -337,6 +391,40 @@ mod tests {
         assert_eq!(std::fs::read(victim.join("precious")).unwrap(), b"keep me");
         let _ = std::fs::remove_file(&work_link);
         std::fs::remove_dir_all(&victim).unwrap();
+        std::fs::remove_dir_all(&temp).unwrap();
+    }
+
+    #[test]
+    fn a_dead_launchers_run_is_not_removed_while_a_process_of_it_holds_the_marker_lock() {
+        let temp = scratch("held");
+        let id = format!("9{:x}", rand::random::<u32>());
+        let root = Path::new(SHM_DIR).join(format!("robots-run-{id}"));
+        std::fs::create_dir(&root).unwrap();
+        std::fs::write(root.join(STAMP), "7").unwrap();
+        let marker = marker_path(&id);
+        std::fs::write(&marker, "2999999 0 7\n").unwrap();
+        // A process of the run (here: another open description of the marker) still lives.
+        let held = std::fs::File::open(&marker).unwrap();
+        // SAFETY: flock on a descriptor the test owns.
+        assert_eq!(unsafe { libc::flock(held.as_raw_fd(), libc::LOCK_SH) }, 0);
+        clean_stale_runs(&temp);
+        assert!(
+            root.exists() && marker.exists(),
+            "a dying run is left alone"
+        );
+        drop(held);
+        clean_stale_runs(&temp);
+        assert!(!root.exists() && !marker.exists(), "a dead one goes");
+        std::fs::remove_dir_all(&temp).unwrap();
+    }
+
+    #[test]
+    fn a_runs_marker_lock_is_held_until_its_files_go() {
+        let temp = scratch("lock");
+        let mut files = RunFiles::create(&temp).unwrap();
+        assert!(run_has_live_processes(&files.marker));
+        files.remove();
+        assert!(!files.marker.exists());
         std::fs::remove_dir_all(&temp).unwrap();
     }
 
