@@ -4,8 +4,10 @@
 //! place where the model's options shape a Look; the space's geometry is `grid::Space`'s.
 
 use crate::model::{ModelOptions, Multiplicity};
+use grid::graph::Ball;
 use grid::{Dir, Iso, Point, Space, SpaceKind};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// What one occupied vertex of the world holds: how many robots, and the colours their lights
@@ -45,7 +47,7 @@ pub enum LookError {
 }
 
 /// What a Look tells of the space itself, in the observer's private frame.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SpaceView {
     pub kind: SpaceKind,
     /// On a ring: its number of nodes, when the robot sees all of them.
@@ -53,6 +55,9 @@ pub struct SpaceView {
     /// On a finite grid: how many steps the robot can take in each private direction (up,
     /// down, left, right) before a wall, for the walls within its visibility.
     pub room: [Option<u64>; 4],
+    /// On a graph: the rooted neighbourhood within the robot's visibility, without names. A
+    /// cell's `at` is then `(i, 0)`, i the node's index in this ball (the robot's own is 0).
+    pub ball: Option<Arc<Ball>>,
 }
 
 impl SpaceView {
@@ -61,6 +66,7 @@ impl SpaceView {
         kind: SpaceKind::Grid,
         ring_nodes: None,
         room: [None; 4],
+        ball: None,
     };
 }
 
@@ -131,6 +137,11 @@ impl Look {
         self.space.room[room_index(d)]
     }
 
+    /// On a graph: what the robot sees of it (a cell's `at` is `(i, 0)` for ball node i).
+    pub fn ball(&self) -> Option<&Ball> {
+        self.space.ball.as_deref()
+    }
+
     /// Occupied vertices, sorted.
     pub fn cells(&self) -> &[LookCell] {
         &self.cells
@@ -179,6 +190,55 @@ fn space_view(space: Space, me: Point, frame: Iso, model: &ModelOptions) -> Spac
         kind: space.kind(),
         ring_nodes,
         room,
+        ball: None,
+    }
+}
+
+/// The Look on a graph: the ball within the visibility, each occupied node of it as the cell
+/// `(its ball index, 0)`. No frame applies: the ports are the robots' one orientation.
+fn observe_graph(
+    snapshot: &[Occupied],
+    graph: &grid::graph::Graph,
+    me: Point,
+    my_light: u8,
+    model: &ModelOptions,
+) -> Option<Look> {
+    let root = u32::try_from(me.x)
+        .ok()
+        .filter(|&v| (v as usize) < graph.nodes())?;
+    let radius = match model.visibility {
+        crate::model::Visibility::Unlimited => None,
+        crate::model::Visibility::Radius(r) => Some(u32::try_from(r).unwrap_or(u32::MAX)),
+    };
+    let ball = graph.ball(root, radius);
+    let lights = model.colors > 0;
+    let cells = snapshot
+        .iter()
+        .filter_map(|o| {
+            let v = u32::try_from(o.at.x).ok()?;
+            let i = ball.index_of(v)?;
+            Some(LookCell {
+                at: Point::new(i64::from(i), 0),
+                count: shown_count(model, o.count),
+                lights: if lights { o.lights } else { 0 },
+            })
+        })
+        .collect();
+    let look = Look::new(cells, if lights { my_light } else { 0 }).ok()?;
+    Some(look.in_space(SpaceView {
+        kind: SpaceKind::Graph,
+        ring_nodes: None,
+        room: [None; 4],
+        ball: Some(Arc::new(ball)),
+    }))
+}
+
+/// How many robots a vertex holding `count` shows under the model's multiplicity detection.
+fn shown_count(model: &ModelOptions, count: u32) -> u32 {
+    match model.multiplicity {
+        Multiplicity::None => 1,
+        Multiplicity::Weak => count.clamp(1, 2),
+        Multiplicity::Strong => count.max(1),
     }
 }
 
@@ -196,16 +256,15 @@ pub fn observe(
 ) -> Option<Look> {
     let lights = model.colors > 0;
     let space = model.space;
+    if let Some(graph) = space.graph() {
+        return observe_graph(snapshot, &graph, me, my_light, model);
+    }
     let cells = snapshot
         .iter()
         .filter(|o| model.sees(space.distance(me, o.at)))
         .map(|o| LookCell {
             at: space.local(frame.apply(space.offset(me, o.at))),
-            count: match model.multiplicity {
-                Multiplicity::None => 1,
-                Multiplicity::Weak => o.count.clamp(1, 2),
-                Multiplicity::Strong => o.count.max(1),
-            },
+            count: shown_count(model, o.count),
             lights: if lights { o.lights } else { 0 },
         })
         .collect();
@@ -312,7 +371,7 @@ mod tests {
         let look = observe(&snap, Point::new(0, 1), 0, turned, &model).unwrap();
         let left_in_frame = match turned.apply_move(grid::Move::LEFT) {
             grid::Move::Step(d) => d,
-            grid::Move::Stay => unreachable!(),
+            grid::Move::Stay | grid::Move::Port(_) => unreachable!(),
         };
         assert_eq!(look.room(left_in_frame), Some(0));
     }

@@ -291,9 +291,11 @@ fn side(v: &toml::Value, what: &str, least: u32, whole: &toml::Value) -> Result<
 }
 
 const SPACE_FORMS: &str =
-    "expected \"grid\", \"line\", { ring = N } or { grid = [W, H] } (graphs are not supported yet)";
+    "expected \"grid\", \"line\", { ring = N }, { grid = [W, H] } or { graph = \"FILE\" }";
 
-/// `[model] space`: "grid", "line", `{ ring = N }`, `{ grid = [W, H] }`.
+/// `[model] space`: "grid", "line", `{ ring = N }`, `{ grid = [W, H] }`, or `{ graph = G }` with
+/// G the graph itself (`grid::graph::GraphFile`'s table; a scenario's `{ graph = "FILE" }` is
+/// read and put in its place by the scenario loader, which knows where the scenario lies).
 fn parse_space(v: &toml::Value) -> Result<Space, ParamError> {
     if let Some(s) = v.as_str() {
         return match s {
@@ -319,8 +321,22 @@ fn parse_space(v: &toml::Value) -> Result<Space, ParamError> {
         let (w, h) = (side(w, "a width", 1, v)?, side(h, "a height", 1, v)?);
         return Ok(Space::FiniteGrid { w, h });
     }
-    if t.contains_key("graph") {
-        return Err(space_error(v, "graph spaces are not supported yet"));
+    if let Some(g) = t.get("graph") {
+        if g.is_str() {
+            return Err(space_error(
+                v,
+                "a graph file is read only from a scenario file (its path relative to it)",
+            ));
+        }
+        let file: grid::graph::GraphFile = g.clone().try_into().map_err(|e| {
+            space_error(
+                v,
+                &format!("a graph is [[node]] entries with name and neighbours: {e}"),
+            )
+        })?;
+        return grid::graph::GraphId::intern(file)
+            .map(Space::Graph)
+            .map_err(|why| ParamError::new("space.graph", why));
     }
     Err(space_error(v, SPACE_FORMS))
 }
@@ -339,6 +355,10 @@ fn space_value(space: Space) -> Option<toml::Value> {
                 "grid".into(),
                 toml::Value::Array(vec![i64::from(w).into(), i64::from(h).into()]),
             );
+        }
+        Space::Graph(g) => {
+            let graph = toml::Value::try_from(g.graph().file()).ok()?;
+            t.insert("graph".into(), graph);
         }
     }
     Some(toml::Value::Table(t))

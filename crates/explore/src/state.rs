@@ -454,10 +454,7 @@ mod tests {
     }
 
     fn plane(iso: Iso) -> Symmetry {
-        Symmetry {
-            iso,
-            shift: Point::ORIGIN,
-        }
+        Symmetry::lattice(iso, Point::ORIGIN)
     }
 
     #[test]
@@ -501,6 +498,49 @@ mod tests {
         c.canonical(&s.transformed(Space::Grid, plane(Iso::ALL[1])), &id, &mut k)
             .unwrap();
         assert_ne!(k, plain);
+    }
+
+    #[test]
+    fn on_a_graph_its_automorphisms_give_one_key_and_keep_port_moves() {
+        use grid::graph::{GraphFile, GraphId, GraphNode};
+        // An oriented 5-cycle: port 0 one way round, port 1 the other; 5 rotations.
+        let node = (0..5)
+            .map(|v| GraphNode {
+                name: format!("v{v}"),
+                neighbours: vec![format!("v{}", (v + 1) % 5), format!("v{}", (v + 4) % 5)],
+            })
+            .collect();
+        let space = Space::Graph(GraphId::intern(GraphFile { node }).unwrap());
+        let group = space.symmetries(space.frames(grid::Agreement::Nothing));
+        assert_eq!(group.len(), 5);
+        let s = State {
+            positions: vec![Point::new(0, 0), Point::new(2, 0)],
+            lights: vec![0, 0],
+            phases: vec![Some(Move::Port(1)), None],
+            memory: Vec::new(),
+            crashed: 0,
+            looked: 0,
+            pending_lights: Vec::new(),
+        };
+        let c = Codec::new(2, space);
+        let mut k0 = Vec::new();
+        c.canonical(&s, &group, &mut k0).unwrap();
+        for &g in &group {
+            let image = s.transformed(space, g);
+            assert_eq!(image.phases[0], Some(Move::Port(1)), "ports are kept");
+            let mut k = Vec::new();
+            c.canonical(&image, &group, &mut k).unwrap();
+            assert_eq!(k, k0, "{g:?}");
+            let back = c.decode(&k);
+            assert!(back.positions.iter().all(|p| space.contains(*p)));
+        }
+        let moved = State {
+            phases: vec![Some(Move::Port(0)), None],
+            ..s.clone()
+        };
+        let mut k = Vec::new();
+        c.canonical(&moved, &group, &mut k).unwrap();
+        assert_ne!(k, k0, "another port is another state");
     }
 
     #[test]

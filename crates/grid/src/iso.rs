@@ -84,6 +84,9 @@ impl Iso {
 
     /// The image of a move under this isometry.
     pub fn apply_move(self, mv: Move) -> Move {
+        if let Move::Port(_) = mv {
+            return mv; // a node's port numbers are its own: no frame changes them
+        }
         Move::from_vector(self.apply(mv.vector())).unwrap_or(Move::Stay)
     }
 

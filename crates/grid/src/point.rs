@@ -65,7 +65,14 @@ pub enum Move {
     #[default]
     Stay,
     Step(Dir),
+    /// Leave by port k of the node (a graph space): the port numbers are the node's own, so no
+    /// frame changes them.
+    Port(u8),
 }
+
+/// The wire and log code of `Move::Port(0)`; port k is this plus k (ports past 239 share the
+/// last code, and no space has that many).
+pub const PORT_CODE_BASE: u8 = 16;
 
 impl Move {
     pub const UP: Move = Move::Step(Dir::Up);
@@ -74,9 +81,10 @@ impl Move {
     pub const RIGHT: Move = Move::Step(Dir::Right);
     pub const ALL: [Move; 5] = [Move::Stay, Move::UP, Move::DOWN, Move::LEFT, Move::RIGHT];
 
+    /// The step on the lattice; a port move has none (its space steps it: `Space::step`).
     pub fn vector(self) -> Point {
         match self {
-            Move::Stay => Point::new(0, 0),
+            Move::Stay | Move::Port(_) => Point::new(0, 0),
             Move::Step(Dir::Up) => Point::new(0, 1),
             Move::Step(Dir::Down) => Point::new(0, -1),
             Move::Step(Dir::Left) => Point::new(-1, 0),
@@ -100,7 +108,8 @@ impl Move {
         self == Move::Stay
     }
 
-    /// A compact code for wire formats and logs: 0 stay, 1 up, 2 down, 3 left, 4 right.
+    /// A compact code for wire formats and logs: 0 stay, 1 up, 2 down, 3 left, 4 right,
+    /// `PORT_CODE_BASE + k` port k.
     pub fn code(self) -> u8 {
         match self {
             Move::Stay => 0,
@@ -108,11 +117,23 @@ impl Move {
             Move::Step(Dir::Down) => 2,
             Move::Step(Dir::Left) => 3,
             Move::Step(Dir::Right) => 4,
+            Move::Port(k) => PORT_CODE_BASE.saturating_add(k),
         }
     }
 
     pub fn from_code(c: u8) -> Option<Move> {
-        Move::ALL.get(c as usize).copied()
+        match c {
+            PORT_CODE_BASE.. => Some(Move::Port(c - PORT_CODE_BASE)),
+            _ => Move::ALL.get(c as usize).copied(),
+        }
+    }
+
+    /// The port a move leaves by, for a port move.
+    pub fn port(self) -> Option<u8> {
+        match self {
+            Move::Port(k) => Some(k),
+            _ => None,
+        }
     }
 }
 
@@ -124,6 +145,7 @@ impl fmt::Display for Move {
             Move::Step(Dir::Down) => "down",
             Move::Step(Dir::Left) => "left",
             Move::Step(Dir::Right) => "right",
+            Move::Port(k) => return write!(f, "port {k}"),
         };
         f.write_str(s)
     }
