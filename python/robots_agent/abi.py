@@ -9,7 +9,7 @@ import ctypes
 #: their names, so a client of another release finds no service.
 ICEORYX2_VERSION = "0.10.0"
 #: The version of this ABI (the `robots::` type names and the layouts below).
-ABI_VERSION = 3
+ABI_VERSION = 4
 
 # Service names.
 SNAPSHOT = "robots/snapshot"
@@ -31,6 +31,8 @@ NO_LIGHT = 0xFF
 STAY, UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3, 4
 MOVE_NAMES = ("stay", "up", "down", "left", "right")
 MOVE_VECTORS = ((0, 0), (0, 1), (0, -1), (-1, 0), (1, 0))
+#: The code of a move by port 0 of a graph node; port k is this plus k (graph spaces only).
+PORT_CODE_BASE = 16
 
 
 class _Named(ctypes.Structure):

@@ -49,6 +49,8 @@ class Space:
         if isinstance(value, dict) and "finite-grid" in value:
             g = value["finite-grid"]
             return Space("finite-grid", w=int(g["w"]), h=int(g["h"]))
+        if isinstance(value, dict) and "graph" in value:
+            raise ValueError("graph spaces: this package has no graph Look yet")
         raise ValueError(f"unknown space {value!r} in the setup file")
 
     def local(self, d):

@@ -54,8 +54,18 @@ def test_looks_in_every_space_match_the_rust_observe():
 
 def test_an_unknown_space_is_refused():
     try:
-        Space.from_setup({"graph": "g.toml"})
+        Space.from_setup({"torus": {"n": 4}})
     except ValueError as e:
         assert "unknown space" in str(e)
+    else:
+        raise AssertionError("an unknown space was accepted")
+
+
+def test_a_graph_space_is_refused_by_name():
+    graph = {"graph": {"node": [{"name": "a", "neighbours": []}]}}
+    try:
+        Space.from_setup(graph)
+    except ValueError as e:
+        assert "graph" in str(e)
     else:
         raise AssertionError("a graph space was accepted")

@@ -1,5 +1,5 @@
-//! Fuzz targets for every file format (scenario TOML, sweep TOML, run log, Chrome trace JSON,
-//! batch results CSV, journal): valid files mutated by a seeded byte mutator. In the library,
+//! Fuzz targets for every file format (scenario TOML, graph TOML, sweep TOML, run log, Chrome
+//! trace JSON, batch results CSV, journal): valid files mutated by a seeded byte mutator. In the library,
 //! no input may panic; through the command line, every mutated file must end with exit 0, 1 or
 //! 2 (never a panic or a signal) under a memory limit. `FUZZ_CASES` raises the counts.
 
@@ -29,6 +29,9 @@ struct Seeds {
     scenario: Vec<u8>,
     /// A scenario in another space (a ring of luminous robots with towers).
     ring_scenario: Vec<u8>,
+    /// A graph file (the 8-node tree of `scenarios/graph/`), and a scenario with one inline.
+    graph: Vec<u8>,
+    graph_scenario: Vec<u8>,
     sweep: Vec<u8>,
     run_log: Vec<u8>,
     trace: Vec<u8>,
@@ -91,9 +94,25 @@ fn seeds() -> &'static Seeds {
             space = { ring = 9 }\nmultiplicity = \"none\"\nvisibility = 1\ncolors = 3\n\
             [[robots]]\nat = 0\n[[robots]]\nat = 1\n[[robots]]\nat = 1\n[[robots]]\nat = 2\n"
                 .to_vec();
+        let graph = b"[[node]]\nname = \"root\"\nneighbours = [\"a\", \"b\", \"c\"]\n\
+            [[node]]\nname = \"a\"\nneighbours = [\"root\", \"a1\"]\n\
+            [[node]]\nname = \"a1\"\nneighbours = [\"a\"]\n\
+            [[node]]\nname = \"b\"\nneighbours = [\"root\"]\n\
+            [[node]]\nname = \"c\"\nneighbours = [\"root\"]\n"
+            .to_vec();
+        let graph_scenario = launch_ok([
+            "gen",
+            "--algorithm",
+            "graph-center-gathering",
+            "--robots",
+            "4",
+        ])
+        .stdout;
         Seeds {
             scenario,
             ring_scenario,
+            graph,
+            graph_scenario,
             sweep,
             run_log,
             trace,
@@ -121,6 +140,31 @@ proptest! {
     #[test]
     fn scenario_files_in_other_spaces_never_panic(e in edits()) {
         let bytes = apply(&seeds().ring_scenario, &e);
+        let text = String::from_utf8_lossy(&bytes);
+        if let Ok(mut scn) = scenario::Scenario::from_toml(&text, std::path::Path::new("fuzz")) {
+            scn.max_activations = Some(2000);
+            let _ = sim::run_in_process(&scn, &sim::SimOptions::default());
+        }
+    }
+
+    #[test]
+    fn graph_files_never_panic(e in edits()) {
+        let graph = TempFile::with("fuzz-graph.toml", &apply(&seeds().graph, &e));
+        let name = graph.0.file_name().unwrap().to_string_lossy().into_owned();
+        let text = format!(
+            "[algorithm]\nname = \"graph-center-gathering\"\n[model]\nspace = {{ graph = {name:?} }}\n\
+             [[robots]]\nat = \"a1\"\n[[robots]]\nat = \"c\"\n"
+        );
+        let origin = graph.0.with_file_name("fuzz-graph-scenario.toml");
+        if let Ok(mut scn) = scenario::Scenario::from_toml(&text, &origin) {
+            scn.max_activations = Some(2000);
+            let _ = sim::run_in_process(&scn, &sim::SimOptions::default());
+        }
+    }
+
+    #[test]
+    fn scenario_files_with_a_graph_inline_never_panic(e in edits()) {
+        let bytes = apply(&seeds().graph_scenario, &e);
         let text = String::from_utf8_lossy(&bytes);
         if let Ok(mut scn) = scenario::Scenario::from_toml(&text, std::path::Path::new("fuzz")) {
             scn.max_activations = Some(2000);

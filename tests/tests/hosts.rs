@@ -818,3 +818,35 @@ fn a_ring_run_across_hosts_succeeds_and_replays() {
     let out = launch_ok(["replay".as_ref(), log.0.as_os_str()]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
 }
+
+#[test]
+fn a_graph_run_across_hosts_succeeds_and_replays() {
+    let secret = secret_file("graph.secret", "the-graph-worker-secret-0123456789");
+    let (_worker, endpoint, _log) = worker_on_loopback(&secret.0);
+    let hosts = hosts_file(&secret.0, &[&endpoint]);
+    // The generator's own graph (a spider of 10 nodes), written inline into the scenario.
+    let out = launch_ok([
+        "gen",
+        "--algorithm",
+        "graph-center-gathering",
+        "--robots",
+        "6",
+        "--seed",
+        "2",
+    ]);
+    let scn = TempFile::with("graph-hosts.toml", &out.stdout);
+    let log = TempFile::empty("graph-hosts.robolog");
+    let v = run_with(
+        &scn.0,
+        &[
+            "--hosts".into(),
+            hosts.0.clone().into(),
+            "--log".into(),
+            log.0.clone().into(),
+        ],
+    );
+    check_run(&v, 6);
+    assert_eq!(v["hosts"][0]["robots"], 6, "{v}");
+    let out = launch_ok(["replay".as_ref(), log.0.as_os_str()]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+}

@@ -186,6 +186,7 @@ impl Plugin for CompassGathering {
             Space::Ring { .. } => {
                 return Err("compass gathering has no smallest robot on a ring".into())
             }
+            Space::Graph(_) => return Err("compass gathering has no compass in a graph".into()),
         };
         Ok(Generated {
             inputs: vec![Input(0); positions.len()],

@@ -128,9 +128,15 @@ impl Plugin for External {
     }
 
     fn requires(&self) -> Requirements {
-        // The program decides; the world refuses its moves that leave along no edge.
+        // The program decides; the world refuses its moves that leave along no edge. The
+        // Python package has no graph Look yet.
         Requirements {
-            spaces: &grid::SpaceKind::ALL,
+            spaces: &[
+                grid::SpaceKind::Grid,
+                grid::SpaceKind::Ring,
+                grid::SpaceKind::Line,
+                grid::SpaceKind::FiniteGrid,
+            ],
             ..Requirements::default()
         }
     }

@@ -22,6 +22,7 @@ registry!(
     ring_exploration_luminous,
     ring_gathering_luminous_async,
     ring_standup_rendezvous,
+    graph_center_gathering,
 );
 
 /// What the ring plug-ins read from a Look on a ring.

@@ -13,6 +13,8 @@ mod witness;
 pub use engine::{Explorer, Options, Semantics};
 
 #[cfg(test)]
+mod graph_tests;
+#[cfg(test)]
 mod ring_tests;
 #[cfg(test)]
 mod tests;

@@ -71,7 +71,7 @@ fn canonical(cells: &[(Point, Input)], space: Space, group: &[Symmetry]) -> Vec<
 }
 
 /// The nodes a family's robots are placed on: a `side × side` box of the grid, `side` nodes of
-/// the line, every node of a ring or a finite grid.
+/// the line, every node of a ring, a finite grid or a graph.
 fn family_nodes(space: Space, side: i64) -> Vec<Point> {
     match space {
         Space::Grid => (0..side)
@@ -79,6 +79,9 @@ fn family_nodes(space: Space, side: i64) -> Vec<Point> {
             .collect(),
         Space::Line => (0..side).map(|x| Point::new(x, 0)).collect(),
         Space::Ring { n } => (0..n as i64).map(|x| Point::new(x, 0)).collect(),
+        Space::Graph(g) => (0..g.graph().nodes() as i64)
+            .map(|x| Point::new(x, 0))
+            .collect(),
         Space::FiniteGrid { w, h } => (0..h as i64)
             .flat_map(|y| (0..w as i64).map(move |x| Point::new(x, y)))
             .collect(),

@@ -137,17 +137,26 @@ pub struct PatternSection {
 }
 
 /// Where a robot starts as a scenario writes it: a node number on a ring or line, `[x, y]` on
-/// a grid.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// a grid, the node's name in a graph.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum At {
     Node(i64),
     Point([i64; 2]),
+    Name(String),
 }
 
 impl At {
     /// How a scenario in `space` writes the node `p`.
     pub fn of(p: Point, space: grid::Space) -> At {
+        if let Some(graph) = space.graph() {
+            if let Some(v) = u32::try_from(p.x)
+                .ok()
+                .filter(|&v| (v as usize) < graph.nodes())
+            {
+                return At::Name(graph.name(v).to_string());
+            }
+        }
         if space.is_one_dimensional() {
             At::Node(p.x)
         } else {

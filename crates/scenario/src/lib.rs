@@ -14,3 +14,4 @@ pub use file::{
     ScenarioError, ScenarioFile, SchedulerSection, MAX_ROBOTS, MAX_SCENARIO_BYTES,
 };
 pub use generate::{generate, GenSpec, GenerateError};
+pub use validate::{read_graph_file, MAX_GRAPH_FILE_BYTES};

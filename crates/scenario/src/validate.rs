@@ -10,8 +10,26 @@ use model::{Delay, DEFAULT_LAND, DEFAULT_LOOK};
 use std::path::Path;
 
 /// The node a robot's `at` names in `space`, or why it names none.
-fn node(at: At, space: Space) -> Result<Point, String> {
-    let p = match (at, space.is_one_dimensional()) {
+fn node(at: &At, space: Space) -> Result<Point, String> {
+    if let Some(graph) = space.graph() {
+        let At::Name(name) = at else {
+            return Err(format!(
+                "{at:?} is not a node's name, but in a {} a robot stands at its node's name",
+                space.describe()
+            ));
+        };
+        return match graph.node_named(name) {
+            Some(v) => Ok(Point::new(i64::from(v), 0)),
+            None => Err(format!("the graph has no node named {name:?}")),
+        };
+    }
+    let p = match (at.clone(), space.is_one_dimensional()) {
+        (At::Name(name), _) => {
+            return Err(format!(
+                "{name:?} is a node's name, but only a graph's nodes have names (this is a {})",
+                space.describe()
+            ))
+        }
         (At::Node(v), true) => Point::new(v, 0),
         (At::Point(c), false) => Point::new(c[0], c[1]),
         (At::Node(v), false) => {
@@ -47,6 +65,53 @@ fn node(at: At, space: Space) -> Result<Point, String> {
     Ok(p)
 }
 
+/// The largest graph file a scenario (or `launch gen --space graph:FILE`) may name.
+pub const MAX_GRAPH_FILE_BYTES: u64 = 4 << 20;
+
+/// Reads and checks a graph file (`[[node]]` entries with `name` and `neighbours`) and interns
+/// its graph; the error names the file.
+pub fn read_graph_file(path: &Path) -> Result<grid::graph::GraphId, String> {
+    let at = |why: String| format!("{}: {why}", path.display());
+    let text = model::input_file::read_regular_text(path, MAX_GRAPH_FILE_BYTES)
+        .map_err(|e| at(format!("reading the graph file: {e}")))?;
+    let file: grid::graph::GraphFile = toml::from_str(&text).map_err(|e| {
+        at(format!(
+            "a graph file is [[node]] entries with name and neighbours: {}",
+            e.to_string().trim_end()
+        ))
+    })?;
+    grid::graph::GraphId::intern(file).map_err(at)
+}
+
+/// The `[model]` table with a `space = { graph = "FILE" }` replaced by the graph the file holds
+/// (its path relative to the scenario's folder), so that the model, and every file written from
+/// it (setup files, run logs), carries the graph itself.
+fn with_graph_file_read(
+    model: Option<&Table>,
+    origin: &Path,
+) -> Result<Option<Table>, (String, String)> {
+    let Some(model) = model else {
+        return Ok(None);
+    };
+    let named = model
+        .get("space")
+        .and_then(|s| s.as_table())
+        .and_then(|t| t.get("graph"))
+        .and_then(|g| g.as_str());
+    let Some(name) = named else {
+        return Ok(Some(model.clone()));
+    };
+    let field = "model.space.graph".to_string();
+    let path = origin.parent().unwrap_or(Path::new("")).join(name);
+    let id = read_graph_file(&path).map_err(|why| (field.clone(), why))?;
+    let graph = toml::Value::try_from(id.graph().file()).map_err(|e| (field, e.to_string()))?;
+    let mut model = model.clone();
+    let mut space = Table::new();
+    space.insert("graph".into(), graph);
+    model.insert("space".into(), toml::Value::Table(space));
+    Ok(Some(model))
+}
+
 pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioError> {
     let bad = |field: String, message: String| ScenarioError::Invalid {
         path: origin.to_path_buf(),
@@ -64,7 +129,9 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
             ),
         ));
     };
-    let model = ModelOptions::from_table(file.model.as_ref())
+    let model_table =
+        with_graph_file_read(file.model.as_ref(), origin).map_err(|(f, m)| bad(f, m))?;
+    let model = ModelOptions::from_table(model_table.as_ref())
         .map_err(|e| bad(format!("model.{}", e.field), e.reason))?;
     if let Some(why) = model.falls_short_of(&plugin.requires(), plugin.name()) {
         return Err(bad("model".into(), why));
@@ -91,7 +158,7 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     };
     let mut agent_commands = Vec::with_capacity(file.robots.len());
     for (i, r) in file.robots.iter().enumerate() {
-        let p = node(r.at, model.space).map_err(|why| bad(format!("robots[{i}].at"), why))?;
+        let p = node(&r.at, model.space).map_err(|why| bad(format!("robots[{i}].at"), why))?;
         if let Some(j) = seen
             .insert(p, i)
             .filter(|_| !plugin.allows_towers_at_start())
@@ -110,7 +177,16 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
                 Some(agent_value(&field, &v).map_err(|(f, m)| bad(f, m))?)
             }
         };
-        agent_commands.push(own.or_else(|| default_agent.clone()));
+        let own = own.or_else(|| default_agent.clone());
+        if own.is_some() && model.space.kind() == grid::SpaceKind::Graph {
+            return Err(bad(
+                format!("robots[{i}].agent"),
+                "robots in other languages do not run in a graph yet (the Python package has \
+                 no graph Look): use a Rust robot or another space"
+                    .into(),
+            ));
+        }
+        agent_commands.push(own);
         inputs.push(
             plugin
                 .input(&keys)

@@ -118,6 +118,9 @@ impl RunFrames {
 fn drawn_box(scn: &scenario::Scenario, steps: &[FrameStep]) -> (Point, Point) {
     match scn.model.space {
         grid::Space::Ring { n } => return (Point::ORIGIN, Point::new(n as i64 - 1, 0)),
+        grid::Space::Graph(g) => {
+            return (Point::ORIGIN, Point::new(g.graph().nodes() as i64 - 1, 0))
+        }
         grid::Space::FiniteGrid { w, h } => {
             return (Point::ORIGIN, Point::new(w as i64 - 1, h as i64 - 1))
         }

@@ -17,8 +17,19 @@ fn escape_html(s: &str) -> String {
 
 /// The HTML player: the frames as JSON inside the page, and the script that draws them.
 pub fn render_html(frames: &RunFrames, title: &str) -> Result<String, serde_json::Error> {
+    let mut data = serde_json::to_value(frames)?;
+    if let (Some(graph), Some(obj)) = (frames.space.graph(), data.as_object_mut()) {
+        let l = GraphLayout::of(&graph);
+        obj.insert(
+            "graph_layout".into(),
+            serde_json::json!({
+                "width": l.width, "height": l.height, "cell": l.cell,
+                "nodes": l.nodes, "edges": graph.edges(),
+            }),
+        );
+    }
     // `</` cannot end the JSON's script element once escaped as `<\/` (still valid JSON).
-    let data = serde_json::to_string(frames)?.replace("</", "<\\/");
+    let data = serde_json::to_string(&data)?.replace("</", "<\\/");
     Ok(PLAYER
         .replace("__TITLE__", &escape_html(title))
         .replace("__DATA__", &data))
@@ -29,8 +40,55 @@ pub const LIGHT_PALETTE: [&str; 8] = [
     "#bbbbbb", "#e41a1c", "#4daf4a", "#984ea3", "#ff7f00", "#a6cee3", "#f781bf", "#000000",
 ];
 
-/// Where a picture puts each node: the grid's cells (y up, as in the paper), or a ring's nodes
-/// on a circle (node 0 at the top, numbers growing clockwise).
+/// Where a graph's nodes are drawn: in rows by hops from a centre (the node of least
+/// eccentricity, the first such), each row in the order a breadth-first walk over the ports
+/// from the centre meets its nodes.
+struct GraphLayout {
+    /// Pixel centres, by node.
+    nodes: Vec<(f64, f64)>,
+    width: i64,
+    height: i64,
+    cell: i64,
+}
+
+/// A graph picture's width, and the height of one of its rows, in pixels.
+const GRAPH_WIDTH: f64 = 720.0;
+const GRAPH_ROW: f64 = 90.0;
+
+impl GraphLayout {
+    fn of(graph: &grid::graph::Graph) -> GraphLayout {
+        let n = graph.nodes() as u32;
+        let eccentricity = |v: u32| (0..n).map(|w| graph.distance(v, w)).max().unwrap_or(0);
+        let centre = (0..n).min_by_key(|&v| (eccentricity(v), v)).unwrap_or(0);
+        let ball = graph.ball(centre, None);
+        let mut rows: Vec<Vec<u32>> = vec![Vec::new(); eccentricity(centre) as usize + 1];
+        let mut by_walk: Vec<u32> = (0..n).collect();
+        by_walk.sort_by_key(|&v| ball.index_of(v));
+        for v in by_walk {
+            rows[graph.distance(centre, v) as usize].push(v);
+        }
+        let widest = rows.iter().map(Vec::len).max().unwrap_or(1).max(1);
+        let cell = (GRAPH_WIDTH / widest as f64 * 0.6).clamp(4.0, 40.0) as i64;
+        let mut nodes = vec![(0.0, 0.0); n as usize];
+        for (r, row) in rows.iter().enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                nodes[v as usize] = (
+                    GRAPH_WIDTH * (i as f64 + 0.5) / row.len() as f64,
+                    CAPTION as f64 + GRAPH_ROW * (r as f64 + 0.5),
+                );
+            }
+        }
+        GraphLayout {
+            nodes,
+            width: GRAPH_WIDTH as i64,
+            height: CAPTION + (GRAPH_ROW * rows.len() as f64) as i64,
+            cell,
+        }
+    }
+}
+
+/// Where a picture puts each node: the grid's cells (y up, as in the paper), a ring's nodes
+/// on a circle (node 0 at the top, numbers growing clockwise), or a graph's in rows.
 struct Layout {
     /// Pixels per cell (the size robots are drawn at).
     cell: i64,
@@ -40,6 +98,7 @@ struct Layout {
     /// The grid's cells wide and tall, padding included.
     h: i64,
     ring: Option<u32>,
+    graph: Option<Vec<(f64, f64)>>,
 }
 
 const PAD: i64 = 1;
@@ -51,6 +110,18 @@ const RING_RADIUS: f64 = 300.0;
 impl Layout {
     fn of(frames: &RunFrames) -> Layout {
         let (min, max) = (frames.min, frames.max);
+        if let Some(graph) = frames.space.graph() {
+            let g = GraphLayout::of(&graph);
+            return Layout {
+                cell: g.cell,
+                width: g.width,
+                height: g.height,
+                min,
+                h: 0,
+                ring: None,
+                graph: Some(g.nodes),
+            };
+        }
         if let grid::Space::Ring { n } = frames.space {
             let spacing = 2.0 * std::f64::consts::PI * RING_RADIUS / n.max(1) as f64;
             let cell = (spacing * 0.9).clamp(4.0, 40.0) as i64;
@@ -62,6 +133,7 @@ impl Layout {
                 min,
                 h: 0,
                 ring: Some(n),
+                graph: None,
             };
         }
         let w = max.x - min.x + 1 + 2 * PAD;
@@ -74,11 +146,18 @@ impl Layout {
             min,
             h,
             ring: None,
+            graph: None,
         }
     }
 
     /// The pixel centre of node `p`.
     fn at(&self, p: Point) -> (f64, f64) {
+        if let Some(nodes) = &self.graph {
+            return usize::try_from(p.x)
+                .ok()
+                .and_then(|v| nodes.get(v).copied())
+                .unwrap_or((0.0, 0.0));
+        }
         match self.ring {
             Some(n) => {
                 let a = 2.0 * std::f64::consts::PI * p.x as f64 / n.max(1) as f64;
@@ -97,9 +176,36 @@ impl Layout {
     }
 }
 
-/// The space itself: a grid's lines, a finite grid's walls, a ring's circle and nodes.
+/// The space itself: a grid's lines, a finite grid's walls, a ring's circle and nodes, a
+/// graph's edges and named nodes.
 fn draw_space(s: &mut String, frames: &RunFrames, l: &Layout) {
     let cell = l.cell;
+    if let Some(graph) = frames.space.graph() {
+        let _ = write!(
+            s,
+            r##"<g class="edges" stroke="#cccccc" stroke-width="2">"##
+        );
+        for (a, b) in graph.edges() {
+            let ((x1, y1), (x2, y2)) =
+                (l.at(Point::new(a.into(), 0)), l.at(Point::new(b.into(), 0)));
+            let _ = write!(
+                s,
+                r#"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}"/>"#
+            );
+        }
+        let _ = writeln!(s, "</g>");
+        for v in 0..graph.nodes() as u32 {
+            let (x, y) = l.at(Point::new(v.into(), 0));
+            let _ = write!(
+                s,
+                r##"<circle cx="{x:.1}" cy="{y:.1}" r="3" fill="#cccccc"/><text x="{x:.1}" y="{:.1}" font-family="sans-serif" font-size="11" fill="#888" text-anchor="middle">{}</text>"##,
+                y + cell as f64 * 0.6 + 10.0,
+                escape_html(graph.name(v))
+            );
+        }
+        let _ = writeln!(s);
+        return;
+    }
     if let Some(n) = l.ring {
         let c = l.width as f64 / 2.0;
         let _ = writeln!(

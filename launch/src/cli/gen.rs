@@ -47,15 +47,15 @@ pub struct Args {
     /// algorithms` says which).
     #[arg(long, value_enum)]
     scheduler: Option<PolicyArg>,
-    /// The space to generate in: `grid`, `line`, `ring:N` or `grid:WxH` (default: the
-    /// generator's own).
+    /// The space to generate in: `grid`, `line`, `ring:N`, `grid:WxH` or `graph:FILE` (a graph
+    /// file: `[[node]]` entries with `name` and `neighbours`; default: the generator's own).
     #[arg(long, value_parser = parse_space)]
     space: Option<grid::Space>,
 }
 
-/// `--space`: "grid", "line", "ring:N", "grid:WxH".
+/// `--space`: "grid", "line", "ring:N", "grid:WxH", "graph:FILE".
 pub(crate) fn parse_space(s: &str) -> Result<grid::Space, String> {
-    let bad = || format!("{s:?} is not a space: grid, line, ring:N or grid:WxH");
+    let bad = || format!("{s:?} is not a space: grid, line, ring:N, grid:WxH or graph:FILE");
     let number = |t: &str, least: u32| -> Result<u32, String> {
         t.parse::<u32>()
             .ok()
@@ -74,6 +74,9 @@ pub(crate) fn parse_space(s: &str) -> Result<grid::Space, String> {
                 w: number(w, 1)?,
                 h: number(h, 1)?,
             })
+        }
+        Some(("graph", file)) => {
+            scenario::read_graph_file(std::path::Path::new(file)).map(grid::Space::Graph)
         }
         _ => Err(bad()),
     }
