@@ -13,6 +13,12 @@ pub struct SchedulerSetup {
     pub policy: Policy,
     pub seed: u64,
     pub ssync_probability: f64,
+    /// The k of `bounded` and `k-async`.
+    #[serde(default = "one")]
+    pub k: u32,
+    /// The order of `sequential`.
+    #[serde(default)]
+    pub order: model::SequentialOrder,
     pub look_delay: Delay,
     pub land_delay: Delay,
     /// The model: which private frames the scheduler may give an activation.
@@ -37,4 +43,8 @@ pub struct SchedulerSummary {
     pub injected_look_delay_us: u64,
     pub injected_land_delay_us: u64,
     pub cpu_ms: f64,
+}
+
+fn one() -> u32 {
+    1
 }

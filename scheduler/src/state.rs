@@ -96,7 +96,8 @@ impl Scheduler {
                 setup.seed,
                 setup.ssync_probability,
                 setup.model.frames(),
-            ),
+            )
+            .with_schedule(setup.k, setup.order.clone()),
             phases: vec![RobotPhase::Idle; n],
             cycles_done: vec![0; n],
             seq: vec![setup.seq_base; n],

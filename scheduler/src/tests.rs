@@ -17,6 +17,8 @@ fn setup(robots: usize, policy: Policy) -> SchedulerSetup {
         policy,
         seed: 5,
         ssync_probability: 0.5,
+        k: 2,
+        order: model::SequentialOrder::default(),
         look_delay: Delay::Zero,
         land_delay: Delay::Zero,
         model: ModelOptions::default(),

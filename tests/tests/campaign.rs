@@ -31,6 +31,10 @@ fn policy() -> impl Strategy<Value = Policy> {
         Just(Policy::Ssync),
         Just(Policy::Async),
         Just(Policy::AsyncAdversarial),
+        Just(Policy::Sequential),
+        Just(Policy::Permutation),
+        Just(Policy::Bounded),
+        Just(Policy::KAsync),
     ]
 }
 
@@ -40,8 +44,11 @@ fn within_claim(policy: Policy, proved: algorithm::Synchrony) -> Policy {
     use algorithm::Synchrony;
     let of = |p: Policy| match p {
         Policy::Fsync => Synchrony::Fsync,
-        Policy::Ssync => Synchrony::Ssync,
-        Policy::Async | Policy::AsyncAdversarial => Synchrony::Async,
+        // Rounds of one robot, or of any set: SSYNC schedules.
+        Policy::Ssync | Policy::Sequential | Policy::Permutation | Policy::Bounded => {
+            Synchrony::Ssync
+        }
+        Policy::Async | Policy::AsyncAdversarial | Policy::KAsync => Synchrony::Async,
     };
     if of(policy) <= proved {
         policy
@@ -157,4 +164,60 @@ proptest! {
             .policy(policy);
         check(spec)?;
     }
+}
+
+/// The three grid algorithms under every scheduler the issue of adversaries added, on seeded
+/// starts of their generators (sequential in each order, k = 1..3): every run succeeds with no
+/// collision and no irregular decision. `docs/algorithm.md` has the table.
+#[test]
+fn the_grid_algorithms_hold_under_the_sequential_permutation_bounded_and_k_async_schedulers() {
+    use model::SequentialOrder;
+    let per_point = (cases() / 100).max(10) as u64;
+    let mut runs = 0;
+    for algorithm in ["two-teams", "compass-gathering", "bose-apf"] {
+        for (policy, k, order) in [
+            (Policy::Sequential, 1, SequentialOrder::RoundRobin),
+            (Policy::Sequential, 1, SequentialOrder::Random),
+            (Policy::Sequential, 1, SequentialOrder::Slots(Vec::new())), // every robot, reversed, 0 twice
+            (Policy::Permutation, 1, SequentialOrder::RoundRobin),
+            (Policy::Bounded, 1, SequentialOrder::RoundRobin),
+            (Policy::Bounded, 3, SequentialOrder::RoundRobin),
+            (Policy::KAsync, 1, SequentialOrder::RoundRobin),
+            (Policy::KAsync, 3, SequentialOrder::RoundRobin),
+        ] {
+            for seed in 0..per_point {
+                let robots = 5 + (seed % 6) as usize;
+                let mut spec = GenSpec::new(algorithm, robots, seed)
+                    .policy(policy)
+                    .k(k.max(1));
+                if algorithm == "two-teams" {
+                    spec = spec.axis("apf", 1 + (seed % (robots as u64 - 3)) as i64);
+                }
+                let mut scn = generate(&spec).unwrap();
+                scn.order = match &order {
+                    SequentialOrder::Slots(_) => SequentialOrder::Slots(
+                        (0..robots as model::Slot).rev().chain([0]).collect(),
+                    ),
+                    o => o.clone(),
+                };
+                let r = run_in_process(&scn, &SimOptions::default()).unwrap().report;
+                assert_eq!(
+                    r.outcome,
+                    Outcome::Success,
+                    "{}: {}\n{}",
+                    policy.name(),
+                    r.reason,
+                    scn.to_toml()
+                );
+                assert_eq!(
+                    (r.collisions, r.irregular_decisions),
+                    (0, 0),
+                    "{}",
+                    scn.to_toml()
+                );
+                runs += 1;
+            }
+        }
+    }
+    assert_eq!(runs, 3 * 8 * per_point);
 }

@@ -36,6 +36,8 @@ fn scenario(
         seed,
         policy,
         ssync_probability: 0.5,
+        k: 1,
+        order: model::SequentialOrder::RoundRobin,
         max_activations: Some(300_000),
         algorithm: "two-teams".into(),
         params,

@@ -24,6 +24,9 @@ pub enum Semantics {
     Ssync,
     /// A transition is a full cycle of every robot.
     Fsync,
+    /// A transition is a full cycle of any one robot (the `sequential` scheduler, whatever its
+    /// order: the explorer lets the adversary pick the robot).
+    Sequential,
 }
 
 impl Semantics {
@@ -32,6 +35,7 @@ impl Semantics {
             Semantics::Async => "async",
             Semantics::Ssync => "ssync",
             Semantics::Fsync => "fsync",
+            Semantics::Sequential => "sequential",
         }
     }
 }
@@ -559,7 +563,9 @@ impl<'a> Explorer<'a> {
                     }
                 }
             }
-            Semantics::Ssync | Semantics::Fsync => self.rounds(s, outcomes, out),
+            Semantics::Ssync | Semantics::Fsync | Semantics::Sequential => {
+                self.rounds(s, outcomes, out)
+            }
         }
     }
 
@@ -600,16 +606,20 @@ impl<'a> Explorer<'a> {
         }
     }
 
-    /// SSYNC and FSYNC: a full cycle of each subset of robots (every robot under FSYNC), in
-    /// every combination of the members' distinct outcomes.
+    /// SSYNC, FSYNC and sequential: a full cycle of each subset of robots (every robot under
+    /// FSYNC, each one alone under sequential), in every combination of the members' distinct
+    /// outcomes.
     fn rounds(&mut self, s: &State, outcomes: &[Outcome], out: &mut Vec<Transition>) {
         let n = s.positions.len();
         // Crashed robots take part in no round.
         let correct = ((1u64 << n) - 1) & !u64::from(s.crashed);
-        let subsets: Vec<u64> = if self.opts.semantics == Semantics::Fsync {
-            vec![correct]
-        } else {
-            (1..(1u64 << n)).filter(|m| m & !correct == 0).collect()
+        let subsets: Vec<u64> = match self.opts.semantics {
+            Semantics::Fsync => vec![correct],
+            Semantics::Sequential => (0..n)
+                .map(|i| 1u64 << i)
+                .filter(|m| m & correct != 0)
+                .collect(),
+            _ => (1..(1u64 << n)).filter(|m| m & !correct == 0).collect(),
         };
         if correct == 0 {
             return;

@@ -137,3 +137,19 @@ fn a_tree_with_one_centre_gathers_from_every_start_under_every_scheduler() {
         }
     }
 }
+
+#[test]
+fn the_sequential_adversary_on_a_hand_counted_instance() {
+    // Robots 0 at a and 1 at d of the mirrored path. One robot's whole cycle per transition:
+    // (a, d) -> (b, d) by robot 0 or (a, c) by robot 1, each -> (b, c); a robot already on a
+    // centre stays (a self-loop). 4 states, 2 transitions out of each: 8. SSYNC adds the round
+    // of both from each state: 12.
+    let scn = graph_scenario("async", &MIRRORED_PATH, &["a", "d"]);
+    for (semantics, transitions) in [(Semantics::Sequential, 8), (Semantics::Ssync, 12)] {
+        let r = explore(&scn, opts(semantics, true), &mut |_, _| {})
+            .unwrap()
+            .report;
+        assert_eq!((r.states, r.transitions), (4, transitions), "{semantics:?}");
+        assert!(r.violated, "they end on both centres");
+    }
+}

@@ -103,7 +103,7 @@ fn required(x: &Explorer, robots: usize, crashed: u32) -> Vec<Box<dyn Fn(u32) ->
                 [look, land]
             })
             .collect(),
-        Semantics::Ssync => (0..robots as u32)
+        Semantics::Ssync | Semantics::Sequential => (0..robots as u32)
             .filter(live)
             .map(|r| -> Box<dyn Fn(u32) -> bool> { Box::new(move |m| m >> r & 1 == 1) })
             .collect(),

@@ -1,6 +1,8 @@
 //! The scheduler's policies ("demons"): FSYNC, SSYNC (random non-empty subsets), random ASYNC,
-//! and adversarial ASYNC that holds every computed step as long as fairness allows; each picks
-//! who acts next and in which private frame the model allows. Seeded; no clocks, no I/O.
+//! adversarial ASYNC that holds every computed step as long as fairness allows, sequential (one
+//! robot's whole cycle at a time), permutation (passes in a fresh order), bounded (every robot
+//! at least once every k rounds) and k-ASYNC; each picks who acts next and in which private
+//! frame the model allows. The one definition both runtimes use. Seeded; no clocks, no I/O.
 
 use crate::Slot;
 use grid::Iso;
@@ -20,6 +22,66 @@ pub enum Policy {
     /// ASYNC where a computed step is held until every other robot has completed a full cycle
     /// (Look and its own landing) since the step was computed: the longest fair delay.
     AsyncAdversarial,
+    /// One robot completes a whole cycle at a time, in the order `[scheduler] order` gives
+    /// (round-robin, random, or a list of slots repeated).
+    Sequential,
+    /// Passes in which every robot completes one whole cycle, one at a time, in an order drawn
+    /// anew for each pass.
+    Permutation,
+    /// Rounds of a non-empty set of robots (each in with probability `ssync_probability`) in
+    /// which every robot acts at least once every k rounds (`[scheduler] k`; k = 1 is FSYNC).
+    Bounded,
+    /// ASYNC in which no robot Looks more than k times while another robot's cycle (from its
+    /// Look to its landing) is under way (`[scheduler] k`).
+    KAsync,
+}
+
+/// The order of a sequential scheduler: written "round-robin", "random" or a list of slots.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(from = "OrderFields", into = "OrderFields")]
+pub enum SequentialOrder {
+    /// Slot 0, 1, ..., then again (skipping crashed robots).
+    #[default]
+    RoundRobin,
+    /// Any live robot, uniformly.
+    Random,
+    /// These slots, in this order, again and again.
+    Slots(Vec<Slot>),
+}
+
+/// `SequentialOrder` as files write it.
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+enum OrderFields {
+    Named(OrderName),
+    Slots(Vec<Slot>),
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OrderName {
+    RoundRobin,
+    Random,
+}
+
+impl From<OrderFields> for SequentialOrder {
+    fn from(f: OrderFields) -> SequentialOrder {
+        match f {
+            OrderFields::Named(OrderName::RoundRobin) => SequentialOrder::RoundRobin,
+            OrderFields::Named(OrderName::Random) => SequentialOrder::Random,
+            OrderFields::Slots(list) => SequentialOrder::Slots(list),
+        }
+    }
+}
+
+impl From<SequentialOrder> for OrderFields {
+    fn from(o: SequentialOrder) -> OrderFields {
+        match o {
+            SequentialOrder::RoundRobin => OrderFields::Named(OrderName::RoundRobin),
+            SequentialOrder::Random => OrderFields::Named(OrderName::Random),
+            SequentialOrder::Slots(list) => OrderFields::Slots(list),
+        }
+    }
 }
 
 impl Policy {
@@ -30,11 +92,36 @@ impl Policy {
             Policy::Ssync => "ssync",
             Policy::Async => "async",
             Policy::AsyncAdversarial => "async-adversarial",
+            Policy::Sequential => "sequential",
+            Policy::Permutation => "permutation",
+            Policy::Bounded => "bounded",
+            Policy::KAsync => "k-async",
         }
     }
 
+    /// Every policy, in the order `launch` lists them.
+    pub const ALL: [Policy; 8] = [
+        Policy::Fsync,
+        Policy::Ssync,
+        Policy::Async,
+        Policy::AsyncAdversarial,
+        Policy::Sequential,
+        Policy::Permutation,
+        Policy::Bounded,
+        Policy::KAsync,
+    ];
+
+    /// Whether a cycle's Look and landing are separate steps (others act in between).
     pub fn is_async(self) -> bool {
-        matches!(self, Policy::Async | Policy::AsyncAdversarial)
+        matches!(
+            self,
+            Policy::Async | Policy::AsyncAdversarial | Policy::KAsync
+        )
+    }
+
+    /// Whether the policy reads `[scheduler] k`.
+    pub fn takes_k(self) -> bool {
+        matches!(self, Policy::Bounded | Policy::KAsync)
     }
 }
 
@@ -107,6 +194,19 @@ pub struct Demon {
     frames: &'static [Iso],
     /// Adversarial hold: the robot whose step is held and each robot's cycle count at hold start.
     hold: Option<(Slot, Vec<u64>)>,
+    /// `bounded` and `k-async`: their k.
+    k: u32,
+    order: SequentialOrder,
+    /// `sequential`: how many robots it has chosen (the place in its order).
+    turns: u64,
+    /// `permutation`: the robots still to act in this pass, the next last.
+    pass: Vec<Slot>,
+    /// `bounded`: rounds since each robot last acted. `k-async`: the step at which each
+    /// robot's cycle under way began (its Look), and the steps of each robot's last k Looks.
+    since: Vec<u32>,
+    looked_at: Vec<u64>,
+    recent_looks: Vec<std::collections::VecDeque<u64>>,
+    steps: u64,
 }
 
 impl Demon {
@@ -117,7 +217,22 @@ impl Demon {
             rng: ChaCha8Rng::seed_from_u64(seed),
             frames: if frames.is_empty() { &Iso::ALL } else { frames },
             hold: None,
+            k: 1,
+            order: SequentialOrder::RoundRobin,
+            turns: 0,
+            pass: Vec::new(),
+            since: Vec::new(),
+            looked_at: Vec::new(),
+            recent_looks: Vec::new(),
+            steps: 0,
         }
+    }
+
+    /// The k of `bounded` and `k-async` (at least 1) and the order of `sequential`.
+    pub fn with_schedule(mut self, k: u32, order: SequentialOrder) -> Demon {
+        self.k = k.max(1);
+        self.order = order;
+        self
     }
 
     pub fn policy(&self) -> Policy {
@@ -143,6 +258,9 @@ impl Demon {
     pub fn next(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step {
         if self.policy == Policy::Async {
             return self.next_async(phases);
+        }
+        if self.policy == Policy::KAsync {
+            return self.next_k_async(phases);
         }
         let alive: Vec<Slot> = phases
             .iter()
@@ -175,9 +293,143 @@ impl Demon {
                     robots: chosen.into_iter().map(|r| (r, self.frame())).collect(),
                 }
             }
-            Policy::Async => unreachable!("ASYNC steps are chosen by next_async"),
+            Policy::Async | Policy::KAsync => unreachable!("chosen above"),
             Policy::AsyncAdversarial => self.adversarial(&alive, &selectable, phases, cycles_done),
+            Policy::Sequential => {
+                let r = self.sequential_turn(&alive);
+                Step::Round {
+                    robots: vec![(r, self.frame())],
+                }
+            }
+            Policy::Permutation => {
+                let r = self.permutation_turn(&alive);
+                Step::Round {
+                    robots: vec![(r, self.frame())],
+                }
+            }
+            Policy::Bounded => self.bounded_round(phases.len(), &alive),
         }
+    }
+
+    /// `sequential`: the next robot of the order among the live ones (`alive`, sorted, is not
+    /// empty). `turns` is the place in the order the next turn starts from.
+    fn sequential_turn(&mut self, alive: &[Slot]) -> Slot {
+        let live = |r: Slot| alive.binary_search(&r).is_ok();
+        match &self.order {
+            SequentialOrder::Random => alive[self.rng.gen_range(0..alive.len())],
+            SequentialOrder::Slots(list) if list.iter().any(|&r| live(r)) => {
+                let len = list.len() as u64;
+                let Some(at) =
+                    (self.turns..self.turns + len).find(|&i| live(list[(i % len) as usize]))
+                else {
+                    unreachable!("the list names a live robot");
+                };
+                self.turns = at + 1;
+                list[(at % len) as usize]
+            }
+            _ => {
+                let from = self.turns;
+                let r = alive
+                    .iter()
+                    .copied()
+                    .find(|&r| u64::from(r) >= from)
+                    .unwrap_or(alive[0]);
+                self.turns = u64::from(r) + 1;
+                r
+            }
+        }
+    }
+
+    /// `permutation`: the next robot of this pass; a new pass, in a fresh order, when every
+    /// live robot has acted in this one.
+    fn permutation_turn(&mut self, alive: &[Slot]) -> Slot {
+        self.pass.retain(|r| alive.contains(r));
+        if self.pass.is_empty() {
+            self.pass = alive.to_vec();
+            // Fisher–Yates; the robot to act next is the last.
+            for i in (1..self.pass.len()).rev() {
+                let j = self.rng.gen_range(0..=i);
+                self.pass.swap(i, j);
+            }
+        }
+        self.pass.pop().unwrap_or(alive[0])
+    }
+
+    /// `bounded`: a round of every robot that has not acted for k - 1 rounds, and each other
+    /// with probability `ssync_p`; never empty.
+    fn bounded_round(&mut self, n: usize, alive: &[Slot]) -> Step {
+        self.since.resize(n, 0);
+        let due = self.k.saturating_sub(1);
+        let mut chosen: Vec<Slot> = alive
+            .iter()
+            .copied()
+            .filter(|&r| self.since[r as usize] >= due || self.rng.gen_bool(self.ssync_p))
+            .collect();
+        if chosen.is_empty() {
+            chosen.push(alive[self.rng.gen_range(0..alive.len())]);
+        }
+        for &r in alive {
+            self.since[r as usize] = if chosen.contains(&r) {
+                0
+            } else {
+                self.since[r as usize] + 1
+            };
+        }
+        Step::Round {
+            robots: chosen.into_iter().map(|r| (r, self.frame())).collect(),
+        }
+    }
+
+    /// `k-async`: ASYNC among the robots allowed to act: a robot may Look only if, for every
+    /// other robot whose cycle is under way, it has Looked fewer than k times since that
+    /// cycle's Look; a pending move may always land.
+    fn next_k_async(&mut self, phases: &[RobotPhase]) -> Step {
+        let n = phases.len();
+        self.looked_at.resize(n, 0);
+        self.recent_looks
+            .resize(n, std::collections::VecDeque::new());
+        let under_way = |p: &RobotPhase| matches!(p, RobotPhase::Pending { .. } | RobotPhase::Busy);
+        // The two earliest Looks of cycles under way: robot r is bound by the earliest other.
+        let mut earliest = [(u64::MAX, usize::MAX); 2];
+        for (p, phase) in phases.iter().enumerate() {
+            if under_way(phase) {
+                let t = (self.looked_at[p], p);
+                if t < earliest[0] {
+                    earliest = [t, earliest[0]];
+                } else if t < earliest[1] {
+                    earliest[1] = t;
+                }
+            }
+        }
+        let k = self.k as usize;
+        let may_act = |r: usize| match phases[r] {
+            RobotPhase::Idle => {
+                let bound = if earliest[0].1 == r {
+                    earliest[1].0
+                } else {
+                    earliest[0].0
+                };
+                self.recent_looks[r].iter().filter(|&&t| t >= bound).count() < k
+            }
+            RobotPhase::Pending { .. } => true,
+            RobotPhase::Busy | RobotPhase::Gone => false,
+        };
+        let able: Vec<usize> = (0..n).filter(|&r| may_act(r)).collect();
+        if able.is_empty() {
+            return Step::Idle;
+        }
+        let r = able[self.rng.gen_range(0..able.len())];
+        self.steps += 1;
+        let step = self.act(r as Slot, phases);
+        if let Step::Look { .. } = step {
+            self.looked_at[r] = self.steps;
+            let recent = &mut self.recent_looks[r];
+            recent.push_back(self.steps);
+            if recent.len() > k {
+                recent.pop_front();
+            }
+        }
+        step
     }
 
     /// ASYNC: a robot drawn uniformly among those that can act (idle or pending). The same draw
@@ -323,6 +575,110 @@ mod tests {
             panic!()
         };
         assert_eq!(robots.len(), 4);
+    }
+
+    /// The robots of each round a demon gives, over `rounds` rounds.
+    fn rounds_of(d: &mut Demon, phases: &[RobotPhase], rounds: usize) -> Vec<Vec<Slot>> {
+        let cycles = vec![0; phases.len()];
+        (0..rounds)
+            .map(|_| match d.next(phases, &cycles) {
+                Step::Round { robots } => robots.into_iter().map(|r| r.0).collect(),
+                other => panic!("not a round: {other:?}"),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn sequential_goes_round_robin_skips_the_crashed_and_follows_a_list() {
+        let idle = vec![RobotPhase::Idle; 3];
+        let mut d = Demon::new(Policy::Sequential, 1, 0.5, &Iso::ALL);
+        assert_eq!(rounds_of(&mut d, &idle, 4), [[0], [1], [2], [0]]);
+        let crashed = [RobotPhase::Idle, RobotPhase::Gone, RobotPhase::Idle];
+        assert_eq!(rounds_of(&mut d, &crashed, 3), [[2], [0], [2]]);
+        let mut l = Demon::new(Policy::Sequential, 1, 0.5, &Iso::ALL)
+            .with_schedule(1, SequentialOrder::Slots(vec![2, 0, 0]));
+        assert_eq!(rounds_of(&mut l, &idle, 4), [[2], [0], [0], [2]]);
+        assert_eq!(
+            rounds_of(&mut l, &crashed, 2),
+            [[0], [0]],
+            "2 crashed: skipped"
+        );
+        let mut r = Demon::new(Policy::Sequential, 1, 0.5, &Iso::ALL)
+            .with_schedule(1, SequentialOrder::Random);
+        assert!(rounds_of(&mut r, &idle, 30).iter().all(|x| x.len() == 1));
+    }
+
+    #[test]
+    fn permutation_passes_hold_every_robot_once() {
+        let idle = vec![RobotPhase::Idle; 4];
+        let mut d = Demon::new(Policy::Permutation, 5, 0.5, &Iso::ALL);
+        let turns: Vec<Slot> = rounds_of(&mut d, &idle, 40).concat();
+        let mut orders = std::collections::HashSet::new();
+        for pass in turns.chunks(4) {
+            let mut sorted = pass.to_vec();
+            sorted.sort_unstable();
+            assert_eq!(sorted, [0, 1, 2, 3], "{turns:?}");
+            orders.insert(pass.to_vec());
+        }
+        assert!(orders.len() > 1, "a new order each pass");
+    }
+
+    #[test]
+    fn bounded_rounds_leave_no_robot_out_for_k_rounds() {
+        let idle = vec![RobotPhase::Idle; 5];
+        for k in 1..5usize {
+            let mut d = Demon::new(Policy::Bounded, 7, 0.1, &Iso::ALL)
+                .with_schedule(k as u32, SequentialOrder::default());
+            let rounds = rounds_of(&mut d, &idle, 60);
+            for window in rounds.windows(k) {
+                for r in 0..5 {
+                    assert!(window.iter().any(|w| w.contains(&r)), "k = {k}: {rounds:?}");
+                }
+            }
+            if k == 1 {
+                assert!(rounds.iter().all(|w| w.len() == 5), "k = 1 is FSYNC");
+            }
+        }
+    }
+
+    #[test]
+    fn k_async_lets_no_robot_look_more_than_k_times_in_another_cycle() {
+        // By hand, k = 1, two robots: 0 Looks; 1 Looks once; 1 lands; now 1 may not Look
+        // again before 0 lands, so the only step is 0's landing.
+        let mut d = Demon::new(Policy::KAsync, 1, 0.5, &Iso::ALL)
+            .with_schedule(1, SequentialOrder::default());
+        d.looked_at = vec![0, 0];
+        d.steps = 2;
+        d.looked_at[0] = 1;
+        d.recent_looks = vec![[1].into(), [2].into()];
+        let phases = [RobotPhase::Pending { step: true }, RobotPhase::Idle];
+        for _ in 0..20 {
+            assert_eq!(d.clone().next(&phases, &[0, 1]), Step::Land { robot: 0 });
+        }
+        // A random run of 3 robots, k = 2: count each robot's Looks inside every other cycle.
+        for k in 1..4u32 {
+            let mut d = Demon::new(Policy::KAsync, 11, 0.5, &Iso::ALL)
+                .with_schedule(k, SequentialOrder::default());
+            let mut phases = vec![RobotPhase::Idle; 3];
+            let mut inside = [[0u32; 3]; 3];
+            for _ in 0..3000 {
+                match d.next(&phases, &[0; 3]) {
+                    Step::Look { robot, .. } => {
+                        let r = robot as usize;
+                        for p in 0..3 {
+                            if p != r && phases[p] != RobotPhase::Idle {
+                                inside[p][r] += 1;
+                                assert!(inside[p][r] <= k, "k = {k}");
+                            }
+                        }
+                        phases[r] = RobotPhase::Pending { step: true };
+                        inside[r] = [0; 3];
+                    }
+                    Step::Land { robot } => phases[robot as usize] = RobotPhase::Idle,
+                    other => panic!("{other:?}"),
+                }
+            }
+        }
     }
 
     #[test]

@@ -7,7 +7,8 @@ use crate::faults::{FaultEntry, FaultSpec};
 use algorithm::params::{in_range, Table, MAX_COORD};
 use algorithm::{Configured, Input, ModelOptions, Plugin, Start};
 use grid::Point;
-use model::{Delay, Policy, World, DEFAULT_LAND, DEFAULT_LOOK};
+use model::SequentialOrder;
+use model::{Delay, Demon, Policy, World, DEFAULT_LAND, DEFAULT_LOOK};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -76,8 +77,16 @@ pub const ROBOT_AGENT_KEY: &str = "agent";
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SchedulerSection {
-    /// "fsync" | "ssync" | "async" | "async-adversarial".
+    /// "fsync" | "ssync" | "async" | "async-adversarial" | "sequential" | "permutation" |
+    /// "bounded" | "k-async".
     pub kind: Policy,
+    /// `bounded`: every robot acts at least once every k rounds; `k-async`: no robot Looks
+    /// more than k times during another's cycle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k: Option<u32>,
+    /// `sequential`: "round-robin" (the default), "random", or a list of slots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub order: Option<SequentialOrder>,
     /// SSYNC: each robot's chance to be in a round.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ssync_probability: Option<f64>,
@@ -123,6 +132,8 @@ impl Default for SchedulerSection {
     fn default() -> Self {
         SchedulerSection {
             kind: Policy::Async,
+            k: None,
+            order: None,
             ssync_probability: None,
             look_delay: None,
             land_delay: None,
@@ -179,6 +190,10 @@ pub struct Scenario {
     pub seed: u64,
     pub policy: Policy,
     pub ssync_probability: f64,
+    /// The k of `bounded` and `k-async` (1 for the other policies).
+    pub k: u32,
+    /// The order of `sequential`.
+    pub order: SequentialOrder,
     pub max_activations: Option<u64>,
     /// The registered algorithm's name and its `[algorithm]` parameters (without `name`).
     pub algorithm: String,
@@ -301,6 +316,18 @@ impl Scenario {
         })
     }
 
+    /// The seeded demon of this scenario's scheduler (the in-process runtime's; the scheduler
+    /// process builds the same from its setup).
+    pub fn demon(&self) -> Demon {
+        Demon::new(
+            self.policy,
+            self.seed,
+            self.ssync_probability,
+            self.model.frames(),
+        )
+        .with_schedule(self.k, self.order.clone())
+    }
+
     /// The file form, for writing generated scenarios and run logs.
     pub fn to_file(&self) -> ScenarioFile {
         let plugin = algorithms::find(&self.algorithm);
@@ -312,7 +339,12 @@ impl Scenario {
             max_activations: self.max_activations,
             scheduler: SchedulerSection {
                 kind: self.policy,
-                ssync_probability: (self.policy == Policy::Ssync).then_some(self.ssync_probability),
+                k: self.policy.takes_k().then_some(self.k),
+                order: (self.policy == Policy::Sequential
+                    && self.order != SequentialOrder::RoundRobin)
+                    .then(|| self.order.clone()),
+                ssync_probability: matches!(self.policy, Policy::Ssync | Policy::Bounded)
+                    .then_some(self.ssync_probability),
                 look_delay: (self.look_delay != DEFAULT_LOOK).then_some(self.look_delay.into()),
                 land_delay: (self.land_delay != DEFAULT_LAND).then_some(self.land_delay.into()),
             },

@@ -30,9 +30,14 @@ pub struct GenSpec {
     pub algorithm: String,
     pub request: GenRequest,
     pub policy: Policy,
+    /// The k of `bounded` and `k-async` (`DEFAULT_K` when not given).
+    pub k: Option<u32>,
     pub params: algorithm::params::Table,
     pub start_from: Option<String>,
 }
+
+/// The k a generated `bounded` or `k-async` scenario gets when none is asked for.
+pub const DEFAULT_K: u32 = 2;
 
 impl GenSpec {
     pub fn new(algorithm: &str, robots: usize, seed: u64) -> GenSpec {
@@ -40,6 +45,7 @@ impl GenSpec {
             algorithm: algorithm.to_string(),
             request: GenRequest::new(robots, seed),
             policy: Policy::Async,
+            k: None,
             params: algorithm::params::Table::new(),
             start_from: None,
         }
@@ -81,6 +87,12 @@ impl GenSpec {
 
     pub fn policy(mut self, policy: Policy) -> GenSpec {
         self.policy = policy;
+        self
+    }
+
+    /// The k of `bounded` and `k-async`.
+    pub fn k(mut self, k: u32) -> GenSpec {
+        self.k = Some(k);
         self
     }
 }
@@ -149,6 +161,7 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
         max_activations: None,
         scheduler: SchedulerSection {
             kind: spec.policy,
+            k: spec.policy.takes_k().then(|| spec.k.unwrap_or(DEFAULT_K)),
             ..SchedulerSection::default()
         },
         algorithm: Some(algorithm),

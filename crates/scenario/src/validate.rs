@@ -236,10 +236,14 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     if file.max_activations == Some(0) {
         return Err(bad("max_activations".into(), "must be at least 1".into()));
     }
+    let (k, order) =
+        scheduler_shape(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
     Ok(Scenario {
         seed: file.seed,
         policy: file.scheduler.kind,
         ssync_probability,
+        k,
+        order,
         max_activations: file.max_activations,
         algorithm: plugin.name().to_string(),
         params,
@@ -251,6 +255,62 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         faults,
         agent_commands,
     })
+}
+
+/// `[scheduler] k` and `order`: given exactly where the policy reads them, k at least 1, an
+/// order's slots those of the scenario's robots.
+fn scheduler_shape(
+    s: &crate::file::SchedulerSection,
+    robots: usize,
+) -> Result<(u32, model::SequentialOrder), (String, String)> {
+    use model::SequentialOrder;
+    let name = s.kind.name();
+    let k = match (s.kind.takes_k(), s.k) {
+        (true, None) => return Err(("scheduler.k".into(), format!("{name} needs k (e.g. k = 2)"))),
+        (true, Some(0)) => {
+            return Err(("scheduler.k".into(), "k must be at least 1".into()));
+        }
+        (true, Some(k)) => k,
+        (false, Some(_)) => {
+            return Err((
+                "scheduler.k".into(),
+                format!("{name} has no k (bounded and k-async have)"),
+            ))
+        }
+        (false, None) => 1,
+    };
+    let order = match (&s.order, s.kind == model::Policy::Sequential) {
+        (None, _) => SequentialOrder::RoundRobin,
+        (Some(_), false) => {
+            return Err((
+                "scheduler.order".into(),
+                format!("{name} has no order (sequential has)"),
+            ))
+        }
+        (Some(SequentialOrder::Slots(list)), true) => {
+            if list.is_empty() {
+                return Err(("scheduler.order".into(), "the list is empty".into()));
+            }
+            if let Some(r) = list.iter().find(|&&r| r as usize >= robots) {
+                return Err((
+                    "scheduler.order".into(),
+                    format!(
+                        "robot {r} is not one of the {robots} robots (0 to {})",
+                        robots - 1
+                    ),
+                ));
+            }
+            if let Some(r) = (0..robots as model::Slot).find(|r| !list.contains(r)) {
+                return Err((
+                    "scheduler.order".into(),
+                    format!("robot {r} is not in the list: the schedule would not be fair"),
+                ));
+            }
+            SequentialOrder::Slots(list.clone())
+        }
+        (Some(o), true) => o.clone(),
+    };
+    Ok((k, order))
 }
 
 /// The longest one argument of a command may be: Linux refuses a longer one at exec
@@ -360,6 +420,55 @@ mod tests {
             s.push_str(&format!("[[robots]]\nat = [{x}, {y}]\nteam = \"{t}\"\n"));
         }
         s
+    }
+
+    /// Compass gathering of three robots under `scheduler` (the table's body).
+    fn with_scheduler(scheduler: &str) -> String {
+        format!(
+            "[scheduler]\n{scheduler}\n[algorithm]\nname = \"compass-gathering\"\n[model]\n\
+             axes = \"compass\"\n[[robots]]\nat = [0, 0]\n[[robots]]\nat = [2, 0]\n\
+             [[robots]]\nat = [0, 3]\n"
+        )
+    }
+
+    #[test]
+    fn the_new_schedulers_read_their_k_and_order_and_refuse_bad_ones() {
+        let ok = parse(&with_scheduler("kind = \"bounded\"\nk = 3")).unwrap();
+        assert_eq!((ok.policy, ok.k), (Policy::Bounded, 3));
+        let ok = parse(&with_scheduler("kind = \"sequential\"\norder = [2, 0, 1]")).unwrap();
+        assert_eq!(ok.order, model::SequentialOrder::Slots(vec![2, 0, 1]));
+        let ok = parse(&with_scheduler("kind = \"sequential\"\norder = \"random\"")).unwrap();
+        assert_eq!(ok.order, model::SequentialOrder::Random);
+        let back = parse(&ok.to_toml()).unwrap();
+        assert_eq!(back, ok, "written back and read again");
+        for (body, field, why) in [
+            ("kind = \"bounded\"\nk = 0", "scheduler.k", "at least 1"),
+            ("kind = \"k-async\"", "scheduler.k", "needs k"),
+            ("kind = \"async\"\nk = 2", "scheduler.k", "has no k"),
+            (
+                "kind = \"sequential\"\norder = [0, 3]",
+                "scheduler.order",
+                "robot 3 is not one",
+            ),
+            (
+                "kind = \"sequential\"\norder = []",
+                "scheduler.order",
+                "empty",
+            ),
+            (
+                "kind = \"sequential\"\norder = [0, 1, 0]",
+                "scheduler.order",
+                "robot 2 is not in the list",
+            ),
+            (
+                "kind = \"permutation\"\norder = [0]",
+                "scheduler.order",
+                "has no order",
+            ),
+        ] {
+            let e = err(&with_scheduler(body));
+            assert!(e.contains(field) && e.contains(why), "{body}: {e}");
+        }
     }
 
     const ROBOTS: [(i64, i64, &str); 5] = [

@@ -5,8 +5,8 @@
 use algorithm::{activate, Label, Plugin, Problem, Robogram};
 use grid::{Iso, Move};
 use model::{
-    with_collisions, Cycle, Demon, Epochs, FinalRobot, Outcome, Quiescence, Report, RobotPhase,
-    RunLog, ScheduleEvent, Slot, Step, StepSource, World,
+    with_collisions, Cycle, Epochs, FinalRobot, Outcome, Quiescence, Report, RobotPhase, RunLog,
+    ScheduleEvent, Slot, Step, StepSource, World,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -82,12 +82,7 @@ pub fn run_in_process_observed(
     opts: &SimOptions,
     observe: &mut dyn FnMut(&SimProgress),
 ) -> Result<SimResult, ScenarioError> {
-    let mut demon = Demon::new(
-        scn.policy,
-        scn.seed,
-        scn.ssync_probability,
-        scn.model.frames(),
-    );
+    let mut demon = scn.demon();
     run_steps(scn, opts, &mut demon, "in-process", observe)
 }
 

@@ -18,6 +18,7 @@ enum PolicyArg {
     Async,
     Ssync,
     Fsync,
+    Sequential,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -93,6 +94,7 @@ pub fn run(a: Args) -> CliResult {
             PolicyArg::Async => Semantics::Async,
             PolicyArg::Ssync => Semantics::Ssync,
             PolicyArg::Fsync => Semantics::Fsync,
+            PolicyArg::Sequential => Semantics::Sequential,
         },
         max_states: a.max_states,
         box_limit: a.box_limit,

@@ -21,6 +21,10 @@ enum PolicyArg {
     Ssync,
     Async,
     AsyncAdversarial,
+    Sequential,
+    Permutation,
+    Bounded,
+    KAsync,
 }
 
 #[derive(clap::Args)]
@@ -51,6 +55,9 @@ pub struct Args {
     /// file: `[[node]]` entries with `name` and `neighbours`; default: the generator's own).
     #[arg(long, value_parser = parse_space)]
     space: Option<grid::Space>,
+    /// The k of `--scheduler bounded` or `k-async` (default 2).
+    #[arg(long)]
+    k: Option<u32>,
 }
 
 /// `--space`: "grid", "line", "ring:N", "grid:WxH", "graph:FILE".
@@ -98,6 +105,10 @@ pub fn run(a: Args) -> CliResult {
         (Some(PolicyArg::Fsync), _) | (None, Some(algorithm::Synchrony::Fsync)) => Policy::Fsync,
         (Some(PolicyArg::Ssync), _) | (None, Some(algorithm::Synchrony::Ssync)) => Policy::Ssync,
         (Some(PolicyArg::AsyncAdversarial), _) => Policy::AsyncAdversarial,
+        (Some(PolicyArg::Sequential), _) => Policy::Sequential,
+        (Some(PolicyArg::Permutation), _) => Policy::Permutation,
+        (Some(PolicyArg::Bounded), _) => Policy::Bounded,
+        (Some(PolicyArg::KAsync), _) => Policy::KAsync,
         (Some(PolicyArg::Async), _) | (None, _) => Policy::Async,
     };
     let shape = match a.shape {
@@ -112,6 +123,9 @@ pub fn run(a: Args) -> CliResult {
         .policy(policy);
     if let Some(space) = a.space {
         spec = spec.space(space);
+    }
+    if let Some(k) = a.k {
+        spec = spec.k(k);
     }
     if let Some(k) = a.apf {
         spec = spec.axis("apf", k);

@@ -291,6 +291,8 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         policy: scn.policy,
         seed: scn.seed,
         ssync_probability: scn.ssync_probability,
+        k: scn.k,
+        order: scn.order.clone(),
         look_delay: opts.look_delay,
         land_delay: opts.land_delay,
         model: scn.model,

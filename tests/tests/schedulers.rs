@@ -1,0 +1,145 @@
+//! The schedulers added beside FSYNC, SSYNC and ASYNC (sequential, permutation, bounded,
+//! k-async) in the multi-process runtime: robot processes succeed under each and the logs
+//! replay; the run log shows each scheduler's definition held (one robot per round in turn,
+//! passes that hold every robot once, no robot left out k rounds, no robot Looking more than k
+//! times inside another's cycle).
+
+use model::{Policy, ScheduleEvent, SequentialOrder};
+use std::ffi::OsString;
+use swarm_tests::*;
+
+/// A multi-process run of the two-team algorithm (8 robots) under `policy`; its run log.
+fn run_under(policy: Policy, k: u32, order: SequentialOrder, name: &str) -> model::RunLog {
+    let mut scn = two_teams(8, 2, 4);
+    scn.policy = policy;
+    scn.k = k;
+    scn.order = order;
+    let file = scenario_file(&scn, &format!("{name}.toml"));
+    let log = TempFile::empty(&format!("{name}.robolog"));
+    check_run(&run(&file.0, Some(&log.0)), 8);
+    let out = launch_ok([OsString::from("replay"), log.0.clone().into()]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+    model::runlog::read_run_log(&log.0).unwrap()
+}
+
+/// The robots of each landing, in order.
+fn landings(log: &model::RunLog) -> Vec<Vec<u32>> {
+    log.events
+        .iter()
+        .filter_map(|e| match e {
+            ScheduleEvent::Land { cycles, .. } => Some(cycles.iter().map(|c| c.robot).collect()),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn sequential_runs_one_robot_at_a_time_in_its_order() {
+    let log = run_under(Policy::Sequential, 1, SequentialOrder::RoundRobin, "seq-rr");
+    let rounds = landings(&log);
+    assert!(rounds.iter().all(|r| r.len() == 1), "one robot per round");
+    let turns: Vec<u32> = rounds.concat();
+    assert!(
+        turns.iter().enumerate().all(|(i, &r)| r == (i % 8) as u32),
+        "round-robin: {turns:?}"
+    );
+    let list = SequentialOrder::Slots(vec![7, 6, 5, 4, 3, 2, 1, 0, 0]);
+    let log = run_under(Policy::Sequential, 1, list, "seq-list");
+    let turns: Vec<u32> = landings(&log).concat();
+    let order = [7, 6, 5, 4, 3, 2, 1, 0, 0];
+    assert!(
+        turns.iter().enumerate().all(|(i, &r)| r == order[i % 9]),
+        "{turns:?}"
+    );
+}
+
+#[test]
+fn permutation_passes_hold_every_robot_once() {
+    let log = run_under(Policy::Permutation, 1, SequentialOrder::RoundRobin, "perm");
+    let turns: Vec<u32> = landings(&log).concat();
+    for pass in turns.chunks_exact(8) {
+        let mut sorted = pass.to_vec();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..8).collect::<Vec<u32>>(), "{turns:?}");
+    }
+}
+
+#[test]
+fn bounded_rounds_leave_no_robot_out_for_k_rounds() {
+    let log = run_under(Policy::Bounded, 3, SequentialOrder::RoundRobin, "bounded");
+    let rounds = landings(&log);
+    for window in rounds.windows(3) {
+        for r in 0..8 {
+            assert!(window.iter().any(|w| w.contains(&r)), "{rounds:?}");
+        }
+    }
+}
+
+/// The in-process run log of the two-team algorithm (8 robots) under `policy`.
+fn sim_under(policy: Policy, k: u32) -> model::RunLog {
+    let mut scn = two_teams(8, 2, 4);
+    scn.policy = policy;
+    scn.k = k;
+    let opts = sim::SimOptions {
+        record_log: true,
+        ..Default::default()
+    };
+    sim::run_in_process(&scn, &opts).unwrap().log.unwrap()
+}
+
+#[test]
+fn k_async_lets_no_robot_look_more_than_k_times_inside_another_cycle() {
+    for k in [1u32, 2] {
+        // In process: the log's order is the demon's. (A multi-process log records each Look
+        // when its move reaches the world, not when the scheduler activated it, so its order
+        // is not the demon's; it is checked to succeed and replay.)
+        run_under(Policy::KAsync, k, SequentialOrder::RoundRobin, "k-async");
+        let log = sim_under(Policy::KAsync, k);
+        // Each robot's cycle under way (from its Look to its landing), and how often each other
+        // robot Looked inside it.
+        let mut open: Vec<Option<[u32; 8]>> = vec![None; 8];
+        for e in &log.events {
+            match e {
+                ScheduleEvent::Look { cycle, .. } => {
+                    let r = cycle.robot as usize;
+                    for (p, inside) in open.iter_mut().enumerate() {
+                        if let (true, Some(counts)) = (p != r, inside.as_mut()) {
+                            counts[r] += 1;
+                            assert!(counts[r] <= k, "k = {k}: robot {r} inside {p}'s cycle");
+                        }
+                    }
+                    open[r] = Some([0; 8]);
+                }
+                ScheduleEvent::Land { cycles, .. } => {
+                    for c in cycles {
+                        open[c.robot as usize] = None;
+                    }
+                }
+                ScheduleEvent::Drop { cycle } => open[cycle.robot as usize] = None,
+                _ => {}
+            }
+        }
+    }
+}
+
+#[test]
+fn a_scheduler_without_its_k_or_with_an_unfair_order_is_refused_before_the_run() {
+    for (body, what) in [
+        ("kind = \"bounded\"\nk = 0", "scheduler.k"),
+        ("kind = \"k-async\"", "scheduler.k"),
+        ("kind = \"sequential\"\norder = [0, 1]", "scheduler.order"),
+    ] {
+        let text = format!(
+            "[scheduler]\n{body}\n[algorithm]\nname = \"compass-gathering\"\n[model]\n\
+             axes = \"compass\"\n[[robots]]\nat = [0, 0]\n[[robots]]\nat = [2, 0]\n\
+             [[robots]]\nat = [0, 3]\n"
+        );
+        let f = TempFile::with("bad-scheduler.toml", text.as_bytes());
+        for cmd in ["sim", "run", "explore"] {
+            let out = launch([OsString::from(cmd), f.0.clone().into()]);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{cmd} {body}: {err}");
+            assert!(err.contains(what), "{cmd} {body}: {err}");
+        }
+    }
+}
