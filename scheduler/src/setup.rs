@@ -19,6 +19,9 @@ pub struct SchedulerSetup {
     /// The order of `sequential`.
     #[serde(default)]
     pub order: model::SequentialOrder,
+    /// The steps of `script`.
+    #[serde(default)]
+    pub script: Vec<model::Step>,
     pub look_delay: Delay,
     pub land_delay: Delay,
     /// The model: which private frames the scheduler may give an activation.

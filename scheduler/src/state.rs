@@ -49,6 +49,9 @@ pub struct Scheduler {
     setup: SchedulerSetup,
     n: usize,
     demon: Demon,
+    /// `script`: its steps, taken instead of the demon's choices (the demon still draws the
+    /// delays).
+    script: Option<model::Scripted>,
     phases: Vec<RobotPhase>,
     cycles_done: Vec<u64>,
     seq: Vec<u64>,
@@ -98,6 +101,8 @@ impl Scheduler {
                 setup.model.frames(),
             )
             .with_schedule(setup.k, setup.order.clone()),
+            script: (setup.policy == model::Policy::Script)
+                .then(|| model::Scripted::new(&setup.script)),
             phases: vec![RobotPhase::Idle; n],
             cycles_done: vec![0; n],
             seq: vec![setup.seq_base; n],
@@ -144,7 +149,14 @@ impl Scheduler {
             return;
         }
         loop {
-            match self.demon.next(&self.phases, &self.cycles_done) {
+            let step = match &mut self.script {
+                Some(script) => {
+                    use model::StepSource;
+                    script.next_step(&self.phases, &self.cycles_done)
+                }
+                None => self.demon.next(&self.phases, &self.cycles_done),
+            };
+            match step {
                 Step::Idle => break,
                 Step::Look { robot, frame } => {
                     let d = self.setup.look_delay.sample_us(self.demon.unit());

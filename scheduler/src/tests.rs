@@ -19,6 +19,7 @@ fn setup(robots: usize, policy: Policy) -> SchedulerSetup {
         ssync_probability: 0.5,
         k: 2,
         order: model::SequentialOrder::default(),
+        script: Vec::new(),
         look_delay: Delay::Zero,
         land_delay: Delay::Zero,
         model: ModelOptions::default(),

@@ -48,7 +48,9 @@ fn within_claim(policy: Policy, proved: algorithm::Synchrony) -> Policy {
         Policy::Ssync | Policy::Sequential | Policy::Permutation | Policy::Bounded => {
             Synchrony::Ssync
         }
-        Policy::Async | Policy::AsyncAdversarial | Policy::KAsync => Synchrony::Async,
+        Policy::Async | Policy::AsyncAdversarial | Policy::KAsync | Policy::Script => {
+            Synchrony::Async
+        }
     };
     if of(policy) <= proved {
         policy

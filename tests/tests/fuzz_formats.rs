@@ -1,5 +1,5 @@
-//! Fuzz targets for every file format (scenario TOML, graph TOML, sweep TOML, run log, Chrome
-//! trace JSON, batch results CSV, journal): valid files mutated by a seeded byte mutator. In the library,
+//! Fuzz targets for every file format (scenario TOML, graph TOML, schedule script CSV, sweep
+//! TOML, run log, Chrome trace JSON, batch results CSV, journal): valid files mutated by a seeded byte mutator. In the library,
 //! no input may panic; through the command line, every mutated file must end with exit 0, 1 or
 //! 2 (never a panic or a signal) under a memory limit. `FUZZ_CASES` raises the counts.
 
@@ -169,6 +169,25 @@ proptest! {
         if let Ok(mut scn) = scenario::Scenario::from_toml(&text, std::path::Path::new("fuzz")) {
             scn.max_activations = Some(2000);
             let _ = sim::run_in_process(&scn, &sim::SimOptions::default());
+        }
+    }
+
+    #[test]
+    fn schedule_scripts_never_panic(e in edits()) {
+        let seed = b"event,robots,frames\nlook,0,0\nlook,1,0\nland,1\nland,0\nlook,2,0\nland,2\n";
+        let bytes = apply(seed, &e);
+        if let Ok(steps) = scenario::script::parse_csv(&String::from_utf8_lossy(&bytes)) {
+            let mut scn: scenario::Scenario = scenario::Scenario::from_toml(
+                "[algorithm]\nname = \"compass-gathering\"\n[model]\naxes = \"compass\"\n\
+                 [[robots]]\nat = [0, 0]\n[[robots]]\nat = [2, 0]\n[[robots]]\nat = [0, 3]\n",
+                std::path::Path::new("fuzz"),
+            )
+            .unwrap();
+            if model::check_script(&steps, 3, scn.model.frames()).is_ok() {
+                scn.policy = model::Policy::Script;
+                scn.script = steps;
+                let _ = sim::run_in_process(&scn, &sim::SimOptions::default());
+            }
         }
     }
 

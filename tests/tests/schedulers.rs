@@ -143,3 +143,103 @@ fn a_scheduler_without_its_k_or_with_an_unfair_order_is_refused_before_the_run()
         }
     }
 }
+
+/// The final fingerprint `launch replay` reports for a run log.
+fn replayed_fingerprint(log: &std::path::Path) -> String {
+    let out = launch_ok([OsString::from("replay"), log.into()]);
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    text.split("final fingerprint ")
+        .nth(1)
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| panic!("no fingerprint in {text}"))
+}
+
+#[test]
+fn a_run_logs_schedule_as_a_script_makes_the_same_run_in_both_runtimes() {
+    let scn = two_teams(6, 2, 9);
+    let file = scenario_file(&scn, "script-source.toml");
+    let source = TempFile::empty("script-source.robolog");
+    launch_ok([
+        OsString::from("sim"),
+        file.0.clone().into(),
+        "--log".into(),
+        source.0.clone().into(),
+    ]);
+    let name = source.0.file_name().unwrap().to_string_lossy().into_owned();
+    let text = scn.to_toml().replace(
+        "kind = \"async\"",
+        &format!("kind = \"script\"\nscript = {name:?}"),
+    );
+    assert!(text.contains("kind = \"script\""), "{text}");
+    let scripted = TempFile::with("scripted.toml", text.as_bytes());
+    let (in_process, processes) = (
+        TempFile::empty("scripted-sim.robolog"),
+        TempFile::empty("scripted-run.robolog"),
+    );
+    launch_ok([
+        OsString::from("sim"),
+        scripted.0.clone().into(),
+        "--log".into(),
+        in_process.0.clone().into(),
+    ]);
+    check_run(&run(&scripted.0, Some(&processes.0)), 6);
+    let want = replayed_fingerprint(&source.0);
+    assert_eq!(replayed_fingerprint(&in_process.0), want);
+    assert_eq!(replayed_fingerprint(&processes.0), want);
+}
+
+#[test]
+fn a_csv_script_is_followed_step_by_step_and_a_bad_one_is_refused_naming_the_step() {
+    let body = |script: &str| {
+        format!(
+            "[scheduler]\nkind = \"script\"\n{script}\n[algorithm]\nname = \"compass-gathering\"\n\
+             [model]\naxes = \"compass\"\n[[robots]]\nat = [0, 0]\n[[robots]]\nat = [2, 0]\n\
+             [[robots]]\nat = [0, 3]\n"
+        )
+    };
+    // By hand: robots 1 and 0 Look at the start; 1 steps left (to [1, 0]), then 0 stays (it
+    // is the smallest robot); robot 2 Looks after both and steps down.
+    let steps = "look,0,0\\nlook,1,0\\nland,1\\nland,0\\nlook,2,0\\nland,2\\n";
+    let f = TempFile::with(
+        "script-inline.toml",
+        body(&format!("script = {{ steps = \"{steps}\" }}")).as_bytes(),
+    );
+    let out = launch([OsString::from("sim"), f.0.clone().into(), "--json".into()]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(out.status.code(), Some(1), "not gathered yet: {v}");
+    assert_eq!(v["reason"], "the script has no step left", "{v}");
+    assert_eq!(v["moves"], 2, "{v}");
+    let at: Vec<(i64, i64)> = v["final"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r["at"][0].as_i64().unwrap(), r["at"][1].as_i64().unwrap()))
+        .collect();
+    assert_eq!(at, [(0, 0), (1, 0), (0, 2)], "{v}");
+    for (script, why) in [
+        (
+            "script = { steps = \"look,5,0\" }",
+            "robot 5 is not one of the 3",
+        ),
+        ("script = { steps = \"land,0\" }", "no move to land"),
+        ("script = { steps = \"look,0,0\\nlook,0,0\" }", "step 2"),
+        (
+            "script = { steps = \"look,0,3\" }",
+            "frame 3 is not one the model allows",
+        ),
+        ("script = { steps = \"jump,0\" }", "line 1"),
+        ("script = \"no-such-script.csv\"", "no-such-script.csv"),
+        ("", "script needs script"),
+    ] {
+        let f = TempFile::with("bad-script.toml", body(script).as_bytes());
+        for cmd in ["sim", "run"] {
+            let out = launch([OsString::from(cmd), f.0.clone().into()]);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{script}: {err}");
+            assert!(
+                err.contains("scheduler.script") && err.contains(why),
+                "{script}: {err}"
+            );
+        }
+    }
+}

@@ -21,7 +21,9 @@ pub use journal::{Cycle, ScheduleEvent};
 pub use outcome::{with_collisions, Outcome, Quiescence};
 pub use report::{FinalRobot, Report};
 pub use runlog::RunLog;
-pub use schedule::{Demon, Policy, RobotPhase, Script, SequentialOrder, Step, StepSource};
+pub use schedule::{
+    check_script, Demon, Policy, RobotPhase, Script, Scripted, SequentialOrder, Step, StepSource,
+};
 pub use world::{MoveError, World, MAX_WORLD_COORD};
 
 /// A robot's index in the run, fixed at start. Robots themselves never see it.

@@ -34,6 +34,8 @@ pub enum Policy {
     /// ASYNC in which no robot Looks more than k times while another robot's cycle (from its
     /// Look to its landing) is under way (`[scheduler] k`).
     KAsync,
+    /// The steps of a file, in order (`[scheduler] script`), each when it can be taken.
+    Script,
 }
 
 /// The order of a sequential scheduler: written "round-robin", "random" or a list of slots.
@@ -96,11 +98,12 @@ impl Policy {
             Policy::Permutation => "permutation",
             Policy::Bounded => "bounded",
             Policy::KAsync => "k-async",
+            Policy::Script => "script",
         }
     }
 
     /// Every policy, in the order `launch` lists them.
-    pub const ALL: [Policy; 8] = [
+    pub const ALL: [Policy; 9] = [
         Policy::Fsync,
         Policy::Ssync,
         Policy::Async,
@@ -109,6 +112,7 @@ impl Policy {
         Policy::Permutation,
         Policy::Bounded,
         Policy::KAsync,
+        Policy::Script,
     ];
 
     /// Whether a cycle's Look and landing are separate steps (others act in between).
@@ -139,7 +143,7 @@ pub enum RobotPhase {
 }
 
 /// What happens next.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Step {
     /// These robots Look at the same configuration, each in its frame, and their moves land
     /// together (FSYNC/SSYNC).
@@ -156,6 +160,10 @@ pub enum Step {
 /// counterexample, a recorded schedule).
 pub trait StepSource {
     fn next_step(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step;
+    /// Why a run this source gives no step to has stopped.
+    fn why_idle(&self) -> &'static str {
+        "no robot can be activated"
+    }
 }
 
 impl StepSource for Demon {
@@ -181,6 +189,112 @@ impl Script {
 impl StepSource for Script {
     fn next_step(&mut self, _: &[RobotPhase], _: &[u64]) -> Step {
         self.steps.pop_front().unwrap_or(Step::Idle)
+    }
+}
+
+/// Whether `step` can be taken now: a Look of an idle robot, the landing of a pending one, a
+/// round of idle robots.
+pub fn step_fits(step: &Step, phases: &[RobotPhase]) -> bool {
+    let is = |r: Slot, want: fn(&RobotPhase) -> bool| phases.get(r as usize).is_some_and(want);
+    match step {
+        Step::Look { robot, .. } => is(*robot, |p| *p == RobotPhase::Idle),
+        Step::Land { robot } => is(*robot, |p| matches!(p, RobotPhase::Pending { .. })),
+        Step::Round { robots } => {
+            !robots.is_empty()
+                && robots
+                    .iter()
+                    .all(|(r, _)| is(*r, |p| *p == RobotPhase::Idle))
+        }
+        Step::Idle => false,
+    }
+}
+
+/// Checks a script from the start: every step names robots of the run in frames the model
+/// allows, and can be taken when it comes; rounds and ASYNC steps are not mixed, and a round
+/// names a robot once. The error names the step (1-based).
+pub fn check_script(steps: &[Step], robots: usize, frames: &[Iso]) -> Result<(), String> {
+    let mut phases = vec![RobotPhase::Idle; robots];
+    let rounds = steps.iter().any(|s| matches!(s, Step::Round { .. }));
+    for (i, step) in steps.iter().enumerate() {
+        let at = |why: String| format!("step {}: {why}", i + 1);
+        let named: Vec<Slot> = match step {
+            Step::Look { robot, .. } | Step::Land { robot } => vec![*robot],
+            Step::Round { robots } => robots.iter().map(|r| r.0).collect(),
+            Step::Idle => return Err(at("an idle step is no step".into())),
+        };
+        if let Some(r) = named.iter().find(|&&r| r as usize >= robots) {
+            return Err(at(format!("robot {r} is not one of the {robots} robots")));
+        }
+        let used: Vec<Iso> = match step {
+            Step::Look { frame, .. } => vec![*frame],
+            Step::Round { robots } => robots.iter().map(|r| r.1).collect(),
+            _ => Vec::new(),
+        };
+        if let Some(f) = used.iter().find(|f| !frames.contains(f)) {
+            return Err(at(format!(
+                "frame {} is not one the model allows",
+                f.index()
+            )));
+        }
+        if rounds != matches!(step, Step::Round { .. }) {
+            return Err(at("a script is all rounds or all looks and landings".into()));
+        }
+        let mut sorted = named.clone();
+        sorted.sort_unstable();
+        if sorted.windows(2).any(|w| w[0] == w[1]) {
+            return Err(at("a round names a robot twice".into()));
+        }
+        if !step_fits(step, &phases) {
+            return Err(at(match step {
+                Step::Look { robot, .. } => {
+                    format!("robot {robot} Looks with a move still to land")
+                }
+                Step::Land { robot } => format!("robot {robot} has no move to land"),
+                _ => "impossible".into(),
+            }));
+        }
+        if let Step::Look { robot, .. } = step {
+            phases[*robot as usize] = RobotPhase::Pending { step: true };
+        } else if let Step::Land { robot } = step {
+            phases[*robot as usize] = RobotPhase::Idle;
+        }
+    }
+    Ok(())
+}
+
+/// The steps of a script, one at a time: the next is taken once no robot is busy with the
+/// last (a multi-process run then applies them in the script's order, as the in-process one
+/// does); `Idle` until then, and once all are taken.
+#[derive(Clone, Debug, Default)]
+pub struct Scripted {
+    steps: std::collections::VecDeque<Step>,
+}
+
+impl Scripted {
+    pub fn new(steps: &[Step]) -> Scripted {
+        Scripted {
+            steps: steps.iter().cloned().collect(),
+        }
+    }
+}
+
+impl StepSource for Scripted {
+    fn next_step(&mut self, phases: &[RobotPhase], _: &[u64]) -> Step {
+        if phases.contains(&RobotPhase::Busy) {
+            return Step::Idle;
+        }
+        match self.steps.front() {
+            Some(step) if step_fits(step, phases) => self.steps.pop_front().unwrap_or(Step::Idle),
+            _ => Step::Idle,
+        }
+    }
+
+    fn why_idle(&self) -> &'static str {
+        if self.steps.is_empty() {
+            "the script has no step left"
+        } else {
+            "the script's next step cannot be taken"
+        }
     }
 }
 
@@ -262,6 +376,9 @@ impl Demon {
         if self.policy == Policy::KAsync {
             return self.next_k_async(phases);
         }
+        if self.policy == Policy::Script {
+            return Step::Idle; // a script's steps come from `Scripted`, never from a demon
+        }
         let alive: Vec<Slot> = phases
             .iter()
             .enumerate()
@@ -293,7 +410,7 @@ impl Demon {
                     robots: chosen.into_iter().map(|r| (r, self.frame())).collect(),
                 }
             }
-            Policy::Async | Policy::KAsync => unreachable!("chosen above"),
+            Policy::Async | Policy::KAsync | Policy::Script => unreachable!("chosen above"),
             Policy::AsyncAdversarial => self.adversarial(&alive, &selectable, phases, cycles_done),
             Policy::Sequential => {
                 let r = self.sequential_turn(&alive);
@@ -679,6 +796,56 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_script_is_checked_step_by_step_and_waits_for_busy_robots() {
+        let f = Iso::IDENTITY;
+        let ok = [
+            Step::Look { robot: 0, frame: f },
+            Step::Look { robot: 1, frame: f },
+            Step::Land { robot: 0 },
+            Step::Land { robot: 1 },
+        ];
+        assert_eq!(check_script(&ok, 2, &[f]), Ok(()));
+        let e = check_script(&ok[..3], 1, &[f]).unwrap_err();
+        assert!(
+            e.starts_with("step 2") && e.contains("robot 1 is not one"),
+            "{e}"
+        );
+        let e = check_script(&[Step::Land { robot: 0 }], 2, &[f]).unwrap_err();
+        assert!(e.contains("no move to land"), "{e}");
+        let e = check_script(&[ok[0].clone(), ok[0].clone()], 2, &[f]).unwrap_err();
+        assert!(
+            e.starts_with("step 2") && e.contains("still to land"),
+            "{e}"
+        );
+        let mixed = [
+            Step::Round {
+                robots: vec![(0, f)],
+            },
+            ok[0].clone(),
+        ];
+        assert!(check_script(&mixed, 2, &[f])
+            .unwrap_err()
+            .contains("all rounds"));
+        let e = check_script(
+            &[Step::Look {
+                robot: 0,
+                frame: Iso::ALL[3],
+            }],
+            2,
+            &[f],
+        )
+        .unwrap_err();
+        assert!(e.contains("frame 3"), "{e}");
+        // A step waits while its robot is busy, then comes.
+        let mut s = Scripted::new(&ok);
+        assert_eq!(
+            s.next_step(&[RobotPhase::Busy, RobotPhase::Idle], &[]),
+            Step::Idle
+        );
+        assert_eq!(s.next_step(&[RobotPhase::Idle; 2], &[]), ok[0]);
     }
 
     #[test]

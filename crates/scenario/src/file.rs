@@ -87,6 +87,10 @@ pub struct SchedulerSection {
     /// `sequential`: "round-robin" (the default), "random", or a list of slots.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub order: Option<SequentialOrder>,
+    /// `script`: a file (a CSV of steps, or a run log whose schedule to follow), its path
+    /// relative to the scenario; or the steps inline (`{ steps = "look,0,0\n..." }`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub script: Option<ScriptEntry>,
     /// SSYNC: each robot's chance to be in a round.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ssync_probability: Option<f64>,
@@ -97,6 +101,14 @@ pub struct SchedulerSection {
     /// Multi-process runs: delay injected before each computed move lands.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub land_delay: Option<DelayEntry>,
+}
+
+/// Where a `script` scheduler's steps are.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ScriptEntry {
+    File(String),
+    Inline { steps: String },
 }
 
 /// A delay distribution as written in a scenario file.
@@ -134,6 +146,7 @@ impl Default for SchedulerSection {
             kind: Policy::Async,
             k: None,
             order: None,
+            script: None,
             ssync_probability: None,
             look_delay: None,
             land_delay: None,
@@ -194,6 +207,8 @@ pub struct Scenario {
     pub k: u32,
     /// The order of `sequential`.
     pub order: SequentialOrder,
+    /// The steps of `script` (checked: each can be taken when it comes).
+    pub script: Vec<model::Step>,
     pub max_activations: Option<u64>,
     /// The registered algorithm's name and its `[algorithm]` parameters (without `name`).
     pub algorithm: String,
@@ -316,6 +331,17 @@ impl Scenario {
         })
     }
 
+    /// Whether a cycle's Look and landing are separate steps (others act in between): the
+    /// ASYNC policies, and a script of Looks and landings.
+    pub fn is_async(&self) -> bool {
+        self.policy.is_async()
+            || (self.policy == Policy::Script
+                && self
+                    .script
+                    .iter()
+                    .any(|s| matches!(s, model::Step::Look { .. })))
+    }
+
     /// The seeded demon of this scenario's scheduler (the in-process runtime's; the scheduler
     /// process builds the same from its setup).
     pub fn demon(&self) -> Demon {
@@ -343,6 +369,9 @@ impl Scenario {
                 order: (self.policy == Policy::Sequential
                     && self.order != SequentialOrder::RoundRobin)
                     .then(|| self.order.clone()),
+                script: (self.policy == Policy::Script).then(|| ScriptEntry::Inline {
+                    steps: crate::script::to_csv(&self.script),
+                }),
                 ssync_probability: matches!(self.policy, Policy::Ssync | Policy::Bounded)
                     .then_some(self.ssync_probability),
                 look_delay: (self.look_delay != DEFAULT_LOOK).then_some(self.look_delay.into()),

@@ -6,6 +6,7 @@ pub mod faults;
 mod file;
 mod generate;
 pub mod results;
+pub mod script;
 pub mod sweep;
 mod validate;
 

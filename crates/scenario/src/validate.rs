@@ -238,12 +238,20 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     }
     let (k, order) =
         scheduler_shape(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
+    let script = script_of(&file.scheduler, origin)
+        .and_then(|steps| {
+            model::check_script(&steps, positions.len(), model.frames())
+                .map(|()| steps)
+                .map_err(|why| ("scheduler.script".to_string(), why))
+        })
+        .map_err(|(f, m)| bad(f, m))?;
     Ok(Scenario {
         seed: file.seed,
         policy: file.scheduler.kind,
         ssync_probability,
         k,
         order,
+        script,
         max_activations: file.max_activations,
         algorithm: plugin.name().to_string(),
         params,
@@ -255,6 +263,49 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         faults,
         agent_commands,
     })
+}
+
+/// The largest script file a scenario may name (a run log is read within its own limit).
+pub const MAX_SCRIPT_BYTES: u64 = 64 << 20;
+
+/// `[scheduler] script`: given exactly when the kind is `script`; a run log's schedule, a CSV
+/// file's, or the inline steps.
+fn script_of(
+    s: &crate::file::SchedulerSection,
+    origin: &Path,
+) -> Result<Vec<model::Step>, (String, String)> {
+    use crate::file::ScriptEntry;
+    let field = || "scheduler.script".to_string();
+    let entry = match (&s.script, s.kind == model::Policy::Script) {
+        (None, false) => return Ok(Vec::new()),
+        (None, true) => {
+            return Err((
+                field(),
+                "script needs script = \"FILE\" (a CSV of steps, or a run log)".into(),
+            ))
+        }
+        (Some(_), false) => {
+            return Err((field(), format!("{} reads no script", s.kind.name())));
+        }
+        (Some(e), true) => e,
+    };
+    let name = match entry {
+        ScriptEntry::Inline { steps } => {
+            return crate::script::parse_csv(steps).map_err(|e| (field(), e))
+        }
+        ScriptEntry::File(name) => name,
+    };
+    let path = origin.parent().unwrap_or(Path::new("")).join(name);
+    let at = |why: String| (field(), format!("{}: {why}", path.display()));
+    if let Ok(log) = model::runlog::read_run_log(&path) {
+        let rounds = toml::from_str::<crate::file::ScenarioFile>(&log.scenario)
+            .map(|f| !f.scheduler.kind.is_async())
+            .map_err(|e| at(format!("its scenario: {e}")))?;
+        return crate::script::from_run_log(&log, rounds).map_err(at);
+    }
+    let text = model::input_file::read_regular_text(&path, MAX_SCRIPT_BYTES)
+        .map_err(|e| at(e.to_string()))?;
+    crate::script::parse_csv(&text).map_err(at)
 }
 
 /// `[scheduler] k` and `order`: given exactly where the policy reads them, k at least 1, an

@@ -82,6 +82,10 @@ pub fn run_in_process_observed(
     opts: &SimOptions,
     observe: &mut dyn FnMut(&SimProgress),
 ) -> Result<SimResult, ScenarioError> {
+    if scn.policy == model::Policy::Script {
+        let mut script = model::Scripted::new(&scn.script);
+        return run_steps(scn, opts, &mut script, "in-process", observe);
+    }
     let mut demon = scn.demon();
     run_steps(scn, opts, &mut demon, "in-process", observe)
 }
@@ -139,7 +143,7 @@ pub fn run_steps(
         let mut looks: Vec<(Slot, Iso)> = Vec::new();
         let mut lands = Vec::new();
         match step {
-            Step::Idle => break (Outcome::Stuck, "no robot can be activated".to_string()),
+            Step::Idle => break (Outcome::Stuck, source.why_idle().to_string()),
             Step::Look { robot, frame } => looks.push((robot, frame)),
             Step::Land { robot } => lands.push(robot),
             Step::Round { robots } => {

@@ -283,7 +283,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         incarnations: Vec::new(),
         incarnation: 0,
         control_floor: 0,
-        round_lights: !scn.policy.is_async(),
+        round_lights: !scn.is_async(),
     };
     let scheduler_setup = SchedulerSetup {
         run_id: id.clone(),
@@ -293,6 +293,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         ssync_probability: scn.ssync_probability,
         k: scn.k,
         order: scn.order.clone(),
+        script: scn.script.clone(),
         look_delay: opts.look_delay,
         land_delay: opts.land_delay,
         model: scn.model,
