@@ -86,6 +86,17 @@ pub struct Scheduler {
     last_tick_ns: u64,
 }
 
+/// A script's steps for this scheduler: all of them at the start; none for a scheduler restarted
+/// mid-run, which cannot know how far its predecessor went (the run then ends as stuck, with
+/// the steps taken so far in its log).
+fn script_of(setup: &SchedulerSetup) -> model::Scripted {
+    if setup.resume {
+        tracing::error!("a restarted scheduler does not continue a script: no further steps");
+        return model::Scripted::new(&[]);
+    }
+    model::Scripted::new(&setup.script)
+}
+
 impl Scheduler {
     pub fn new(setup: SchedulerSetup, key: &Key) -> Scheduler {
         let n = setup.robots;
@@ -101,8 +112,7 @@ impl Scheduler {
                 setup.model.frames(),
             )
             .with_schedule(setup.k, setup.order.clone()),
-            script: (setup.policy == model::Policy::Script)
-                .then(|| model::Scripted::new(&setup.script)),
+            script: (setup.policy == model::Policy::Script).then(|| script_of(&setup)),
             phases: vec![RobotPhase::Idle; n],
             cycles_done: vec![0; n],
             seq: vec![setup.seq_base; n],

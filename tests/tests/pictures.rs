@@ -59,9 +59,9 @@ fn rendered(robots: usize, apf: usize, seed: u64) -> (TempFile, TempFile, TempFi
     (log, html, svg)
 }
 
-#[test]
-fn html_player_loads_in_a_headless_browser_and_steps() {
-    let (_log, html, _svg) = rendered(10, 3, 6);
+/// Loads `html` in the headless browser with the page's self-test: the step control must
+/// advance the frame, and the console must hold no error.
+fn player_passes_its_self_test(html: &std::path::Path) {
     let Some(chromium) = browser() else {
         // In CI the check must run: a missing browser is a failure there.
         assert!(
@@ -86,7 +86,7 @@ fn html_player_loads_in_a_headless_browser_and_steps() {
         ])
         .arg(format!("--user-data-dir={}", profile.0.display()))
         .arg("--dump-dom")
-        .arg(format!("file://{}#selftest", html.0.display()))
+        .arg(format!("file://{}#selftest", html.display()))
         .output()
         .unwrap();
     let dom = String::from_utf8_lossy(&out.stdout);
@@ -109,6 +109,40 @@ fn html_player_loads_in_a_headless_browser_and_steps() {
         console_errors.is_empty(),
         "console errors: {console_errors:?}"
     );
+}
+
+#[test]
+fn html_player_loads_in_a_headless_browser_and_steps() {
+    let (_log, html, _svg) = rendered(10, 3, 6);
+    player_passes_its_self_test(&html.0);
+}
+
+#[test]
+fn html_player_draws_a_graph_in_a_headless_browser() {
+    // The generator's own graph (a 10-node spider), 4 robots gathering on it.
+    let out = launch_ok([
+        "gen",
+        "--algorithm",
+        "graph-center-gathering",
+        "--robots",
+        "4",
+    ]);
+    let scn = TempFile::with("pictures-graph.toml", &out.stdout);
+    let log = TempFile::empty("pictures-graph.log");
+    launch_ok([
+        OsStr::new("sim"),
+        scn.0.as_os_str(),
+        OsStr::new("--log"),
+        log.0.as_os_str(),
+    ]);
+    let html = TempFile::empty("pictures-graph.html");
+    launch_ok([
+        OsStr::new("render"),
+        log.0.as_os_str(),
+        OsStr::new("--out"),
+        html.0.as_os_str(),
+    ]);
+    player_passes_its_self_test(&html.0);
 }
 
 #[test]

@@ -216,6 +216,22 @@ fn a_csv_script_is_followed_step_by_step_and_a_bad_one_is_refused_naming_the_ste
         .map(|r| (r["at"][0].as_i64().unwrap(), r["at"][1].as_i64().unwrap()))
         .collect();
     assert_eq!(at, [(0, 0), (1, 0), (0, 2)], "{v}");
+    // A restarted scheduler could not know how far the script went.
+    let crash = TempFile::with(
+        "script-crash.toml",
+        format!(
+            "{}[[faults]]\nkind = \"crash-scheduler\"\nat_ms = 1\n",
+            body(&format!("script = {{ steps = \"{steps}\" }}"))
+        )
+        .as_bytes(),
+    );
+    let out = launch([OsString::from("run"), crash.0.clone().into()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("faults[0].kind") && err.contains("script"),
+        "{err}"
+    );
     for (script, why) in [
         (
             "script = { steps = \"look,5,0\" }",

@@ -222,6 +222,16 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     for (i, f) in file.faults.iter().enumerate() {
         let spec = crate::faults::validate(f, positions.len())
             .map_err(|(field, msg)| bad(format!("faults[{i}].{field}"), msg))?;
+        if spec.kind == crate::faults::FaultKind::CrashScheduler
+            && file.scheduler.kind == model::Policy::Script
+        {
+            return Err(bad(
+                format!("faults[{i}].kind"),
+                "a restarted scheduler cannot know how far a script went: no crash-scheduler \
+                 under a script"
+                    .into(),
+            ));
+        }
         if let Some(to) = spec.to.filter(|p| !model.space.contains(*p)) {
             return Err(bad(
                 format!("faults[{i}].to"),
