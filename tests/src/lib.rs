@@ -427,3 +427,15 @@ pub fn python_env() -> Option<PathBuf> {
     })
     .clone()
 }
+
+/// `launch ARGS FILE` exits 2 and its standard error says each of `what`.
+pub fn refused_saying(args: &[&str], file: &Path, what: &[&str]) {
+    let mut a: Vec<std::ffi::OsString> = args.iter().map(std::ffi::OsString::from).collect();
+    a.push(file.into());
+    let out = launch(&a);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    for w in what {
+        assert!(err.contains(w), "{args:?}: {err} lacks {w}");
+    }
+}

@@ -277,18 +277,6 @@ fn gen_and_batch_place_robots_on_a_graph() {
     assert!(!rows.contains(",false,"), "{rows}");
 }
 
-/// `launch ARGS FILE` exits 2 and says `what`.
-fn refused_saying(args: &[&str], file: &std::path::Path, what: &[&str]) {
-    let mut a: Vec<OsString> = args.iter().map(OsString::from).collect();
-    a.push(file.into());
-    let out = launch(&a);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    for w in what {
-        assert!(err.contains(w), "{args:?}: {err} lacks {w}");
-    }
-}
-
 #[test]
 fn bad_graphs_and_positions_are_refused_naming_the_field() {
     let gather = |robots: &str| {

@@ -153,18 +153,6 @@ fn compass_gathering_is_checked_on_every_start_of_a_finite_grid_and_on_the_line(
     check_run(&run(&line.0, None), 3);
 }
 
-/// `launch ARGS` exits 2 and says `what`.
-fn refused_saying(args: &[&str], file: &TempFile, what: &[&str]) {
-    let mut a: Vec<OsString> = args.iter().map(OsString::from).collect();
-    a.push(file.0.clone().into());
-    let out = launch(&a);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    for w in what {
-        assert!(err.contains(w), "{args:?}: {err} lacks {w}");
-    }
-}
-
 #[test]
 fn bad_spaces_and_positions_are_refused_naming_the_field() {
     let p04 = |space: &str, robots: &str| {
@@ -194,7 +182,7 @@ fn bad_spaces_and_positions_are_refused_naming_the_field() {
     for (k, (text, what)) in cases.iter().enumerate() {
         let f = TempFile::with(&format!("bad-space-{k}.toml"), text.as_bytes());
         for cmd in [&["sim"][..], &["run"], &["explore"]] {
-            refused_saying(cmd, &f, what);
+            refused_saying(cmd, &f.0, what);
         }
     }
 }

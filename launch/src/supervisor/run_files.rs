@@ -62,16 +62,24 @@ fn create_private_dir(path: &Path, token: u64) -> Result<(), RunFilesError> {
     write_private_file(&path.join(STAMP), token.to_string().as_bytes())
 }
 
-/// Creates a new file with mode 0600; fails if the name exists (a planted link included).
-pub fn write_private_file(path: &Path, bytes: &[u8]) -> Result<(), RunFilesError> {
+/// Creates a new file with mode 0600 holding `bytes`, and returns it open (read and write);
+/// fails if the name exists (a planted link included).
+fn create_private_file(path: &Path, bytes: &[u8]) -> Result<std::fs::File, RunFilesError> {
     let mut f = OpenOptions::new()
+        .read(true)
         .write(true)
         .create_new(true)
         .mode(0o600)
         .custom_flags(libc::O_NOFOLLOW)
         .open(path)
         .map_err(create_err(path))?;
-    f.write_all(bytes).map_err(create_err(path))
+    f.write_all(bytes).map_err(create_err(path))?;
+    Ok(f)
+}
+
+/// Creates a new file with mode 0600; fails if the name exists (a planted link included).
+pub fn write_private_file(path: &Path, bytes: &[u8]) -> Result<(), RunFilesError> {
+    create_private_file(path, bytes).map(drop)
 }
 
 /// Writes a run's marker (`pid start token`) as a new 0600 file and keeps it open under a shared
@@ -82,16 +90,7 @@ fn create_locked_marker(
     start: u64,
     token: u64,
 ) -> Result<std::fs::File, RunFilesError> {
-    let mut f = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create_new(true)
-        .mode(0o600)
-        .custom_flags(libc::O_NOFOLLOW)
-        .open(path)
-        .map_err(create_err(path))?;
-    f.write_all(format!("{pid} {start} {token}\n").as_bytes())
-        .map_err(create_err(path))?;
+    let f = create_private_file(path, format!("{pid} {start} {token}\n").as_bytes())?;
     // SAFETY: flock on a descriptor this function owns.
     if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_SH) } != 0 {
         return Err(create_err(path)(std::io::Error::last_os_error()));
