@@ -790,20 +790,15 @@ fn a_workers_agents_hold_no_host_secret_and_what_they_fork_ends_with_the_run() {
     drop(worker);
 }
 
-#[test]
-fn a_ring_run_across_hosts_succeeds_and_replays() {
-    let secret = secret_file("ring.secret", "the-ring-worker-secret-0123456789");
+/// Runs `scn` on one loopback worker (all its `robots` there): it succeeds, and its log replays.
+fn runs_on_one_worker_and_replays(scn: &TempFile, robots: usize, name: &str) {
+    let secret = secret_file(
+        &format!("{name}.secret"),
+        &format!("the-{name}-worker-secret-0123456789"),
+    );
     let (_worker, endpoint, _log) = worker_on_loopback(&secret.0);
     let hosts = hosts_file(&secret.0, &[&endpoint]);
-    let mut text = String::from(
-        "seed = 5\n[algorithm]\nname = \"ring-gathering-luminous-async\"\n[model]\n\
-         space = { ring = 9 }\nmultiplicity = \"none\"\nvisibility = 1\ncolors = 3\n",
-    );
-    for at in [0, 0, 1, 2, 2, 3, 4, 4] {
-        text.push_str(&format!("[[robots]]\nat = {at}\n"));
-    }
-    let scn = TempFile::with("ring-hosts.toml", text.as_bytes());
-    let log = TempFile::empty("ring-hosts.robolog");
+    let log = TempFile::empty(&format!("{name}-hosts.robolog"));
     let v = run_with(
         &scn.0,
         &[
@@ -813,17 +808,27 @@ fn a_ring_run_across_hosts_succeeds_and_replays() {
             log.0.clone().into(),
         ],
     );
-    check_run(&v, 8);
-    assert_eq!(v["hosts"][0]["robots"], 8, "{v}");
+    check_run(&v, robots);
+    assert_eq!(v["hosts"][0]["robots"], robots, "{v}");
     let out = launch_ok(["replay".as_ref(), log.0.as_os_str()]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
 }
 
 #[test]
+fn a_ring_run_across_hosts_succeeds_and_replays() {
+    let mut text = String::from(
+        "seed = 5\n[algorithm]\nname = \"ring-gathering-luminous-async\"\n[model]\n\
+         space = { ring = 9 }\nmultiplicity = \"none\"\nvisibility = 1\ncolors = 3\n",
+    );
+    for at in [0, 0, 1, 2, 2, 3, 4, 4] {
+        text.push_str(&format!("[[robots]]\nat = {at}\n"));
+    }
+    let scn = TempFile::with("ring-hosts.toml", text.as_bytes());
+    runs_on_one_worker_and_replays(&scn, 8, "ring");
+}
+
+#[test]
 fn a_graph_run_across_hosts_succeeds_and_replays() {
-    let secret = secret_file("graph.secret", "the-graph-worker-secret-0123456789");
-    let (_worker, endpoint, _log) = worker_on_loopback(&secret.0);
-    let hosts = hosts_file(&secret.0, &[&endpoint]);
     // The generator's own graph (a spider of 10 nodes), written inline into the scenario.
     let out = launch_ok([
         "gen",
@@ -835,18 +840,5 @@ fn a_graph_run_across_hosts_succeeds_and_replays() {
         "2",
     ]);
     let scn = TempFile::with("graph-hosts.toml", &out.stdout);
-    let log = TempFile::empty("graph-hosts.robolog");
-    let v = run_with(
-        &scn.0,
-        &[
-            "--hosts".into(),
-            hosts.0.clone().into(),
-            "--log".into(),
-            log.0.clone().into(),
-        ],
-    );
-    check_run(&v, 6);
-    assert_eq!(v["hosts"][0]["robots"], 6, "{v}");
-    let out = launch_ok(["replay".as_ref(), log.0.as_os_str()]);
-    assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+    runs_on_one_worker_and_replays(&scn, 6, "graph");
 }

@@ -374,8 +374,9 @@ impl Space {
     /// The world moves a robot of this space may make (stay first).
     pub fn moves(self) -> &'static [Move] {
         if let Space::Graph(g) = self {
-            let most = (0..g.graph().nodes() as u32)
-                .map(|v| g.graph().degree(v))
+            let graph = g.graph();
+            let most = (0..graph.nodes() as u32)
+                .map(|v| graph.degree(v))
                 .max()
                 .unwrap_or(0);
             return &PORT_MOVES[..=most];
