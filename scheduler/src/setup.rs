@@ -22,6 +22,9 @@ pub struct SchedulerSetup {
     /// The steps of `script`.
     #[serde(default)]
     pub script: Vec<model::Step>,
+    /// How many robots the adversary crashes (`[scheduler] crash`).
+    #[serde(default)]
+    pub crash: u32,
     pub look_delay: Delay,
     pub land_delay: Delay,
     /// The model: which private frames the scheduler may give an activation.

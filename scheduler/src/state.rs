@@ -42,6 +42,10 @@ enum Timer {
         decided_ns: u64,
         delay_us: u64,
     },
+    /// The adversary crashes this robot: the world is told at once.
+    Crash {
+        robot: u32,
+    },
 }
 
 /// Everything the scheduler keeps about the run (the robots keep nothing).
@@ -111,7 +115,8 @@ impl Scheduler {
                 setup.ssync_probability,
                 setup.model.frames(),
             )
-            .with_schedule(setup.k, setup.order.clone()),
+            .with_schedule(setup.k, setup.order.clone())
+            .with_crashes(setup.crash),
             script: (setup.policy == model::Policy::Script).then(|| script_of(&setup)),
             phases: vec![RobotPhase::Idle; n],
             cycles_done: vec![0; n],
@@ -168,6 +173,11 @@ impl Scheduler {
             };
             match step {
                 Step::Idle => break,
+                Step::Crash { robot } => {
+                    info!(slot = robot, "the adversary crashes a robot");
+                    self.phases[robot as usize] = RobotPhase::Gone;
+                    self.push(now, Timer::Crash { robot });
+                }
                 Step::Look { robot, frame } => {
                     let d = self.setup.look_delay.sample_us(self.demon.unit());
                     self.look_us += d;
@@ -237,6 +247,7 @@ impl Scheduler {
                     self.round = Some((robots.iter().map(|r| r.0).collect(), 0));
                 }
                 Timer::Land { robots, delay_us } => self.land(link, &robots, delay_us, due_ns)?,
+                Timer::Crash { robot } => self.order_crash(link, robot)?,
             }
         }
         Ok(())
@@ -269,6 +280,28 @@ impl Scheduler {
             },
         )?;
         self.outstanding[r] = (monotonic_ns(), frame);
+        Ok(())
+    }
+
+    /// Tells the world that the adversary crashed `robot`: a signed landing order of one
+    /// entry flagged `LAND_CRASH`.
+    fn order_crash(&mut self, link: &mut dyn SchedulerLink, robot: u32) -> anyhow::Result<()> {
+        let entries = [LandEntry {
+            slot: robot,
+            flags: LAND_CRASH,
+            seq: self.received_seq[robot as usize],
+            note_seen_ns: 0,
+        }];
+        self.land_counter += 1;
+        let mut header = LandHeader {
+            sent_ns: monotonic_ns(),
+            scheduler_pid: self.pid,
+            counter: self.land_counter,
+            ..LandHeader::default()
+        };
+        header.tag = land_tag(&self.land_key, &header, &entries);
+        link.land(header, &entries)?;
+        link.wake_world()?;
         Ok(())
     }
 

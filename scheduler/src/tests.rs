@@ -20,6 +20,7 @@ fn setup(robots: usize, policy: Policy) -> SchedulerSetup {
         k: 2,
         order: model::SequentialOrder::default(),
         script: Vec::new(),
+        crash: 0,
         look_delay: Delay::Zero,
         land_delay: Delay::Zero,
         model: ModelOptions::default(),

@@ -174,7 +174,7 @@ proptest! {
 
     #[test]
     fn schedule_scripts_never_panic(e in edits()) {
-        let seed = b"event,robots,frames\nlook,0,0\nlook,1,0\nland,1\nland,0\nlook,2,0\nland,2\n";
+        let seed = b"event,robots,frames\nlook,0,0\nlook,1,0\nland,1\ncrash,0\nlook,2,0\nland,2\n";
         let bytes = apply(seed, &e);
         if let Ok(steps) = scenario::script::parse_csv(&String::from_utf8_lossy(&bytes)) {
             let mut scn: scenario::Scenario = scenario::Scenario::from_toml(

@@ -38,6 +38,7 @@ fn scenario(
         ssync_probability: 0.5,
         k: 1,
         order: model::SequentialOrder::RoundRobin,
+        crash: 0,
         script: Vec::new(),
         max_activations: Some(300_000),
         algorithm: "two-teams".into(),

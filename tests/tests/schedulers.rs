@@ -259,3 +259,63 @@ fn a_csv_script_is_followed_step_by_step_and_a_bad_one_is_refused_naming_the_ste
         }
     }
 }
+
+/// A ring of 10 with the stand-up rendezvous (P06) from {0, 4} under FSYNC, the adversary
+/// crashing `crash` robots.
+fn p06_text(crash: u32) -> String {
+    format!(
+        "seed = 3\n[scheduler]\nkind = \"fsync\"\ncrash = {crash}\n[algorithm]\n\
+         name = \"ring-standup-rendezvous\"\n[model]\nspace = {{ ring = 10 }}\n\
+         multiplicity = \"none\"\n[[robots]]\nat = 0\n[[robots]]\nat = 4\n"
+    )
+}
+
+/// `[scheduler] crash`: the adversary crashes robots in robot processes as in process. P06's
+/// rendezvous meets although one robot is crashed (as its paper and the explorer say), the
+/// report and the run log name the crashed robot, the log replays, and as a script it remakes
+/// the same run in process. A crash count above the robot count is refused in every tool.
+#[test]
+fn the_adversary_crashes_robot_processes_and_the_run_names_and_replays_them() {
+    let f = TempFile::with("p06-crash.toml", p06_text(1).as_bytes());
+    let log = TempFile::empty("p06-crash.robolog");
+    let report = run(&f.0, Some(&log.0));
+    check_run(&report, 2);
+    let crashed = report["crashed"].as_array().expect("the crashed robots");
+    assert_eq!(crashed.len(), 1, "{report}");
+    let events = model::runlog::read_run_log(&log.0).unwrap().events;
+    let at = events
+        .iter()
+        .position(|e| matches!(e, ScheduleEvent::Crash { .. }))
+        .expect("a crash event");
+    let victim = crashed[0].as_u64().unwrap() as u32;
+    assert!(
+        events[at..].iter().all(|e| match e {
+            ScheduleEvent::Look { cycle, .. } => cycle.robot != victim,
+            _ => true,
+        }),
+        "robot {victim} Looks after its crash"
+    );
+    let out = launch_ok([OsString::from("replay"), log.0.clone().into()]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+    let name = log.0.file_name().unwrap().to_string_lossy().into_owned();
+    let scripted = p06_text(1).replace(
+        "kind = \"fsync\"\ncrash = 1",
+        &format!("kind = \"script\"\nscript = {name:?}"),
+    );
+    let scripted = TempFile::with("p06-scripted.toml", scripted.as_bytes());
+    let again = TempFile::empty("p06-scripted.robolog");
+    launch_ok([
+        OsString::from("sim"),
+        scripted.0.clone().into(),
+        "--log".into(),
+        again.0.clone().into(),
+    ]);
+    assert_eq!(replayed_fingerprint(&again.0), replayed_fingerprint(&log.0));
+    let bad = TempFile::with("p06-crash-3.toml", p06_text(3).as_bytes());
+    for cmd in ["sim", "run", "explore"] {
+        let out = launch([OsString::from(cmd), bad.0.clone().into()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("scheduler.crash"), "{cmd}: {err}");
+    }
+}

@@ -188,6 +188,10 @@ impl WorldServer {
         self.all_connected_ns = self.started_ns;
         self.last_applied = rec.last_applied;
         self.activations = rec.looks;
+        for &slot in &rec.crashed {
+            self.quiescence.crashed(slot);
+            self.epochs.crashed(slot as usize);
+        }
         for (slot, p) in rec.pending.into_iter().enumerate() {
             if let Some((seq, mv, seen_version)) = p {
                 self.quiescence
@@ -286,6 +290,30 @@ impl WorldServer {
             CONTROL_TELEPORT | CONTROL_SWAP => self.displace(link, c)?,
             _ => {}
         }
+        Ok(())
+    }
+
+    /// The adversary crashed `slot` (a signed order of the scheduler): it stays where it is
+    /// for good, a move held for it never lands; journalled before anything else happens.
+    fn crash_robot(&mut self, slot: Slot) -> anyhow::Result<()> {
+        let r = slot as usize;
+        if r >= self.n || self.quiescence.is_gone(slot) {
+            warn!(
+                slot,
+                "a crash order for no robot, or one gone already, was ignored"
+            );
+            return Ok(());
+        }
+        self.accepted();
+        self.quiescence.crashed(slot);
+        self.epochs.crashed(r);
+        self.received[r] = None;
+        self.journal.append(&ScheduleEvent::Crash {
+            robot: slot,
+            version: self.world.version(),
+        })?;
+        self.journal.flush()?;
+        info!(slot, "the adversary crashed a robot: it never acts again");
         Ok(())
     }
 
@@ -656,11 +684,14 @@ impl WorldServer {
             warn!("a landing order that does not verify was refused");
             return Ok(());
         }
+        for e in entries.iter().filter(|e| e.flags & LAND_CRASH != 0) {
+            self.crash_robot(e.slot)?;
+        }
         let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(entries.len());
         let mut cycles: Vec<(Slot, u64, Move)> = Vec::with_capacity(entries.len());
         let mut traced: Vec<CycleRecord> = Vec::new();
         let mut lit: Vec<(Cycle, u8)> = Vec::new();
-        for e in entries {
+        for e in entries.iter().filter(|e| e.flags & LAND_CRASH == 0) {
             let slot = e.slot as usize;
             debug_assert!(
                 !cycles.iter().any(|c| c.0 == e.slot),

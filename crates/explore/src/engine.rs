@@ -62,8 +62,6 @@ pub struct Options {
 /// explorer's own events.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub(crate) enum Pseudo {
-    /// The adversary crashes this robot.
-    Crash(usize),
     /// This robot Computes (separate events): its pending colour shows from now on.
     Compute(usize),
 }
@@ -71,7 +69,6 @@ pub(crate) enum Pseudo {
 impl Pseudo {
     pub(crate) fn text(self) -> String {
         match self {
-            Pseudo::Crash(r) => format!("the adversary crashes robot {r}"),
             Pseudo::Compute(r) => format!("robot {r} Computes"),
         }
     }
@@ -587,23 +584,34 @@ impl<'a> Explorer<'a> {
     /// The adversary's crashes from `s`: one transition per correct robot while fewer than
     /// `Options::crash` robots have crashed (its held move, if any, never lands).
     fn crashes_into(&self, s: &State, out: &mut Vec<Transition>) {
-        if (s.crashed.count_ones() as usize) >= self.opts.crash {
-            return;
-        }
-        for i in (0..s.positions.len()).filter(|&i| s.crashed >> i & 1 == 0) {
-            let mut next = s.clone();
-            next.crashed |= 1 << i;
-            next.phases[i] = None;
-            next.looked &= !(1 << i);
-            if let Some(p) = next.pending_lights.get_mut(i) {
-                *p = None;
+        for i in 0..s.positions.len() {
+            if let Some(next) = self.crash(s, i) {
+                out.push(Transition {
+                    step: Step::Crash { robot: i as Slot },
+                    next: Next::Moved(next, Effects::default()),
+                    pseudo: None,
+                });
             }
-            out.push(Transition {
-                step: Step::Idle,
-                next: Next::Moved(next, Effects::default()),
-                pseudo: Some(Pseudo::Crash(i)),
-            });
         }
+    }
+
+    /// The state after the adversary crashes robot `i` in `s`, if it may: `i` is correct and
+    /// fewer than `Options::crash` robots have crashed.
+    fn crash(&self, s: &State, i: usize) -> Option<State> {
+        if (s.crashed.count_ones() as usize) >= self.opts.crash
+            || i >= s.positions.len()
+            || s.crashed >> i & 1 == 1
+        {
+            return None;
+        }
+        let mut next = s.clone();
+        next.crashed |= 1 << i;
+        next.phases[i] = None;
+        next.looked &= !(1 << i);
+        if let Some(p) = next.pending_lights.get_mut(i) {
+            *p = None;
+        }
+        Some(next)
     }
 
     /// SSYNC, FSYNC and sequential: a full cycle of each subset of robots (every robot under
@@ -676,6 +684,7 @@ impl<'a> Explorer<'a> {
         let f = self.frames.len();
         let frame_index = |g: Iso| self.frames.iter().position(|x| *x == g);
         match step {
+            Step::Crash { robot } => self.crash(s, *robot as usize),
             Step::Look { robot, frame } => {
                 let i = *robot as usize;
                 if self.opts.semantics != Semantics::Async || s.phases.get(i)?.is_some() {
@@ -918,7 +927,6 @@ impl<'a> Explorer<'a> {
                 self.edges.push(Edge {
                     to,
                     label: match pseudo {
-                        Some(Pseudo::Crash(_)) => CRASH_LABEL,
                         Some(Pseudo::Compute(r)) => compute_label(r),
                         None => edge_label(&step),
                     },
@@ -976,6 +984,7 @@ pub(crate) fn edge_label(step: &Step) -> u32 {
         Step::Look { robot, .. } => robot << 1,
         Step::Land { robot } => robot << 1 | 1,
         Step::Round { robots } => robots.iter().fold(0, |m, (r, _)| m | 1 << r),
+        Step::Crash { .. } => CRASH_LABEL,
         Step::Idle => 0,
     }
 }
@@ -988,7 +997,8 @@ pub(crate) fn step_text(step: &Step) -> String {
             "a round of robots {:?}",
             robots.iter().map(|r| r.0).collect::<Vec<_>>()
         ),
-        // The explorer's only idle step: the adversary crashes a robot (crashes_into).
-        Step::Idle => "the adversary crashes a robot".into(),
+        Step::Crash { robot } => format!("the adversary crashes robot {robot}"),
+        // Compute events (separate events) carry an idle step and say so with their pseudo.
+        Step::Idle => "no step".into(),
     }
 }

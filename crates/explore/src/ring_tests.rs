@@ -326,12 +326,15 @@ fn ring_standup_rendezvous_meets_from_all_40_starts_despite_one_crash() {
         8,
         &[(0, ""), (1, ""), (4, "")],
     );
-    assert!(
-        explore(&p04, crash_opts(1), &mut |_, _| {})
-            .unwrap()
-            .report
-            .violated
-    );
+    let broken = explore(&p04, crash_opts(1), &mut |_, _| {}).unwrap();
+    assert!(broken.report.violated);
+    // Its counterexample holds the crash as a step of the runtimes: the log names the crashed
+    // robot and replays.
+    let log = broken.counterexample.expect("a counterexample");
+    let crashed = model::journal::crashed_robots(&log.events);
+    assert_eq!(crashed.len(), 1, "{:?}", log.events);
+    let replayed = sim::replay(&log).unwrap();
+    assert_eq!(replayed.crashed, crashed);
 }
 
 #[test]

@@ -83,7 +83,6 @@ pub(crate) fn run_log(x: &Explorer, steps: &[WalkStep]) -> Result<Option<RunLog>
         check_unique_mover: false,
         record_log: true,
     };
-    // A crash is no step of the runtime: the crashed robot is simply never scheduled again.
     let steps: Vec<Step> = steps
         .iter()
         .filter(|s| s.pseudo.is_none())

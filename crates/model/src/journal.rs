@@ -49,6 +49,9 @@ pub enum ScheduleEvent {
         version_after: u64,
         fingerprint: u64,
     },
+    /// The adversary crashed `robot` (`[scheduler] crash`) at world version `version`: it
+    /// stays where it is, is still seen, and never acts again; a move it held was lost.
+    Crash { robot: Slot, version: u64 },
 }
 
 /// The largest record a run can write (a landing of every robot of a large run, with room to
@@ -282,6 +285,17 @@ mod tests {
     }
 }
 
+/// The robots a schedule's events crash, in order.
+pub fn crashed_robots(events: &[ScheduleEvent]) -> Vec<Slot> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            ScheduleEvent::Crash { robot, .. } => Some(*robot),
+            _ => None,
+        })
+        .collect()
+}
+
 /// The state a restarted world-server recovers from its journal.
 #[derive(Debug)]
 pub struct Recovered {
@@ -293,6 +307,8 @@ pub struct Recovered {
     /// Looks recorded (activations).
     pub looks: u64,
     pub landings: u64,
+    /// The robots the adversary crashed, in the order it did.
+    pub crashed: Vec<Slot>,
 }
 
 /// Re-applies a journal to the start configuration `world`. Every change must reproduce the
@@ -302,6 +318,7 @@ pub fn rebuild(mut world: crate::World, events: &[ScheduleEvent]) -> Result<Reco
     let mut looks_by_cycle: std::collections::HashMap<(Slot, u64), (Move, u64)> =
         std::collections::HashMap::new();
     let mut last_applied = vec![0u64; n];
+    let mut crashed = Vec::new();
     let (mut looks, mut landings) = (0u64, 0u64);
     for (i, e) in events.iter().enumerate() {
         match e {
@@ -375,6 +392,16 @@ pub fn rebuild(mut world: crate::World, events: &[ScheduleEvent]) -> Result<Reco
                     return Err(format!("record {i}: the light gives version {} but the journal says {version_after}", world.version()));
                 }
             }
+            ScheduleEvent::Crash { robot, .. } => {
+                if *robot as usize >= n || crashed.contains(robot) {
+                    return Err(format!(
+                        "record {i}: robot {robot} cannot crash (not in the run, or crashed already)"
+                    ));
+                }
+                // A move it held never lands.
+                looks_by_cycle.retain(|(r, _), _| r != robot);
+                crashed.push(*robot);
+            }
         }
     }
     // The newest unlanded Look of each robot is the move the world holds for it.
@@ -391,6 +418,7 @@ pub fn rebuild(mut world: crate::World, events: &[ScheduleEvent]) -> Result<Reco
         pending,
         looks,
         landings,
+        crashed,
     })
 }
 

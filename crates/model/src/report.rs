@@ -45,6 +45,9 @@ pub struct Report {
     pub moves_by_label: BTreeMap<String, u64>,
     /// Vertices the problem names (the two-team gathering vertex).
     pub landmarks: BTreeMap<String, [i64; 2]>,
+    /// The robots the adversary crashed (`[scheduler] crash`), in the order it did.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub crashed: Vec<crate::Slot>,
     pub wall_ms: f64,
     #[serde(rename = "final")]
     pub final_positions: Vec<FinalRobot>,
@@ -76,6 +79,13 @@ impl Report {
         );
         if let Some(m) = self.max_enabled {
             s.push_str(&format!("most robots enabled at once: {m}\n"));
+        }
+        if !self.crashed.is_empty() {
+            let names: Vec<String> = self.crashed.iter().map(|r| r.to_string()).collect();
+            s.push_str(&format!(
+                "crashed by the adversary: robots {}\n",
+                names.join(", ")
+            ));
         }
         for (name, at) in &self.landmarks {
             s.push_str(&format!("{name} vertex: ({}, {})\n", at[0], at[1]));

@@ -152,6 +152,9 @@ pub enum Step {
     Look { robot: Slot, frame: Iso },
     /// One robot's pending move lands (ASYNC).
     Land { robot: Slot },
+    /// The adversary crashes this robot (`[scheduler] crash`): it keeps its vertex and its
+    /// light, is still seen, and never acts again; a move it holds never lands.
+    Crash { robot: Slot },
     /// Nobody can act.
     Idle,
 }
@@ -199,6 +202,9 @@ pub fn step_fits(step: &Step, phases: &[RobotPhase]) -> bool {
     match step {
         Step::Look { robot, .. } => is(*robot, |p| *p == RobotPhase::Idle),
         Step::Land { robot } => is(*robot, |p| matches!(p, RobotPhase::Pending { .. })),
+        Step::Crash { robot } => is(*robot, |p| {
+            matches!(p, RobotPhase::Idle | RobotPhase::Pending { .. })
+        }),
         Step::Round { robots } => {
             !robots.is_empty()
                 && robots
@@ -218,7 +224,9 @@ pub fn check_script(steps: &[Step], robots: usize, frames: &[Iso]) -> Result<(),
     for (i, step) in steps.iter().enumerate() {
         let at = |why: String| format!("step {}: {why}", i + 1);
         let named: Vec<Slot> = match step {
-            Step::Look { robot, .. } | Step::Land { robot } => vec![*robot],
+            Step::Look { robot, .. } | Step::Land { robot } | Step::Crash { robot } => {
+                vec![*robot]
+            }
             Step::Round { robots } => robots.iter().map(|r| r.0).collect(),
             Step::Idle => return Err(at("an idle step is no step".into())),
         };
@@ -236,7 +244,8 @@ pub fn check_script(steps: &[Step], robots: usize, frames: &[Iso]) -> Result<(),
                 f.index()
             )));
         }
-        if rounds != matches!(step, Step::Round { .. }) {
+        let is_crash = matches!(step, Step::Crash { .. });
+        if !is_crash && rounds != matches!(step, Step::Round { .. }) {
             return Err(at("a script is all rounds or all looks and landings".into()));
         }
         let mut sorted = named.clone();
@@ -250,13 +259,17 @@ pub fn check_script(steps: &[Step], robots: usize, frames: &[Iso]) -> Result<(),
                     format!("robot {robot} Looks with a move still to land")
                 }
                 Step::Land { robot } => format!("robot {robot} has no move to land"),
+                Step::Crash { robot } => format!("robot {robot} has crashed already"),
                 _ => "impossible".into(),
             }));
         }
-        if let Step::Look { robot, .. } = step {
-            phases[*robot as usize] = RobotPhase::Pending { step: true };
-        } else if let Step::Land { robot } = step {
-            phases[*robot as usize] = RobotPhase::Idle;
+        match step {
+            Step::Look { robot, .. } => {
+                phases[*robot as usize] = RobotPhase::Pending { step: true }
+            }
+            Step::Land { robot } => phases[*robot as usize] = RobotPhase::Idle,
+            Step::Crash { robot } => phases[*robot as usize] = RobotPhase::Gone,
+            _ => {}
         }
     }
     Ok(())
@@ -298,6 +311,73 @@ impl StepSource for Scripted {
     }
 }
 
+/// `[scheduler] crash = f`: the demon crashes f robots, each at a step drawn uniformly among
+/// the first `CRASH_WINDOW_STEPS_PER_ROBOT` x n steps it gives (n robots), so that crashes come
+/// while the algorithm is still at work.
+pub const CRASH_WINDOW_STEPS_PER_ROBOT: u64 = 2;
+/// The crash plan's own stream, apart from the schedule's: with no crash a seed gives the same
+/// schedule it always gave.
+const CRASH_STREAM: u64 = 0xc4a5_11ed;
+
+/// When a demon crashes robots, and whom: drawn from the seed on its first step.
+#[derive(Clone, Debug)]
+struct CrashPlan {
+    rng: ChaCha8Rng,
+    /// Crashes not yet drawn onto steps (all of them before the first step).
+    undrawn: u32,
+    /// The steps at which the crashes still to come are due, latest first.
+    due: Vec<u64>,
+    /// Steps given so far.
+    given: u64,
+}
+
+impl CrashPlan {
+    fn new(seed: u64, crashes: u32) -> CrashPlan {
+        CrashPlan {
+            rng: ChaCha8Rng::seed_from_u64(seed ^ CRASH_STREAM),
+            undrawn: crashes,
+            due: Vec::new(),
+            given: 0,
+        }
+    }
+
+    /// The robot to crash now, if a crash is due and a robot may crash: under ASYNC one idle
+    /// or holding a move, under the round schedulers only between rounds (no robot busy or
+    /// holding a move). A due crash with no robot to take waits for the next step.
+    fn victim(&mut self, phases: &[RobotPhase], rounds: bool) -> Option<Slot> {
+        if self.undrawn > 0 {
+            let window = CRASH_WINDOW_STEPS_PER_ROBOT * phases.len().max(1) as u64;
+            self.due = (0..self.undrawn)
+                .map(|_| self.rng.gen_range(0..window))
+                .collect();
+            self.due.sort_unstable_by(|a, b| b.cmp(a));
+            self.undrawn = 0;
+        }
+        if self.due.last().is_none_or(|&t| t > self.given) {
+            return None;
+        }
+        let between_rounds = !phases
+            .iter()
+            .any(|p| matches!(p, RobotPhase::Busy | RobotPhase::Pending { .. }));
+        if rounds && !between_rounds {
+            return None;
+        }
+        let can_crash = |p: &RobotPhase| matches!(p, RobotPhase::Idle | RobotPhase::Pending { .. });
+        let count = phases.iter().filter(|p| can_crash(p)).count();
+        if count == 0 {
+            return None;
+        }
+        let k = self.rng.gen_range(0..count);
+        let (r, _) = phases
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| can_crash(p))
+            .nth(k)?;
+        self.due.pop();
+        Some(r as Slot)
+    }
+}
+
 /// A seeded scheduler. It keeps the adversary's own bookkeeping (robots keep none).
 #[derive(Clone, Debug)]
 pub struct Demon {
@@ -321,6 +401,9 @@ pub struct Demon {
     looked_at: Vec<u64>,
     recent_looks: Vec<std::collections::VecDeque<u64>>,
     steps: u64,
+    /// `[scheduler] crash`: the crashes still to come.
+    crashes: Option<CrashPlan>,
+    seed: u64,
 }
 
 impl Demon {
@@ -339,7 +422,15 @@ impl Demon {
             looked_at: Vec::new(),
             recent_looks: Vec::new(),
             steps: 0,
+            crashes: None,
+            seed,
         }
+    }
+
+    /// A demon that also crashes `crashes` robots (see `CRASH_WINDOW_STEPS_PER_ROBOT`).
+    pub fn with_crashes(mut self, crashes: u32) -> Demon {
+        self.crashes = (crashes > 0).then(|| CrashPlan::new(self.seed, crashes));
+        self
     }
 
     /// The k of `bounded` and `k-async` (at least 1) and the order of `sequential`.
@@ -368,8 +459,21 @@ impl Demon {
         self.rng.gen::<f64>()
     }
 
-    /// The next step, given each robot's phase and how many cycles each has completed.
+    /// The next step, given each robot's phase and how many cycles each has completed: a
+    /// crash when one is due, else the policy's step.
     pub fn next(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step {
+        let rounds = !self.policy.is_async();
+        if let Some(robot) = self.crashes.as_mut().and_then(|c| c.victim(phases, rounds)) {
+            return Step::Crash { robot };
+        }
+        let step = self.policy_step(phases, cycles_done);
+        if let (Some(plan), false) = (self.crashes.as_mut(), step == Step::Idle) {
+            plan.given += 1;
+        }
+        step
+    }
+
+    fn policy_step(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step {
         if self.policy == Policy::Async {
             return self.next_async(phases);
         }
@@ -876,5 +980,163 @@ mod tests {
             }
         }
         assert!(landed_0);
+    }
+
+    /// Runs a demon for `steps` calls, applying each step to the phases (as a runtime would,
+    /// at once); returns the steps.
+    fn drive(d: &mut Demon, n: usize, steps: usize) -> Vec<Step> {
+        let mut phases = vec![RobotPhase::Idle; n];
+        let mut cycles = vec![0u64; n];
+        let mut out = Vec::new();
+        for _ in 0..steps {
+            let step = d.next(&phases, &cycles);
+            match &step {
+                Step::Look { robot, .. } => {
+                    phases[*robot as usize] = RobotPhase::Pending { step: true }
+                }
+                Step::Land { robot } => {
+                    phases[*robot as usize] = RobotPhase::Idle;
+                    cycles[*robot as usize] += 1;
+                }
+                Step::Round { robots } => robots.iter().for_each(|(r, _)| cycles[*r as usize] += 1),
+                Step::Crash { robot } => phases[*robot as usize] = RobotPhase::Gone,
+                Step::Idle => {}
+            }
+            out.push(step);
+        }
+        out
+    }
+
+    fn acting(step: &Step) -> Vec<Slot> {
+        match step {
+            Step::Look { robot, .. } | Step::Land { robot } => vec![*robot],
+            Step::Round { robots } => robots.iter().map(|r| r.0).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_crashing_demon_crashes_exactly_f_robots_early_and_never_schedules_them_again() {
+        for policy in [
+            Policy::Async,
+            Policy::Fsync,
+            Policy::Sequential,
+            Policy::KAsync,
+        ] {
+            for seed in 0..20 {
+                let n = 3;
+                let mut d = Demon::new(policy, seed, 0.5, &Iso::ALL)
+                    .with_schedule(2, SequentialOrder::RoundRobin)
+                    .with_crashes(2);
+                let steps = drive(&mut d, n, 200);
+                let crashes: Vec<(usize, Slot)> = steps
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, s)| match s {
+                        Step::Crash { robot } => Some((i, *robot)),
+                        _ => None,
+                    })
+                    .collect();
+                assert_eq!(crashes.len(), 2, "{policy:?} seed {seed}: {crashes:?}");
+                assert_ne!(
+                    crashes[0].1, crashes[1].1,
+                    "two robots crash, not one twice"
+                );
+                // Within the window (8 n policy steps, plus the crash steps themselves).
+                let window = CRASH_WINDOW_STEPS_PER_ROBOT as usize * n + 2;
+                assert!(crashes[1].0 < window, "{policy:?} seed {seed}: {crashes:?}");
+                for &(at, r) in &crashes {
+                    assert!(
+                        steps[at + 1..].iter().all(|s| !acting(s).contains(&r)),
+                        "{policy:?} seed {seed}: robot {r} acts after its crash"
+                    );
+                }
+                let survivor = (0..n as Slot).find(|r| crashes.iter().all(|c| c.1 != *r));
+                assert!(steps
+                    .iter()
+                    .rev()
+                    .take(10)
+                    .any(|s| survivor.is_some_and(|r| acting(s).contains(&r))));
+            }
+        }
+    }
+
+    /// Hand-computed: FSYNC on two robots, crash = 2. Between rounds only; once both crashed
+    /// nobody acts. And a crash plan leaves the schedule's own draws alone: the rounds are the
+    /// frames the crash-free demon of the same seed gives.
+    #[test]
+    fn fsync_with_two_crashes_ends_idle_and_keeps_the_schedules_draws() {
+        let mut d = Demon::new(Policy::Fsync, 5, 0.5, &Iso::ALL).with_crashes(2);
+        let steps = drive(&mut d, 2, 40);
+        let rounds = steps
+            .iter()
+            .filter(|s| matches!(s, Step::Round { .. }))
+            .count();
+        assert!(
+            rounds < 16,
+            "both crashes come within the window: {rounds} rounds"
+        );
+        assert_eq!(steps.last(), Some(&Step::Idle));
+        let mut plain = Demon::new(Policy::Fsync, 5, 0.5, &Iso::ALL);
+        let mut alive: Vec<Slot> = vec![0, 1];
+        for s in &steps {
+            match s {
+                Step::Crash { robot } => alive.retain(|r| r != robot),
+                Step::Round { robots } => {
+                    let phases: Vec<RobotPhase> = (0..2)
+                        .map(|r| match alive.contains(&r) {
+                            true => RobotPhase::Idle,
+                            false => RobotPhase::Gone,
+                        })
+                        .collect();
+                    assert_eq!(
+                        plain.next(&phases, &[0, 0]),
+                        Step::Round {
+                            robots: robots.clone()
+                        }
+                    );
+                }
+                _ => {}
+            }
+        }
+        let without = drive(
+            &mut Demon::new(Policy::Async, 9, 0.5, &Iso::ALL).with_crashes(0),
+            3,
+            50,
+        );
+        let plain = drive(&mut Demon::new(Policy::Async, 9, 0.5, &Iso::ALL), 3, 50);
+        assert_eq!(without, plain, "crash = 0 is the plain demon");
+    }
+
+    #[test]
+    fn a_script_may_crash_a_robot_idle_or_holding_a_move_but_not_twice() {
+        let f = Iso::IDENTITY;
+        let ok = [
+            Step::Look { robot: 0, frame: f },
+            Step::Crash { robot: 0 },
+            Step::Crash { robot: 1 },
+        ];
+        assert_eq!(check_script(&ok, 2, &Iso::ALL), Ok(()));
+        let twice = [Step::Crash { robot: 1 }, Step::Crash { robot: 1 }];
+        let e = check_script(&twice, 2, &Iso::ALL).unwrap_err();
+        assert!(e.contains("step 2") && e.contains("crashed already"), "{e}");
+        let acts = [Step::Crash { robot: 0 }, Step::Look { robot: 0, frame: f }];
+        assert!(check_script(&acts, 2, &Iso::ALL)
+            .unwrap_err()
+            .contains("step 2"));
+        let rounds = [
+            Step::Round {
+                robots: vec![(0, f), (1, f)],
+            },
+            Step::Crash { robot: 1 },
+            Step::Round {
+                robots: vec![(0, f)],
+            },
+        ];
+        assert_eq!(
+            check_script(&rounds, 2, &Iso::ALL),
+            Ok(()),
+            "a crash between rounds"
+        );
     }
 }

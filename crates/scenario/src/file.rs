@@ -87,6 +87,10 @@ pub struct SchedulerSection {
     /// `sequential`: "round-robin" (the default), "random", or a list of slots.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub order: Option<SequentialOrder>,
+    /// The adversary crashes this many robots (crash faults): each keeps its vertex, is still
+    /// seen, and never acts again. When and whom are drawn from the seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crash: Option<u32>,
     /// `script`: a file (a CSV of steps, or a run log whose schedule to follow), its path
     /// relative to the scenario; or the steps inline (`{ steps = "look,0,0\n..." }`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -146,6 +150,7 @@ impl Default for SchedulerSection {
             kind: Policy::Async,
             k: None,
             order: None,
+            crash: None,
             script: None,
             ssync_probability: None,
             look_delay: None,
@@ -207,6 +212,8 @@ pub struct Scenario {
     pub k: u32,
     /// The order of `sequential`.
     pub order: SequentialOrder,
+    /// How many robots the adversary crashes (`[scheduler] crash`; 0: none).
+    pub crash: u32,
     /// The steps of `script` (checked: each can be taken when it comes).
     pub script: Vec<model::Step>,
     pub max_activations: Option<u64>,
@@ -352,6 +359,7 @@ impl Scenario {
             self.model.frames(),
         )
         .with_schedule(self.k, self.order.clone())
+        .with_crashes(self.crash)
     }
 
     /// The file form, for writing generated scenarios and run logs.
@@ -369,6 +377,7 @@ impl Scenario {
                 order: (self.policy == Policy::Sequential
                     && self.order != SequentialOrder::RoundRobin)
                     .then(|| self.order.clone()),
+                crash: (self.crash > 0).then_some(self.crash),
                 script: (self.policy == Policy::Script).then(|| ScriptEntry::Inline {
                     steps: crate::script::to_csv(&self.script),
                 }),

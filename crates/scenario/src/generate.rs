@@ -32,6 +32,8 @@ pub struct GenSpec {
     pub policy: Policy,
     /// The k of `bounded` and `k-async` (`DEFAULT_K` when not given).
     pub k: Option<u32>,
+    /// `[scheduler] crash`: how many robots the adversary crashes (none when 0).
+    pub crash: u32,
     pub params: algorithm::params::Table,
     pub start_from: Option<String>,
 }
@@ -46,6 +48,7 @@ impl GenSpec {
             request: GenRequest::new(robots, seed),
             policy: Policy::Async,
             k: None,
+            crash: 0,
             params: algorithm::params::Table::new(),
             start_from: None,
         }
@@ -93,6 +96,12 @@ impl GenSpec {
     /// The k of `bounded` and `k-async`.
     pub fn k(mut self, k: u32) -> GenSpec {
         self.k = Some(k);
+        self
+    }
+
+    /// The adversary crashes `f` robots of the generated scenario.
+    pub fn crash(mut self, f: u32) -> GenSpec {
+        self.crash = f;
         self
     }
 }
@@ -162,6 +171,7 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
         scheduler: SchedulerSection {
             kind: spec.policy,
             k: spec.policy.takes_k().then(|| spec.k.unwrap_or(DEFAULT_K)),
+            crash: (spec.crash > 0).then_some(spec.crash),
             ..SchedulerSection::default()
         },
         algorithm: Some(algorithm),

@@ -5,7 +5,7 @@
 //! CSV, one step a line (blank lines and `#` comments skipped, an optional header line
 //! `event,robots,frames`): `look,R,F` (robot R Looks and Computes in frame F, an isometry
 //! index 0..7), `land,R` (its move lands), `round,R1 R2 ...,F1 F2 ...` (those robots' whole
-//! cycles, together).
+//! cycles, together), `crash,R` (the adversary crashes robot R: it never acts again).
 
 use grid::Iso;
 use model::{ScheduleEvent, Slot, Step};
@@ -48,6 +48,9 @@ pub fn parse_csv(text: &str) -> Result<Vec<Step>, String> {
             ["land", r] => Step::Land {
                 robot: slot(r).map_err(at)?,
             },
+            ["crash", r] => Step::Crash {
+                robot: slot(r).map_err(at)?,
+            },
             ["round", rs, fs] => {
                 let robots: Vec<Slot> = rs
                     .split_whitespace()
@@ -72,7 +75,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<Step>, String> {
             }
             _ => {
                 return Err(at(format!(
-                    "{line:?} is not `look,R,F`, `land,R` or `round,R1 R2,F1 F2`"
+                    "{line:?} is not `look,R,F`, `land,R`, `round,R1 R2,F1 F2` or `crash,R`"
                 )))
             }
         };
@@ -88,6 +91,7 @@ pub fn to_csv(steps: &[Step]) -> String {
         let line = match step {
             Step::Look { robot, frame } => format!("look,{robot},{}", frame.index()),
             Step::Land { robot } => format!("land,{robot}"),
+            Step::Crash { robot } => format!("crash,{robot}"),
             Step::Round { robots } => {
                 let rs: Vec<String> = robots.iter().map(|r| r.0.to_string()).collect();
                 let fs: Vec<String> = robots.iter().map(|r| r.1.index().to_string()).collect();
@@ -134,12 +138,21 @@ pub fn from_run_log(log: &model::RunLog, rounds: bool) -> Result<Vec<Step>, Stri
                 }
             }
             ScheduleEvent::Light { .. } => {}
+            ScheduleEvent::Crash { robot, .. } => {
+                // A round's robots Look and land in one step: a crash comes between rounds.
+                steps.push(Step::Crash { robot: *robot });
+            }
             ScheduleEvent::Drop { .. } | ScheduleEvent::Teleport { .. } => {
                 return Err(
                     "the run log has faults: its schedule alone does not make that run".into(),
                 )
             }
         }
+    }
+    // A round whose robots Looked and would all stay ends a run before it lands: still a
+    // round of the schedule (without it the replayed run would not see the ending).
+    if rounds && !looks.is_empty() {
+        steps.push(Step::Round { robots: looks });
     }
     Ok(steps)
 }
@@ -150,9 +163,10 @@ mod tests {
 
     #[test]
     fn the_csv_form_round_trips_and_names_the_bad_line() {
-        let text = "event,robots,frames\nlook,0,3\n# a comment\nland,0\nround,1 2,0 4\n";
+        let text = "event,robots,frames\nlook,0,3\n# a comment\nland,0\nround,1 2,0 4\ncrash,2\n";
         let steps = parse_csv(text).unwrap();
-        assert_eq!(steps.len(), 3);
+        assert_eq!(steps.len(), 4);
+        assert_eq!(steps[3], Step::Crash { robot: 2 });
         assert_eq!(parse_csv(&to_csv(&steps)).unwrap(), steps);
         for (bad, why) in [
             ("look,0\n", "line 1"),

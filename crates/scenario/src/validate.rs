@@ -222,6 +222,14 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     for (i, f) in file.faults.iter().enumerate() {
         let spec = crate::faults::validate(f, positions.len())
             .map_err(|(field, msg)| bad(format!("faults[{i}].{field}"), msg))?;
+        if spec.kind == crate::faults::FaultKind::CrashScheduler && file.scheduler.crash.is_some() {
+            return Err(bad(
+                format!("faults[{i}].kind"),
+                "a restarted scheduler would draw its crashes anew: no crash-scheduler with \
+                 [scheduler] crash"
+                    .into(),
+            ));
+        }
         if spec.kind == crate::faults::FaultKind::CrashScheduler
             && file.scheduler.kind == model::Policy::Script
         {
@@ -248,6 +256,7 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     }
     let (k, order) =
         scheduler_shape(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
+    let crash = crash_count(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
     let script = script_of(&file.scheduler, origin)
         .and_then(|steps| {
             model::check_script(&steps, positions.len(), model.frames())
@@ -261,6 +270,7 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         ssync_probability,
         k,
         order,
+        crash,
         script,
         max_activations: file.max_activations,
         algorithm: plugin.name().to_string(),
@@ -273,6 +283,24 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         faults,
         agent_commands,
     })
+}
+
+/// `[scheduler] crash`: at most the robot count, and not under a script (a script crashes
+/// robots with its own `crash,R` steps).
+fn crash_count(s: &crate::file::SchedulerSection, robots: usize) -> Result<u32, (String, String)> {
+    let field = || "scheduler.crash".to_string();
+    match s.crash {
+        None => Ok(0),
+        Some(_) if s.kind == model::Policy::Script => Err((
+            field(),
+            "a script crashes robots with its own crash,R steps".into(),
+        )),
+        Some(f) if f as usize > robots => Err((
+            field(),
+            format!("the adversary cannot crash {f} robots: there are {robots}"),
+        )),
+        Some(f) => Ok(f),
+    }
 }
 
 /// The largest script file a scenario may name (a run log is read within its own limit).
@@ -502,6 +530,9 @@ mod tests {
         assert_eq!(ok.order, model::SequentialOrder::Random);
         let back = parse(&ok.to_toml()).unwrap();
         assert_eq!(back, ok, "written back and read again");
+        let crashing = parse(&with_scheduler("kind = \"fsync\"\ncrash = 3")).unwrap();
+        assert_eq!(crashing.crash, 3);
+        assert_eq!(parse(&crashing.to_toml()).unwrap(), crashing);
         for (body, field, why) in [
             ("kind = \"bounded\"\nk = 0", "scheduler.k", "at least 1"),
             ("kind = \"k-async\"", "scheduler.k", "needs k"),
@@ -525,6 +556,16 @@ mod tests {
                 "kind = \"permutation\"\norder = [0]",
                 "scheduler.order",
                 "has no order",
+            ),
+            (
+                "kind = \"async\"\ncrash = 4",
+                "scheduler.crash",
+                "there are 3",
+            ),
+            (
+                "kind = \"script\"\ncrash = 1\nscript = { steps = \"look,0,0\" }",
+                "scheduler.crash",
+                "its own crash,R steps",
             ),
         ] {
             let e = err(&with_scheduler(body));

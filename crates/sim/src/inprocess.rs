@@ -118,6 +118,7 @@ pub fn run_steps(
     let mut irregular = 0u64;
     let mut stale_landings = 0u64;
     let mut max_enabled = None;
+    let mut crashed = Vec::new();
     let budget = scn.activation_budget();
     let mut snapshot = world.occupied();
     let mut snapshot_version = world.version();
@@ -144,6 +145,21 @@ pub fn run_steps(
         let mut lands = Vec::new();
         match step {
             Step::Idle => break (Outcome::Stuck, source.why_idle().to_string()),
+            Step::Crash { robot } => {
+                let r = robot as usize;
+                phases[r] = RobotPhase::Gone;
+                pending[r] = None;
+                quiescence.crashed(robot);
+                epochs.crashed(r);
+                crashed.push(robot);
+                if opts.record_log {
+                    events.push(ScheduleEvent::Crash {
+                        robot,
+                        version: world.version(),
+                    });
+                }
+                continue;
+            }
             Step::Look { robot, frame } => looks.push((robot, frame)),
             Step::Land { robot } => lands.push(robot),
             Step::Round { robots } => {
@@ -285,6 +301,7 @@ pub fn run_steps(
         max_enabled,
         moves_by_label,
         landmarks: landmarks(&world),
+        crashed,
         wall_ms: started.elapsed().as_secs_f64() * 1e3,
         final_positions: final_robots(&world, problem, scn.model.colors > 0),
     };

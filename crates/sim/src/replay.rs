@@ -60,6 +60,8 @@ pub enum ReplayError {
         replayed_fp: u64,
         logged_fp: u64,
     },
+    #[error("event {index}: robot {robot} acts or crashes after it crashed")]
+    ActsAfterCrash { index: usize, robot: Slot },
     #[error("event {index}: {message}")]
     World { index: usize, message: String },
 }
@@ -73,6 +75,9 @@ pub struct ReplaySummary {
     pub landings: usize,
     pub configurations: u64,
     pub final_fingerprint: u64,
+    /// The robots the adversary crashed, in order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub crashed: Vec<Slot>,
 }
 
 /// Whether the replayed world is where the log says event `index` left it.
@@ -150,6 +155,7 @@ pub fn replay_observed(
     let mut seen = vec![0u64; n];
     let mut pending: BTreeMap<(Slot, u64), (Move, Label, Option<u8>)> = BTreeMap::new();
     let (mut looks, mut landings) = (0, 0);
+    let mut crashed: Vec<Slot> = Vec::new();
     let world_err = |index: usize| {
         move |e: model::MoveError| ReplayError::World {
             index,
@@ -167,6 +173,12 @@ pub fn replay_observed(
                 let r = cycle.robot as usize;
                 if r >= n {
                     return Err(ReplayError::UnknownRobot {
+                        index,
+                        robot: cycle.robot,
+                    });
+                }
+                if crashed.contains(&cycle.robot) {
+                    return Err(ReplayError::ActsAfterCrash {
                         index,
                         robot: cycle.robot,
                     });
@@ -245,6 +257,23 @@ pub fn replay_observed(
                     lit: Some((cycle.robot, *color)),
                 });
             }
+            ScheduleEvent::Crash { robot, .. } => {
+                if *robot as usize >= n {
+                    return Err(ReplayError::UnknownRobot {
+                        index,
+                        robot: *robot,
+                    });
+                }
+                if crashed.contains(robot) {
+                    return Err(ReplayError::ActsAfterCrash {
+                        index,
+                        robot: *robot,
+                    });
+                }
+                // A move it held never lands.
+                pending.retain(|(r, _), _| r != robot);
+                crashed.push(*robot);
+            }
             ScheduleEvent::Drop { cycle } => {
                 pending
                     .remove(&(cycle.robot, cycle.seq))
@@ -317,5 +346,6 @@ pub fn replay_observed(
         landings,
         configurations: world.version(),
         final_fingerprint: world.fingerprint(),
+        crashed,
     })
 }

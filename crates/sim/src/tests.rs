@@ -85,3 +85,73 @@ fn a_look_older_than_the_robots_own_landing_is_refused() {
         replay(&bad)
     );
 }
+
+/// `[scheduler] crash = 2`: the run names the two robots the adversary crashed, neither acts
+/// after its crash, and the log replays (naming them too); a log in which a crashed robot
+/// Looks again is refused.
+#[test]
+fn a_crashing_adversary_is_reported_replayed_and_kept_to() {
+    let mut scn = generate(&GenSpec::new("compass-gathering", 6, 3)).unwrap();
+    scn.crash = 2;
+    let scn = scenario::Scenario::from_toml(&scn.to_toml(), std::path::Path::new("t")).unwrap();
+    assert_eq!(scn.crash, 2, "crash is written and read back");
+    let r = run_in_process(
+        &scn,
+        &SimOptions {
+            record_log: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let log = r.log.unwrap();
+    assert_eq!(r.report.crashed.len(), 2, "{}", r.report.summary());
+    let mut crashed_at = std::collections::HashMap::new();
+    for (i, e) in log.events.iter().enumerate() {
+        match e {
+            ScheduleEvent::Crash { robot, .. } => {
+                crashed_at.insert(*robot, i);
+            }
+            ScheduleEvent::Look { cycle, .. } => {
+                assert!(
+                    !crashed_at.contains_key(&cycle.robot),
+                    "event {i}: Look after crash"
+                )
+            }
+            _ => {}
+        }
+    }
+    let summary = replay(&log).unwrap();
+    assert_eq!(summary.crashed, r.report.crashed);
+    let (&robot, &at) = crashed_at.iter().next().unwrap();
+    let mut bad = log.clone();
+    let look = log
+        .events
+        .iter()
+        .find(|e| matches!(e, ScheduleEvent::Look { .. }))
+        .cloned()
+        .unwrap();
+    if let ScheduleEvent::Look {
+        mut cycle,
+        frame,
+        world_move,
+        ..
+    } = look
+    {
+        cycle.robot = robot;
+        cycle.seq = 1_000;
+        bad.events.insert(
+            at + 1,
+            ScheduleEvent::Look {
+                cycle,
+                frame,
+                version: 0,
+                world_move,
+            },
+        );
+    }
+    assert!(
+        matches!(replay(&bad), Err(ReplayError::ActsAfterCrash { .. })),
+        "{:?}",
+        replay(&bad)
+    );
+}

@@ -46,9 +46,10 @@ pub struct Args {
     #[arg(long)]
     no_reduction: bool,
     /// The adversary may crash up to this many robots, before any step (a crashed robot keeps
-    /// its node, is still seen, never acts again).
-    #[arg(long, default_value_t = 0)]
-    crash: usize,
+    /// its node, is still seen, never acts again). Default: the scenario's `[scheduler]
+    /// crash`, else 0.
+    #[arg(long)]
+    crash: Option<usize>,
     /// ASYNC cycles as one event for Look and Compute, then the Move (`look-compute+move`,
     /// the runtimes' own), or as three events (`look+compute+move`: a light shows at the
     /// Compute, a position at the Move).
@@ -99,7 +100,7 @@ pub fn run(a: Args) -> CliResult {
         max_states: a.max_states,
         box_limit: a.box_limit,
         reduction: !a.no_reduction,
-        crash: a.crash,
+        crash: a.crash.unwrap_or(0),
         separate_events: matches!(a.events, EventsArg::Separate),
     };
     if a.all_starts {
@@ -109,6 +110,10 @@ pub fn run(a: Args) -> CliResult {
         return Err(anyhow!("give a scenario to explore, or --all-starts").into());
     };
     let scn = Scenario::from_path(path)?;
+    let opts = Options {
+        crash: a.crash.unwrap_or(scn.crash as usize),
+        ..opts
+    };
     check_limits(scn.robots(), &opts).map_err(|e| anyhow!("{e}"))?;
     let bar = spinner();
     let exploration = explore(&scn, opts, &mut |states, depth| {

@@ -58,6 +58,9 @@ pub struct Args {
     /// The k of `--scheduler bounded` or `k-async` (default 2).
     #[arg(long)]
     k: Option<u32>,
+    /// The adversary crashes this many robots (`[scheduler] crash`).
+    #[arg(long, default_value_t = 0)]
+    crash: u32,
 }
 
 /// `--space`: "grid", "line", "ring:N", "grid:WxH", "graph:FILE".
@@ -127,6 +130,7 @@ pub fn run(a: Args) -> CliResult {
     if let Some(k) = a.k {
         spec = spec.k(k);
     }
+    spec = spec.crash(a.crash);
     if let Some(k) = a.apf {
         spec = spec.axis("apf", k);
     }

@@ -294,6 +294,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         k: scn.k,
         order: scn.order.clone(),
         script: scn.script.clone(),
+        crash: scn.crash,
         look_delay: opts.look_delay,
         land_delay: opts.land_delay,
         model: scn.model,
@@ -666,7 +667,8 @@ fn collect(
     figures.all_connected_ms = summary.all_connected_ns.saturating_sub(start_ns) as f64 / 1e6;
     figures.scheduling_ms =
         summary.finished_ns.saturating_sub(summary.all_connected_ns) as f64 / 1e6;
-    let report = report_of(scn, &summary, wall_ms)?;
+    let mut report = report_of(scn, &summary, wall_ms)?;
+    report.crashed = model::journal::crashed_robots(&journal.events);
     if summary.refused_moves > 0 {
         warn!(
             refused = summary.refused_moves,
@@ -728,6 +730,7 @@ fn report_of(scn: &Scenario, s: &WorldSummary, wall_ms: f64) -> anyhow::Result<R
         max_enabled: None,
         moves_by_label: s.moves_by_label.clone(),
         landmarks: s.landmarks.clone(),
+        crashed: Vec::new(),
         wall_ms,
         final_positions: s
             .positions
