@@ -27,6 +27,13 @@ pub enum Semantics {
     /// A transition is a full cycle of any one robot (the `sequential` scheduler, whatever its
     /// order: the explorer lets the adversary pick the robot).
     Sequential,
+    /// A transition is a full cycle of one robot that has not acted in the pass under way; a
+    /// pass ends when every correct robot has acted in it (the `permutation` scheduler: every
+    /// order of every pass).
+    Permutation,
+    /// A transition is a full cycle of a non-empty set of robots that holds every robot that
+    /// has not acted for k - 1 rounds (`Options::k`; the `bounded` scheduler).
+    Bounded,
 }
 
 impl Semantics {
@@ -36,7 +43,14 @@ impl Semantics {
             Semantics::Ssync => "ssync",
             Semantics::Fsync => "fsync",
             Semantics::Sequential => "sequential",
+            Semantics::Permutation => "permutation",
+            Semantics::Bounded => "bounded",
         }
+    }
+
+    /// Whether the scheduler remembers something of each robot (`State::sched`).
+    pub fn keeps_schedule(self) -> bool {
+        matches!(self, Semantics::Permutation | Semantics::Bounded)
     }
 }
 
@@ -56,6 +70,8 @@ pub struct Options {
     /// ASYNC only: Look, Compute and Move as separate events (a light changes at the Compute
     /// event, a position at the Move event); otherwise Look and Compute are one event.
     pub separate_events: bool,
+    /// `Semantics::Bounded`: every robot acts at least once every k rounds (1 is FSYNC).
+    pub k: u32,
 }
 
 /// A transition that is the adversary's or a robot's but no step of today's runtimes: the
@@ -218,6 +234,7 @@ impl<'a> Explorer<'a> {
             codec: Codec {
                 anonymous,
                 separate: opts.separate_events,
+                sched: opts.semantics.keeps_schedule(),
                 ..Codec::new(scn.robots(), space)
             },
             frames,
@@ -272,6 +289,11 @@ impl<'a> Explorer<'a> {
             looked: 0,
             pending_lights: if self.codec.separate {
                 vec![None; n]
+            } else {
+                Vec::new()
+            },
+            sched: if self.codec.sched {
+                vec![0; n]
             } else {
                 Vec::new()
             },
@@ -560,9 +582,11 @@ impl<'a> Explorer<'a> {
                     }
                 }
             }
-            Semantics::Ssync | Semantics::Fsync | Semantics::Sequential => {
-                self.rounds(s, outcomes, out)
-            }
+            Semantics::Ssync
+            | Semantics::Fsync
+            | Semantics::Sequential
+            | Semantics::Permutation
+            | Semantics::Bounded => self.rounds(s, outcomes, out),
         }
     }
 
@@ -611,7 +635,61 @@ impl<'a> Explorer<'a> {
         if let Some(p) = next.pending_lights.get_mut(i) {
             *p = None;
         }
+        next.sched = self.schedule_after(&next, 0);
         Some(next)
+    }
+
+    /// The robots (a bit each) that may make up a round from `s` under the round semantics.
+    fn may_round(&self, s: &State, mask: u64) -> bool {
+        let n = s.positions.len();
+        let correct = ((1u64 << n) - 1) & !u64::from(s.crashed);
+        let due = |i: usize| {
+            s.sched
+                .get(i)
+                .is_some_and(|&d| u32::from(d) + 1 >= self.opts.k)
+        };
+        mask != 0
+            && mask & !correct == 0
+            && match self.opts.semantics {
+                Semantics::Fsync => mask == correct,
+                Semantics::Sequential => mask.count_ones() == 1,
+                Semantics::Permutation => {
+                    mask.count_ones() == 1 && s.sched[mask.trailing_zeros() as usize] == 0
+                }
+                Semantics::Bounded => (0..n)
+                    .filter(|&i| correct >> i & 1 == 1 && due(i))
+                    .all(|i| mask >> i & 1 == 1),
+                Semantics::Ssync | Semantics::Async => true,
+            }
+    }
+
+    /// What the scheduler remembers of each robot after a round of `mask` from `s` (mask 0:
+    /// after a crash): the pass's robots that have acted (a new pass once every correct one
+    /// has), or the rounds since each robot last acted. Crashed robots keep 0.
+    fn schedule_after(&self, s: &State, mask: u64) -> Vec<u8> {
+        let n = s.positions.len();
+        let live = |i: usize| s.crashed >> i & 1 == 0;
+        match self.opts.semantics {
+            Semantics::Permutation => {
+                let mut acted: Vec<u8> = (0..n)
+                    .map(|i| u8::from(live(i) && (s.sched[i] == 1 || mask >> i & 1 == 1)))
+                    .collect();
+                if (0..n).filter(|&i| live(i)).all(|i| acted[i] == 1) {
+                    acted.fill(0);
+                }
+                acted
+            }
+            Semantics::Bounded if mask == 0 => (0..n)
+                .map(|i| if live(i) { s.sched[i] } else { 0 })
+                .collect(),
+            Semantics::Bounded => (0..n)
+                .map(|i| match (live(i), mask >> i & 1 == 1) {
+                    (true, false) => s.sched[i].saturating_add(1),
+                    _ => 0,
+                })
+                .collect(),
+            _ => s.sched.clone(),
+        }
     }
 
     /// SSYNC, FSYNC and sequential: a full cycle of each subset of robots (every robot under
@@ -623,11 +701,11 @@ impl<'a> Explorer<'a> {
         let correct = ((1u64 << n) - 1) & !u64::from(s.crashed);
         let subsets: Vec<u64> = match self.opts.semantics {
             Semantics::Fsync => vec![correct],
-            Semantics::Sequential => (0..n)
+            Semantics::Sequential | Semantics::Permutation => (0..n)
                 .map(|i| 1u64 << i)
-                .filter(|m| m & correct != 0)
+                .filter(|&m| self.may_round(s, m))
                 .collect(),
-            _ => (1..(1u64 << n)).filter(|m| m & !correct == 0).collect(),
+            _ => (1..(1u64 << n)).filter(|&m| self.may_round(s, m)).collect(),
         };
         if correct == 0 {
             return;
@@ -642,10 +720,12 @@ impl<'a> Explorer<'a> {
         for mask in subsets {
             let members: Vec<usize> = (0..n).filter(|i| mask >> i & 1 == 1).collect();
             let mut pick = vec![0usize; members.len()];
+            let sched = self.schedule_after(s, mask);
             loop {
                 let mut batch = Vec::with_capacity(members.len());
                 let mut robots = Vec::with_capacity(members.len());
                 let mut lit = s.clone();
+                lit.sched.clone_from(&sched);
                 for (k, &i) in members.iter().enumerate() {
                     let (frame, o) = choices[i][pick[k]];
                     batch.push((i as Slot, o.mv));
@@ -687,7 +767,10 @@ impl<'a> Explorer<'a> {
             Step::Crash { robot } => self.crash(s, *robot as usize),
             Step::Look { robot, frame } => {
                 let i = *robot as usize;
-                if self.opts.semantics != Semantics::Async || s.phases.get(i)?.is_some() {
+                if self.opts.semantics != Semantics::Async
+                    || s.phases.get(i)?.is_some()
+                    || s.crashed >> i & 1 == 1
+                {
                     return None;
                 }
                 let o = outcomes[i * f + frame_index(*frame)?];
@@ -703,10 +786,12 @@ impl<'a> Explorer<'a> {
                 Some(self.land(s, &mut None, &[(*robot, mv)], true).0)
             }
             Step::Round { robots } => {
-                if self.opts.semantics == Semantics::Async {
+                let mask = robots.iter().fold(0u64, |m, (r, _)| m | 1 << r);
+                if self.opts.semantics == Semantics::Async || !self.may_round(s, mask) {
                     return None;
                 }
                 let mut lit = s.clone();
+                lit.sched = self.schedule_after(s, mask);
                 let mut batch = Vec::new();
                 for &(r, frame) in robots {
                     let o = outcomes[r as usize * f + frame_index(frame)?];

@@ -14,6 +14,7 @@ fn opts(semantics: Semantics, reduction: bool) -> Options {
         reduction,
         crash: 0,
         separate_events: false,
+        k: 1,
     }
 }
 

@@ -47,6 +47,8 @@ fn reduction_text(scn: &Scenario, reduction: bool, group: usize, anonymous: bool
 pub const MAX_ROBOTS: usize = 31;
 /// The most robots under SSYNC, whose rounds are every non-empty subset (2^n per state).
 pub const MAX_SSYNC_ROBOTS: usize = 12;
+/// The largest k of the bounded scheduler (each robot's rounds since it acted is a byte).
+pub const MAX_BOUNDED_K: u32 = 64;
 /// The widest box limit (coordinates are stored in 16 bits).
 pub const MAX_BOX_LIMIT: i64 = 16_384;
 /// The largest state limit (a few dozen bytes per state: this is about the machine's memory).
@@ -91,7 +93,14 @@ pub fn check_limits(robots: usize, opts: &Options) -> Result<(), String> {
             "{robots} robots: the explorer takes at most {MAX_ROBOTS}"
         ));
     }
-    if opts.semantics == Semantics::Ssync && robots > MAX_SSYNC_ROBOTS {
+    if opts.semantics == Semantics::Bounded && !(1..=MAX_BOUNDED_K).contains(&opts.k) {
+        return Err(format!(
+            "--k {}: the bounded scheduler's k is 1 to {MAX_BOUNDED_K}",
+            opts.k
+        ));
+    }
+    if matches!(opts.semantics, Semantics::Ssync | Semantics::Bounded) && robots > MAX_SSYNC_ROBOTS
+    {
         return Err(format!(
             "{robots} robots under SSYNC: every subset is a round (2^{robots} per state); the \
              explorer takes at most {MAX_SSYNC_ROBOTS}"
@@ -138,6 +147,9 @@ pub struct ExploreReport {
     pub reduction: String,
     /// The most robots the adversary may crash (0: none).
     pub crash: usize,
+    /// The bounded scheduler's k.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k: Option<u32>,
     /// Whether Look, Compute and Move were separate events.
     pub separate_events: bool,
     /// Distinct states (after the reduction).
@@ -282,6 +294,7 @@ pub fn explore(
             semantics: opts.semantics,
             reduction: reduction_text(scn, opts.reduction, x.group.len(), x.codec.anonymous),
             crash: opts.crash,
+            k: (opts.semantics == Semantics::Bounded).then_some(opts.k),
             separate_events: opts.separate_events,
             states,
             transitions: x.transitions,
@@ -325,6 +338,9 @@ impl ExploreReport {
         };
         if self.separate_events {
             crash.push_str(", Look, Compute and Move apart");
+        }
+        if let Some(k) = self.k {
+            crash = format!(" (k = {k}){crash}");
         }
         let mut s = format!(
             "{} robots of {}, {} semantics{crash}, states up to {}\n\

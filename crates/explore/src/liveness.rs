@@ -103,10 +103,14 @@ fn required(x: &Explorer, robots: usize, crashed: u32) -> Vec<Box<dyn Fn(u32) ->
                 [look, land]
             })
             .collect(),
-        Semantics::Ssync | Semantics::Sequential => (0..robots as u32)
-            .filter(live)
-            .map(|r| -> Box<dyn Fn(u32) -> bool> { Box::new(move |m| m >> r & 1 == 1) })
-            .collect(),
+        // Under permutation and bounded every infinite schedule is fair by construction (every
+        // robot acts once a pass, or once every k rounds): asking it again costs nothing.
+        Semantics::Ssync | Semantics::Sequential | Semantics::Permutation | Semantics::Bounded => {
+            (0..robots as u32)
+                .filter(live)
+                .map(|r| -> Box<dyn Fn(u32) -> bool> { Box::new(move |m| m >> r & 1 == 1) })
+                .collect()
+        }
         Semantics::Fsync => vec![Box::new(|_| true)],
     }
 }

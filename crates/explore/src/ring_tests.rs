@@ -15,6 +15,7 @@ fn opts(reduction: bool) -> Options {
         reduction,
         crash: 0,
         separate_events: false,
+        k: 1,
     }
 }
 

@@ -13,7 +13,7 @@ pub const MAX_FINITE_MEMORY: usize = 64;
 /// Bytes per robot: x and y (i16 each), light, phase (see `Codec::place`).
 const ROBOT_BYTES: usize = 6;
 /// The longest encoding (`crate::MAX_ROBOTS` robots).
-const MAX_STRIDE: usize = crate::MAX_ROBOTS * ROBOT_BYTES + 1 + 4 * MAX_FINITE_MEMORY;
+const MAX_STRIDE: usize = crate::MAX_ROBOTS * (ROBOT_BYTES + 2) + 1 + 4 * MAX_FINITE_MEMORY;
 
 /// A robot's phase: idle, or holding the move (in world coordinates) it computed from an
 /// earlier Look that has not landed yet.
@@ -33,6 +33,10 @@ pub struct State {
     /// Computed yet (bit i), and the colour each will show at its Compute.
     pub looked: u32,
     pub pending_lights: Vec<Option<u8>>,
+    /// What the scheduler remembers of each robot, where its definition needs it (empty
+    /// otherwise): under `permutation` 1 if the robot has acted in the pass under way, under
+    /// `bounded` the rounds since it last acted.
+    pub sched: Vec<u8>,
 }
 
 /// The phase byte's flag for a crashed robot.
@@ -89,6 +93,7 @@ impl State {
             crashed: self.crashed,
             looked: self.looked,
             pending_lights: self.pending_lights.clone(),
+            sched: self.sched.clone(),
         }
         .normalized_in(space)
     }
@@ -106,6 +111,8 @@ pub struct Codec {
     /// Look, Compute and Move are separate events: a key also holds each robot's pending
     /// light (one more byte a robot).
     pub separate: bool,
+    /// The scheduler keeps a byte per robot (`State::sched`): one more byte a robot.
+    pub sched: bool,
 }
 
 fn memory_for(space: Space) -> usize {
@@ -128,12 +135,21 @@ impl Codec {
             memory: memory_for(space),
             anonymous: false,
             separate: false,
+            sched: false,
         }
     }
 
     /// Bytes of one encoded state.
     pub fn stride(&self) -> usize {
-        self.n * ROBOT_BYTES + 1 + 4 * self.memory + if self.separate { self.n } else { 0 }
+        self.n * ROBOT_BYTES
+            + 1
+            + 4 * self.memory
+            + if self.separate { self.n } else { 0 }
+            + if self.sched { self.n } else { 0 }
+    }
+
+    fn sched_at(&self, i: usize) -> usize {
+        self.place() + 2 * self.n + if self.separate { self.n } else { 0 } + i
     }
 
     fn pending_at(&self, i: usize) -> usize {
@@ -164,6 +180,7 @@ impl Codec {
             crashed: 0,
             looked: 0,
             pending_lights: Vec::new(),
+            sched: Vec::new(),
         };
         self.decode_into(b, &mut s);
         s
@@ -179,6 +196,7 @@ impl Codec {
         s.crashed = 0;
         s.looked = 0;
         s.pending_lights.clear();
+        s.sched.clear();
         for i in 0..self.n {
             s.positions
                 .push(Point::new(i16_at(4 * i), i16_at(4 * i + 2)));
@@ -193,6 +211,9 @@ impl Codec {
             if self.separate {
                 let l = b[self.pending_at(i)];
                 s.pending_lights.push((l != NO_PENDING).then_some(l));
+            }
+            if self.sched {
+                s.sched.push(b[self.sched_at(i)]);
             }
             s.phases.push(match phase & !(CRASHED | LOOKED) {
                 0 => None,
@@ -231,7 +252,7 @@ impl Codec {
             Some([x[0], x[1], y[0], y[1]])
         };
         // Each robot's place, light and phase byte; sorted when robots are interchangeable.
-        let mut robots = [([0u8; 4], 0u8, 0u8, 0u8); crate::MAX_ROBOTS];
+        let mut robots = [([0u8; 4], 0u8, 0u8, 0u8, 0u8); crate::MAX_ROBOTS];
         for i in 0..self.n {
             let Some(b) = bytes(image[i]) else {
                 return false;
@@ -249,17 +270,21 @@ impl Codec {
                 s.lights[i],
                 Self::phase_byte(s.phases[i], g.iso) | flags,
                 pending,
+                s.sched.get(i).copied().unwrap_or(0),
             );
         }
         if self.anonymous {
             robots[..self.n].sort_unstable();
         }
-        for (i, (b, light, phase, pending)) in robots.iter().take(self.n).enumerate() {
+        for (i, (b, light, phase, pending, sched)) in robots.iter().take(self.n).enumerate() {
             out[4 * i..4 * i + 4].copy_from_slice(b);
             out[self.light_at(i)] = *light;
             out[self.phase_at(i)] = *phase;
             if self.separate {
                 out[self.pending_at(i)] = *pending;
+            }
+            if self.sched {
+                out[self.sched_at(i)] = *sched;
             }
         }
         let o = self.n * 4;
@@ -450,6 +475,7 @@ mod tests {
             crashed: 0,
             looked: 0,
             pending_lights: Vec::new(),
+            sched: Vec::new(),
         }
     }
 
@@ -521,6 +547,7 @@ mod tests {
             crashed: 0,
             looked: 0,
             pending_lights: Vec::new(),
+            sched: Vec::new(),
         };
         let c = Codec::new(2, space);
         let mut k0 = Vec::new();
@@ -555,6 +582,7 @@ mod tests {
             crashed: 0b010,
             looked: 0,
             pending_lights: Vec::new(),
+            sched: Vec::new(),
         };
         let c = Codec::new(3, ring);
         assert_eq!(c.memory, 7);

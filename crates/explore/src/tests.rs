@@ -14,6 +14,7 @@ fn opts(semantics: Semantics, reduction: bool) -> Options {
         reduction,
         crash: 0,
         separate_events: false,
+        k: 1,
     }
 }
 
@@ -192,4 +193,129 @@ fn separate_look_compute_and_move_events_on_a_hand_computed_instance() {
         ..opts(Semantics::Fsync, true)
     };
     assert!(crate::check_limits(1, &fsync).is_err());
+}
+
+/// Compass gathering with robot 0 at (0, 0) (the smallest: it never moves) and the others one
+/// step away, each reaching (0, 0) at its first cycle; `robots` of them (2 or 3).
+fn compass_pair(robots: usize) -> Scenario {
+    let mut text = String::from(
+        "[algorithm]\nname = \"compass-gathering\"\n[model]\naxes = \"compass\"\n\
+         [[robots]]\nat = [0, 0]\n[[robots]]\nat = [1, 0]\n",
+    );
+    if robots == 3 {
+        text.push_str("[[robots]]\nat = [0, 1]\n");
+    }
+    Scenario::from_toml(&text, std::path::Path::new("<test>")).unwrap()
+}
+
+#[test]
+fn the_permutation_adversary_on_hand_counted_instances() {
+    // Two robots. A state is robot 1 away (A) or home (H), and the robots that acted in the
+    // pass under way (a full pass starts a new one): (A, {}), (A, {0}), (H, {1}) in the first
+    // pass, then (H, {}), (H, {0}), (H, {1}). 5 states; a transition per robot not yet in the
+    // pass: 2 + 1 + 1 + 2 + 1 = 7.
+    let r = explore(
+        &compass_pair(2),
+        opts(Semantics::Permutation, true),
+        &mut |_, _| {},
+    )
+    .unwrap()
+    .report;
+    assert_eq!((r.states, r.transitions), (5, 7), "{}", r.text());
+    assert!(!r.violated, "{}", r.text());
+    // Three robots: in the first pass the configuration follows the pass (6 states not yet
+    // gathered: {}, {0}, {1}, {2}, {0, 1}, {0, 2}), then every pass set but the full one with
+    // all gathered (7). 13 states; transitions 3 + 2 + 2 + 2 + 1 + 1 = 11 and
+    // 3 + 3 * 2 + 3 * 1 = 12: 23.
+    let r = explore(
+        &compass_pair(3),
+        opts(Semantics::Permutation, true),
+        &mut |_, _| {},
+    )
+    .unwrap()
+    .report;
+    assert_eq!((r.states, r.transitions), (13, 23), "{}", r.text());
+    // Sequential (no pass kept): 4 configurations, 3 transitions each.
+    let r = explore(
+        &compass_pair(3),
+        opts(Semantics::Sequential, true),
+        &mut |_, _| {},
+    )
+    .unwrap()
+    .report;
+    assert_eq!((r.states, r.transitions), (4, 12), "{}", r.text());
+}
+
+#[test]
+fn the_bounded_adversary_on_hand_counted_instances() {
+    // Two robots, k = 2: a state is robot 1 away or home and which robot sat out the last
+    // round (it must act in the next). From (A, -) rounds {0}, {1}, {0, 1} lead to (A, 1 out),
+    // (H, 0 out), (H, -); from (A, 1 out) rounds {1}, {0, 1}; from (H, 0 out) {0}, {0, 1}; from
+    // (H, -) all three, one to (H, 1 out); from there {1}, {0, 1}. 5 states,
+    // 3 + 2 + 2 + 3 + 2 = 12 transitions.
+    let bounded = |k| Options {
+        k,
+        ..opts(Semantics::Bounded, true)
+    };
+    let r = explore(&compass_pair(2), bounded(2), &mut |_, _| {})
+        .unwrap()
+        .report;
+    assert_eq!((r.states, r.transitions), (5, 12), "{}", r.text());
+    assert_eq!(r.k, Some(2));
+    // k = 1 is FSYNC: start, gathered (and its self-loop).
+    let one = explore(&compass_pair(2), bounded(1), &mut |_, _| {})
+        .unwrap()
+        .report;
+    let fsync = explore(
+        &compass_pair(2),
+        opts(Semantics::Fsync, true),
+        &mut |_, _| {},
+    )
+    .unwrap()
+    .report;
+    assert_eq!((one.states, one.transitions), (2, 2), "{}", one.text());
+    assert_eq!((fsync.states, fsync.transitions), (2, 2));
+    assert!(crate::check_limits(2, &bounded(0)).is_err());
+}
+
+/// The demon's permutation and bounded schedules (with and without a crash) are paths of the
+/// explorer's graphs of the same scheduler: one definition, checked from both sides.
+#[test]
+fn the_demons_permutation_and_bounded_schedules_are_paths_of_the_explored_graphs() {
+    for (policy, semantics, k) in [
+        (model::Policy::Permutation, Semantics::Permutation, 1),
+        (model::Policy::Bounded, Semantics::Bounded, 2),
+    ] {
+        for crash in [0u32, 1] {
+            let mut scn = two_teams(5, 2, 3);
+            scn.policy = policy;
+            scn.k = k;
+            scn.crash = crash;
+            let prepared = scn.prepare().unwrap();
+            let o = Options {
+                k,
+                crash: crash as usize,
+                ..opts(semantics, true)
+            };
+            let mut x = Explorer::new(&scn, prepared, o);
+            x.run(&mut |_, _| {});
+            for seed in 0..5 {
+                let mut run = scn.clone();
+                run.seed = seed;
+                let opts = sim::SimOptions {
+                    record_log: true,
+                    ..Default::default()
+                };
+                let log = sim::run_in_process(&run, &opts).unwrap().log.unwrap();
+                let steps = scenario::script::from_run_log(&log, true).unwrap();
+                let crashes = steps
+                    .iter()
+                    .filter(|s| matches!(s, model::Step::Crash { .. }))
+                    .count();
+                assert_eq!(crashes, crash as usize, "seed {seed}");
+                x.follows(&steps)
+                    .unwrap_or_else(|e| panic!("{policy:?} crash {crash} seed {seed}: {e}"));
+            }
+        }
+    }
 }

@@ -246,6 +246,7 @@ fn ring_family(f: &RingFamily) -> anyhow::Result<RingFamilyRow> {
         semantics: f.semantics,
         crash: f.crash,
         separate_events: f.separate,
+        k: 1,
         ..opts(true)
     };
     let (mut starts, mut states, mut edges, mut violated) = (0, 0, 0, 0);
@@ -297,6 +298,7 @@ fn opts(reduction: bool) -> Options {
         reduction,
         crash: 0,
         separate_events: false,
+        k: 1,
     }
 }
 

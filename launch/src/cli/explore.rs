@@ -19,6 +19,8 @@ enum PolicyArg {
     Ssync,
     Fsync,
     Sequential,
+    Permutation,
+    Bounded,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -50,6 +52,10 @@ pub struct Args {
     /// crash`, else 0.
     #[arg(long)]
     crash: Option<usize>,
+    /// `--policy bounded`: every robot acts at least once every K rounds (default: the
+    /// scenario's `[scheduler] k`, else 1).
+    #[arg(long)]
+    k: Option<u32>,
     /// ASYNC cycles as one event for Look and Compute, then the Move (`look-compute+move`,
     /// the runtimes' own), or as three events (`look+compute+move`: a light shows at the
     /// Compute, a position at the Move).
@@ -96,12 +102,15 @@ pub fn run(a: Args) -> CliResult {
             PolicyArg::Ssync => Semantics::Ssync,
             PolicyArg::Fsync => Semantics::Fsync,
             PolicyArg::Sequential => Semantics::Sequential,
+            PolicyArg::Permutation => Semantics::Permutation,
+            PolicyArg::Bounded => Semantics::Bounded,
         },
         max_states: a.max_states,
         box_limit: a.box_limit,
         reduction: !a.no_reduction,
         crash: a.crash.unwrap_or(0),
         separate_events: matches!(a.events, EventsArg::Separate),
+        k: a.k.unwrap_or(1),
     };
     if a.all_starts {
         return sweep(&a, opts);
@@ -112,6 +121,7 @@ pub fn run(a: Args) -> CliResult {
     let scn = Scenario::from_path(path)?;
     let opts = Options {
         crash: a.crash.unwrap_or(scn.crash as usize),
+        k: a.k.unwrap_or(scn.k),
         ..opts
     };
     check_limits(scn.robots(), &opts).map_err(|e| anyhow!("{e}"))?;
