@@ -25,6 +25,9 @@ pub struct SchedulerSetup {
     /// How many robots the adversary crashes (`[scheduler] crash`).
     #[serde(default)]
     pub crash: u32,
+    /// How an ASYNC cycle's Look, Compute and Move make up events.
+    #[serde(default)]
+    pub events: model::CycleEvents,
     pub look_delay: Delay,
     pub land_delay: Delay,
     /// The model: which private frames the scheduler may give an activation.

@@ -46,6 +46,10 @@ enum Timer {
     Crash {
         robot: u32,
     },
+    /// This robot, which Looked, Computes (separate events): the world shows its light.
+    Compute {
+        robot: u32,
+    },
 }
 
 /// Everything the scheduler keeps about the run (the robots keep nothing).
@@ -178,6 +182,14 @@ impl Scheduler {
                     self.phases[robot as usize] = RobotPhase::Gone;
                     self.push(now, Timer::Crash { robot });
                 }
+                Step::Compute { robot } => {
+                    // The order travels ahead of any later landing on the same channel.
+                    let r = robot as usize;
+                    if let RobotPhase::Looked { step } = self.phases[r] {
+                        self.phases[r] = RobotPhase::Pending { step };
+                    }
+                    self.push(now, Timer::Compute { robot });
+                }
                 Step::Look { robot, frame } => {
                     let d = self.setup.look_delay.sample_us(self.demon.unit());
                     self.look_us += d;
@@ -247,7 +259,8 @@ impl Scheduler {
                     self.round = Some((robots.iter().map(|r| r.0).collect(), 0));
                 }
                 Timer::Land { robots, delay_us } => self.land(link, &robots, delay_us, due_ns)?,
-                Timer::Crash { robot } => self.order_crash(link, robot)?,
+                Timer::Crash { robot } => self.order(link, robot, LAND_CRASH)?,
+                Timer::Compute { robot } => self.order(link, robot, LAND_COMPUTE)?,
             }
         }
         Ok(())
@@ -283,12 +296,12 @@ impl Scheduler {
         Ok(())
     }
 
-    /// Tells the world that the adversary crashed `robot`: a signed landing order of one
-    /// entry flagged `LAND_CRASH`.
-    fn order_crash(&mut self, link: &mut dyn SchedulerLink, robot: u32) -> anyhow::Result<()> {
+    /// Tells the world that the adversary crashed `robot` (`LAND_CRASH`) or that it Computes
+    /// (`LAND_COMPUTE`): a signed landing order of one entry with that flag.
+    fn order(&mut self, link: &mut dyn SchedulerLink, robot: u32, flag: u32) -> anyhow::Result<()> {
         let entries = [LandEntry {
             slot: robot,
-            flags: LAND_CRASH,
+            flags: flag,
             seq: self.received_seq[robot as usize],
             note_seen_ns: 0,
         }];
@@ -442,8 +455,10 @@ impl Scheduler {
         self.received_seq[r] = note.seq;
         let mv = Move::from_code(note.dir).unwrap_or(Move::Stay);
         let Some((robots, answered)) = &mut self.round else {
-            self.phases[r] = RobotPhase::Pending {
-                step: !mv.is_stay(),
+            let step = !mv.is_stay();
+            self.phases[r] = match self.setup.events {
+                model::CycleEvents::Separate => RobotPhase::Looked { step },
+                _ => RobotPhase::Pending { step },
             };
             return;
         };

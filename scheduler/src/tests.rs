@@ -21,6 +21,7 @@ fn setup(robots: usize, policy: Policy) -> SchedulerSetup {
         order: model::SequentialOrder::default(),
         script: Vec::new(),
         crash: 0,
+        events: model::CycleEvents::default(),
         look_delay: Delay::Zero,
         land_delay: Delay::Zero,
         model: ModelOptions::default(),

@@ -183,7 +183,7 @@ proptest! {
                 std::path::Path::new("fuzz"),
             )
             .unwrap();
-            if model::check_script(&steps, 3, scn.model.frames()).is_ok() {
+            if model::check_script(&steps, 3, scn.model.frames(), false).is_ok() {
                 scn.policy = model::Policy::Script;
                 scn.script = steps;
                 let _ = sim::run_in_process(&scn, &sim::SimOptions::default());

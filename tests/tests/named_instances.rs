@@ -39,6 +39,7 @@ fn scenario(
         k: 1,
         order: model::SequentialOrder::RoundRobin,
         crash: 0,
+        events: model::CycleEvents::default(),
         script: Vec::new(),
         max_activations: Some(300_000),
         algorithm: "two-teams".into(),

@@ -319,3 +319,103 @@ fn the_adversary_crashes_robot_processes_and_the_run_names_and_replays_them() {
         assert!(err.contains("scheduler.crash"), "{cmd}: {err}");
     }
 }
+
+/// P07's luminous gathering on a ring of 7 from {0, 1, 2}, ASYNC with these events.
+fn p07_text(events: &str) -> String {
+    format!(
+        "seed = 5\n[scheduler]\nkind = \"async\"\nevents = \"{events}\"\n[algorithm]\n\
+         name = \"ring-gathering-luminous-async\"\n[model]\nspace = {{ ring = 7 }}\n\
+         multiplicity = \"none\"\nvisibility = 1\ncolors = 3\n\
+         [[robots]]\nat = 0\n[[robots]]\nat = 1\n[[robots]]\nat = 2\n"
+    )
+}
+
+/// `[scheduler] events`: with Look, Compute and Move apart, P07 gathers in robot processes as
+/// in process (its paper's model); the run logs hold a Compute record for every cycle between
+/// its Look and its landing, with any light change right after it; the multi-process log
+/// replays and, as a script, remakes the same run in process. With Compute and Move atomic
+/// every light change comes right before its landing. Events given to a round scheduler are
+/// refused.
+#[test]
+fn look_compute_and_move_apart_in_both_runtimes() {
+    for events in ["look+compute+move", "look+compute-move"] {
+        let f = TempFile::with("p07-events.toml", p07_text(events).as_bytes());
+        let log = TempFile::empty("p07-events.robolog");
+        check_run(&run(&f.0, Some(&log.0)), 3);
+        let sim_log = TempFile::empty("p07-events-sim.robolog");
+        let out = launch_ok([
+            OsString::from("sim"),
+            f.0.clone().into(),
+            "--json".into(),
+            "--log".into(),
+            sim_log.0.clone().into(),
+        ]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["outcome"], "success", "{events}: {v}");
+        for path in [&log.0, &sim_log.0] {
+            let events_of = model::runlog::read_run_log(path).unwrap().events;
+            let mut computed = std::collections::HashSet::new();
+            let mut lights = 0;
+            for (i, e) in events_of.iter().enumerate() {
+                match e {
+                    ScheduleEvent::Compute { cycle } => {
+                        assert_eq!(events, "look+compute+move");
+                        computed.insert((cycle.robot, cycle.seq));
+                    }
+                    ScheduleEvent::Light { cycle, .. } => {
+                        lights += 1;
+                        let before = &events_of[i - 1];
+                        match events {
+                            "look+compute+move" => assert!(
+                                matches!(before, ScheduleEvent::Compute { cycle: c } if c == cycle),
+                                "{events}: a light shows at its Compute: {before:?}"
+                            ),
+                            _ => assert!(
+                                matches!(events_of.get(i + 1), Some(ScheduleEvent::Land { cycles, .. }) if cycles.contains(cycle)),
+                                "{events}: a light shows at its landing"
+                            ),
+                        }
+                    }
+                    ScheduleEvent::Land { cycles, .. } if events == "look+compute+move" => {
+                        for c in cycles {
+                            assert!(
+                                computed.contains(&(c.robot, c.seq)),
+                                "lands before its Compute"
+                            );
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            assert!(lights > 0, "P07 changes its lights");
+        }
+        let out = launch_ok([OsString::from("replay"), log.0.clone().into()]);
+        assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+        let name = log.0.file_name().unwrap().to_string_lossy().into_owned();
+        let scripted = p07_text(events).replace(
+            "kind = \"async\"",
+            &format!("kind = \"script\"\nscript = {name:?}"),
+        );
+        let scripted = TempFile::with("p07-scripted.toml", scripted.as_bytes());
+        let again = TempFile::empty("p07-scripted.robolog");
+        launch_ok([
+            OsString::from("sim"),
+            scripted.0.clone().into(),
+            "--log".into(),
+            again.0.clone().into(),
+        ]);
+        assert_eq!(
+            replayed_fingerprint(&again.0),
+            replayed_fingerprint(&log.0),
+            "{events}"
+        );
+    }
+    let rounds = p07_text("look+compute+move").replace("kind = \"async\"", "kind = \"fsync\"");
+    let bad = TempFile::with("p07-fsync-events.toml", rounds.as_bytes());
+    for cmd in ["sim", "run"] {
+        let out = launch([OsString::from(cmd), bad.0.clone().into()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("scheduler.events"), "{cmd}: {err}");
+    }
+}

@@ -42,11 +42,12 @@ pub struct WorldSetup {
     /// refuses copies of them).
     #[serde(default)]
     pub control_floor: u64,
-    /// Rounds (FSYNC, SSYNC): a light decided in a round shows when the round lands, so that
-    /// every robot of the round Looks at the same configuration, as in the in-process
-    /// runtime. Otherwise (ASYNC) it shows at the end of its robot's Compute.
+    /// When a decided light shows (`Scenario::light_shows`, the rule the in-process runtime
+    /// follows too): at the Look-Compute (ASYNC's default), at the robot's Compute order
+    /// (separate events), or when its move or its round lands (so that every robot of a round
+    /// Looks at the same configuration).
     #[serde(default)]
-    pub round_lights: bool,
+    pub light_shows: model::LightShows,
 }
 
 /// What the world-server reports at the end.

@@ -9,7 +9,7 @@ use messages::auth::{verify_binding, Key, Verifier};
 use messages::*;
 use model::cycle_trace::{CycleRecord, TraceWriter, OUTCOME_DROPPED, OUTCOME_NULL, OUTCOME_STEP};
 use model::journal::{read_journal, rebuild, JournalWriter};
-use model::{Cycle, Epochs, Quiescence, ScheduleEvent, Slot, World};
+use model::{Cycle, Epochs, LightShows, Quiescence, ScheduleEvent, Slot, World};
 use std::collections::BTreeMap;
 use tracing::{debug, info, warn};
 
@@ -293,6 +293,58 @@ impl WorldServer {
         Ok(())
     }
 
+    /// A light decided by `cycle`, shown now if it changes anything: journalled, then
+    /// published.
+    fn show_light(
+        &mut self,
+        link: &mut dyn WorldLink,
+        cycle: Cycle,
+        color: u8,
+    ) -> anyhow::Result<()> {
+        if color != NO_LIGHT && self.world.set_light(cycle.robot, color)? {
+            self.journal.append(&ScheduleEvent::Light {
+                cycle,
+                color,
+                version_after: self.world.version(),
+                fingerprint: self.world.fingerprint(),
+            })?;
+            self.journal.flush()?;
+            self.publish(link, false)?;
+        }
+        Ok(())
+    }
+
+    /// The scheduler's Compute order for the cycle the world holds (separate events): the
+    /// Compute is journalled, then the light it decided shows; the move still waits to land.
+    /// An order for a cycle the world does not hold (lost, or landed) changes nothing.
+    fn compute(&mut self, link: &mut dyn WorldLink, e: &LandEntry) -> anyhow::Result<()> {
+        let Some(r) = self
+            .received
+            .get(e.slot as usize)
+            .and_then(Option::as_ref)
+            .filter(|r| r.seq == e.seq)
+        else {
+            debug!(
+                slot = e.slot,
+                seq = e.seq,
+                "a Compute order for no held cycle"
+            );
+            return Ok(());
+        };
+        let cycle = Cycle {
+            robot: e.slot,
+            seq: r.seq,
+        };
+        let light = r.msg.light;
+        self.accepted();
+        self.journal.append(&ScheduleEvent::Compute { cycle })?;
+        if self.setup.light_shows == LightShows::AtCompute {
+            self.show_light(link, cycle, light)?;
+        }
+        self.journal.flush()?;
+        Ok(())
+    }
+
     /// The adversary crashed `slot` (a signed order of the scheduler): it stays where it is
     /// for good, a move held for it never lands; journalled before anything else happens.
     fn crash_robot(&mut self, slot: Slot) -> anyhow::Result<()> {
@@ -441,8 +493,8 @@ impl WorldServer {
         self.accepted();
         self.activations += 1;
         debug_assert!(m.seq > self.last_applied[slot], "cycle ids never go back");
-        // A light a round shows only at its landing is a change still to come.
-        let light_to_come = self.setup.round_lights
+        // A light shown only later (at the Compute or the landing) is a change still to come.
+        let light_to_come = self.setup.light_shows != LightShows::AtLook
             && m.light != NO_LIGHT
             && self.world.lights().get(slot) != Some(&m.light);
         self.quiescence
@@ -468,20 +520,10 @@ impl WorldServer {
             version: m.seen_version,
             world_move: mv,
         })?;
-        // The light changes at the end of the Compute, visible to every later Look; in a round,
-        // when the round lands (`on_land`).
-        if m.light != NO_LIGHT
-            && !self.setup.round_lights
-            && self.world.set_light(m.slot, m.light)?
-        {
-            self.journal.append(&ScheduleEvent::Light {
-                cycle,
-                color: m.light,
-                version_after: self.world.version(),
-                fingerprint: self.world.fingerprint(),
-            })?;
-            self.journal.flush()?;
-            self.publish(link, false)?;
+        // The light changes at the end of the Compute, visible to every later Look; with
+        // separate events at the Compute order, in a round when it lands (`on_land`).
+        if self.setup.light_shows == LightShows::AtLook {
+            self.show_light(link, cycle, m.light)?;
         }
         note(
             link,
@@ -687,11 +729,17 @@ impl WorldServer {
         for e in entries.iter().filter(|e| e.flags & LAND_CRASH != 0) {
             self.crash_robot(e.slot)?;
         }
+        for e in entries.iter().filter(|e| e.flags & LAND_COMPUTE != 0) {
+            self.compute(link, e)?;
+        }
         let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(entries.len());
         let mut cycles: Vec<(Slot, u64, Move)> = Vec::with_capacity(entries.len());
         let mut traced: Vec<CycleRecord> = Vec::new();
         let mut lit: Vec<(Cycle, u8)> = Vec::new();
-        for e in entries.iter().filter(|e| e.flags & LAND_CRASH == 0) {
+        for e in entries
+            .iter()
+            .filter(|e| e.flags & (LAND_CRASH | LAND_COMPUTE) == 0)
+        {
             let slot = e.slot as usize;
             debug_assert!(
                 !cycles.iter().any(|c| c.0 == e.slot),
@@ -701,10 +749,9 @@ impl WorldServer {
                 .received
                 .get_mut(slot)
                 .and_then(|r| r.take_if(|r| r.seq == e.seq));
-            if let Some(r) = r
-                .as_ref()
-                .filter(|r| self.setup.round_lights && r.msg.light != NO_LIGHT)
-            {
+            if let Some(r) = r.as_ref().filter(|r| {
+                self.setup.light_shows == LightShows::AtLanding && r.msg.light != NO_LIGHT
+            }) {
                 let cycle = Cycle {
                     robot: e.slot,
                     seq: r.seq,

@@ -40,7 +40,7 @@ fn setup(name: &str) -> WorldSetup {
         monotonic_ns()
     ));
     WorldSetup {
-        round_lights: false,
+        light_shows: model::LightShows::AtLook,
         run_id: "test".into(),
         algorithm: Selection::new("two-teams", &params, ModelOptions::default()),
         positions: [(0, 0), (1, 0), (3, 1), (0, 5), (4, 4)]
@@ -276,7 +276,10 @@ fn in_a_round_a_light_shows_when_the_round_lands_and_otherwise_at_the_compute() 
     for round_lights in [false, true] {
         let mut s = setup(&format!("lights-{round_lights}"));
         s.algorithm.model.colors = 2;
-        s.round_lights = round_lights;
+        s.light_shows = match round_lights {
+            true => model::LightShows::AtLanding,
+            false => model::LightShows::AtLook,
+        };
         let (mut w, _hub, mut link, _j) = connected_with(s);
         let m = MoveMsg {
             light: 1,

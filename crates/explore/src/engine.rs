@@ -67,27 +67,12 @@ pub struct Options {
     /// Before any step the adversary may crash a correct robot, up to this many in all (a
     /// crashed robot keeps its node, is still seen, and never acts again).
     pub crash: usize,
-    /// ASYNC only: Look, Compute and Move as separate events (a light changes at the Compute
-    /// event, a position at the Move event); otherwise Look and Compute are one event.
-    pub separate_events: bool,
+    /// ASYNC only: how a cycle's Look, Compute and Move make up events: Look and Compute one
+    /// event (the default), three events (a light changes at the Compute event, a position at
+    /// the Move event), or Compute and Move one event (the light changes at the landing).
+    pub events: model::CycleEvents,
     /// `Semantics::Bounded`: every robot acts at least once every k rounds (1 is FSYNC).
     pub k: u32,
-}
-
-/// A transition that is the adversary's or a robot's but no step of today's runtimes: the
-/// explorer's own events.
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub(crate) enum Pseudo {
-    /// This robot Computes (separate events): its pending colour shows from now on.
-    Compute(usize),
-}
-
-impl Pseudo {
-    pub(crate) fn text(self) -> String {
-        match self {
-            Pseudo::Compute(r) => format!("robot {r} Computes"),
-        }
-    }
 }
 
 /// The label of a Compute edge of robot r: no Look and no landing (fairness asks for those).
@@ -106,12 +91,10 @@ pub(crate) struct Outcome {
     pub label: Label,
 }
 
-/// A transition from a state: the step a runtime takes (`Step::Idle` for the explorer's own
-/// events, named by `pseudo`), and where it leads.
+/// A transition from a state: the step a runtime takes, and where it leads.
 pub(crate) struct Transition {
     pub step: Step,
     pub next: Next,
-    pub pseudo: Option<Pseudo>,
 }
 
 pub(crate) enum Next {
@@ -233,7 +216,7 @@ impl<'a> Explorer<'a> {
             terminating: configured.problem.terminating(),
             codec: Codec {
                 anonymous,
-                separate: opts.separate_events,
+                pending_light: opts.events != model::CycleEvents::LookComputeThenMove,
                 sched: opts.semantics.keeps_schedule(),
                 ..Codec::new(scn.robots(), space)
             },
@@ -287,7 +270,7 @@ impl<'a> Explorer<'a> {
         State {
             crashed: 0,
             looked: 0,
-            pending_lights: if self.codec.separate {
+            pending_lights: if self.codec.pending_light {
                 vec![None; n]
             } else {
                 Vec::new()
@@ -488,17 +471,17 @@ impl<'a> Explorer<'a> {
     pub fn successor_states(&mut self, s: &State) -> Vec<State> {
         self.successors(s)
             .into_iter()
-            .map(|(_, next, _)| next.normalized_in(self.scn.model.space))
+            .map(|(_, next)| next.normalized_in(self.scn.model.space))
             .collect()
     }
 
     /// Every transition from `s`: the step a runtime would take, the next state, and what a
     /// landing did.
-    pub(crate) fn successors(&mut self, s: &State) -> Vec<(Step, State, Option<Pseudo>)> {
+    pub(crate) fn successors(&mut self, s: &State) -> Vec<(Step, State)> {
         let mut out = Vec::new();
         for t in self.transitions_from(s) {
             let (next, _) = t.next.materialize(s);
-            out.push((t.step, next, t.pseudo));
+            out.push((t.step, next));
         }
         out
     }
@@ -537,6 +520,18 @@ impl<'a> Explorer<'a> {
                         continue;
                     }
                     match s.phases[i] {
+                        Some(mv) if s.pending_lights.get(i).is_some_and(Option::is_some) => {
+                            // Compute and Move as one event: the light shows as it lands.
+                            let lit = Self::computed(s, i);
+                            if !mv.is_stay() {
+                                movers -= 1;
+                            }
+                            let (next, fx) = self.land(&lit, &mut None, &[(r, mv)], true);
+                            out.push(Transition {
+                                step: Step::Land { robot: r },
+                                next: Next::Moved(next, fx),
+                            });
+                        }
                         Some(mv) if mv.is_stay() => out.push(Transition {
                             step: Step::Land { robot: r },
                             next: Next::Change {
@@ -544,7 +539,6 @@ impl<'a> Explorer<'a> {
                                 phase: None,
                                 light: None,
                             },
-                            pseudo: None,
                         }),
                         Some(mv) => {
                             movers -= 1;
@@ -552,19 +546,24 @@ impl<'a> Explorer<'a> {
                             out.push(Transition {
                                 step: Step::Land { robot: r },
                                 next: Next::Moved(next, fx),
-                                pseudo: None,
                             });
                         }
-                        None if self.opts.separate_events => {
+                        None if self.codec.pending_light => {
+                            let separate = self.opts.events == model::CycleEvents::Separate;
                             self.for_distinct(outcomes, i, |frame, o| {
                                 let mut next = s.clone();
                                 next.phases[i] = Some(o.mv);
-                                next.looked |= 1 << i;
-                                next.pending_lights[i] = o.light.filter(|_| self.lights);
+                                if separate {
+                                    next.looked |= 1 << i;
+                                }
+                                // Shown at the Compute, or with Compute and Move one event at
+                                // the landing (a light it already shows changes nothing).
+                                next.pending_lights[i] = o
+                                    .light
+                                    .filter(|&c| self.lights && (separate || c != s.lights[i]));
                                 out.push(Transition {
                                     step: Step::Look { robot: r, frame },
                                     next: Next::Moved(next, Effects::default()),
-                                    pseudo: None,
                                 })
                             })
                         }
@@ -576,7 +575,6 @@ impl<'a> Explorer<'a> {
                                     phase: Some(o.mv),
                                     light: o.light.filter(|_| self.lights),
                                 },
-                                pseudo: None,
                             })
                         }),
                     }
@@ -593,16 +591,19 @@ impl<'a> Explorer<'a> {
     /// Separate events: robot `i`, which Looked, Computes: the colour it decided shows from
     /// now on; its move stays held for its Move event.
     fn compute(s: &State, i: usize) -> Transition {
+        Transition {
+            step: Step::Compute { robot: i as Slot },
+            next: Next::Moved(Self::computed(s, i), Effects::default()),
+        }
+    }
+
+    fn computed(s: &State, i: usize) -> State {
         let mut next = s.clone();
         next.looked &= !(1 << i);
         if let Some(c) = next.pending_lights.get_mut(i).and_then(Option::take) {
             next.lights[i] = c;
         }
-        Transition {
-            step: Step::Idle,
-            next: Next::Moved(next, Effects::default()),
-            pseudo: Some(Pseudo::Compute(i)),
-        }
+        next
     }
 
     /// The adversary's crashes from `s`: one transition per correct robot while fewer than
@@ -613,7 +614,6 @@ impl<'a> Explorer<'a> {
                 out.push(Transition {
                     step: Step::Crash { robot: i as Slot },
                     next: Next::Moved(next, Effects::default()),
-                    pseudo: None,
                 });
             }
         }
@@ -738,7 +738,6 @@ impl<'a> Explorer<'a> {
                 out.push(Transition {
                     step: Step::Round { robots },
                     next: Next::Moved(next, fx),
-                    pseudo: None,
                 });
                 // The next combination (odometer).
                 let mut k = 0;
@@ -765,6 +764,10 @@ impl<'a> Explorer<'a> {
         let frame_index = |g: Iso| self.frames.iter().position(|x| *x == g);
         match step {
             Step::Crash { robot } => self.crash(s, *robot as usize),
+            Step::Compute { robot } => {
+                let i = *robot as usize;
+                (i < s.positions.len() && s.looked >> i & 1 == 1).then(|| Self::computed(s, i))
+            }
             Step::Look { robot, frame } => {
                 let i = *robot as usize;
                 if self.opts.semantics != Semantics::Async
@@ -776,14 +779,30 @@ impl<'a> Explorer<'a> {
                 let o = outcomes[i * f + frame_index(*frame)?];
                 let mut next = s.clone();
                 next.phases[i] = Some(o.mv);
-                if let (true, Some(c)) = (self.lights, o.light) {
-                    next.lights[i] = c;
+                let light = o.light.filter(|_| self.lights);
+                match self.opts.events {
+                    model::CycleEvents::Separate => {
+                        next.looked |= 1 << i;
+                        next.pending_lights[i] = light;
+                    }
+                    model::CycleEvents::LookThenComputeMove => {
+                        next.pending_lights[i] = light.filter(|&c| c != s.lights[i]);
+                    }
+                    model::CycleEvents::LookComputeThenMove => {
+                        if let Some(c) = light {
+                            next.lights[i] = c;
+                        }
+                    }
                 }
                 Some(next)
             }
             Step::Land { robot } => {
+                if s.looked >> *robot & 1 == 1 {
+                    return None; // its Compute comes first
+                }
                 let mv = (*s.phases.get(*robot as usize)?)?;
-                Some(self.land(s, &mut None, &[(*robot, mv)], true).0)
+                let lit = Self::computed(s, *robot as usize);
+                Some(self.land(&lit, &mut None, &[(*robot, mv)], true).0)
             }
             Step::Round { robots } => {
                 let mask = robots.iter().fold(0u64, |m, (r, _)| m | 1 << r);
@@ -1004,17 +1023,14 @@ impl<'a> Explorer<'a> {
                     changed.phases[robot] = s.phases[robot];
                     changed.lights[robot] = s.lights[robot];
                 }
-                let (step, pseudo) = (t.step, t.pseudo);
+                let step = t.step;
                 let Some(to) = to else {
                     self.boxed_out += 1;
                     continue;
                 };
                 self.edges.push(Edge {
                     to,
-                    label: match pseudo {
-                        Some(Pseudo::Compute(r)) => compute_label(r),
-                        None => edge_label(&step),
-                    },
+                    label: edge_label(&step),
                 });
                 if fx.collision {
                     self.violate("no collision", to, format!("after {}", step_text(&step)));
@@ -1070,6 +1086,7 @@ pub(crate) fn edge_label(step: &Step) -> u32 {
         Step::Land { robot } => robot << 1 | 1,
         Step::Round { robots } => robots.iter().fold(0, |m, (r, _)| m | 1 << r),
         Step::Crash { .. } => CRASH_LABEL,
+        Step::Compute { robot } => compute_label(*robot as usize),
         Step::Idle => 0,
     }
 }
@@ -1083,7 +1100,7 @@ pub(crate) fn step_text(step: &Step) -> String {
             robots.iter().map(|r| r.0).collect::<Vec<_>>()
         ),
         Step::Crash { robot } => format!("the adversary crashes robot {robot}"),
-        // Compute events (separate events) carry an idle step and say so with their pseudo.
+        Step::Compute { robot } => format!("robot {robot} Computes"),
         Step::Idle => "no step".into(),
     }
 }

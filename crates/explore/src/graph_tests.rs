@@ -13,7 +13,7 @@ fn opts(semantics: Semantics, reduction: bool) -> Options {
         box_limit: 64,
         reduction,
         crash: 0,
-        separate_events: false,
+        events: model::CycleEvents::LookComputeThenMove,
         k: 1,
     }
 }

@@ -70,11 +70,11 @@ pub fn check_limits(robots: usize, opts: &Options) -> Result<(), String> {
             opts.max_states
         ));
     }
-    if opts.separate_events && opts.semantics != Semantics::Async {
-        return Err(
-            "--events look+compute+move separates the events of ASYNC cycles: give --policy async"
-                .into(),
-        );
+    if opts.events != model::CycleEvents::default() && opts.semantics != Semantics::Async {
+        return Err(format!(
+            "--events {} separates the events of ASYNC cycles: give --policy async",
+            opts.events.name()
+        ));
     }
     if opts.crash > robots {
         return Err(format!(
@@ -152,6 +152,9 @@ pub struct ExploreReport {
     pub k: Option<u32>,
     /// Whether Look, Compute and Move were separate events.
     pub separate_events: bool,
+    /// How ASYNC cycles made up events ("look-compute+move", "look+compute+move",
+    /// "look+compute-move").
+    pub events: &'static str,
     /// Distinct states (after the reduction).
     pub states: usize,
     /// Transitions generated (edges of the graph, to new or known states).
@@ -254,9 +257,9 @@ pub fn explore(
             let c = Counterexample {
                 property: v.property,
                 kind: "path",
-                steps: steps.iter().map(witness::WalkStep::text).collect(),
+                steps: steps.iter().map(engine::step_text).collect(),
             };
-            (Some(c), log)
+            (Some(c), Some(log))
         }
         (None, Some(l)) => {
             let path = witness::tree_path(&x, l.entry);
@@ -273,9 +276,9 @@ pub fn explore(
             let c = Counterexample {
                 property: "no fair livelock outside the goal",
                 kind: "lasso",
-                steps: steps.iter().map(witness::WalkStep::text).collect(),
+                steps: steps.iter().map(engine::step_text).collect(),
             };
-            (Some(c), log)
+            (Some(c), Some(log))
         }
         (None, None) => (None, None),
     };
@@ -295,7 +298,8 @@ pub fn explore(
             reduction: reduction_text(scn, opts.reduction, x.group.len(), x.codec.anonymous),
             crash: opts.crash,
             k: (opts.semantics == Semantics::Bounded).then_some(opts.k),
-            separate_events: opts.separate_events,
+            separate_events: opts.events == model::CycleEvents::Separate,
+            events: opts.events.name(),
             states,
             transitions: x.transitions,
             depth: x.depth,
@@ -338,6 +342,8 @@ impl ExploreReport {
         };
         if self.separate_events {
             crash.push_str(", Look, Compute and Move apart");
+        } else if self.events == model::CycleEvents::LookThenComputeMove.name() {
+            crash.push_str(", Compute and Move one event");
         }
         if let Some(k) = self.k {
             crash = format!(" (k = {k}){crash}");

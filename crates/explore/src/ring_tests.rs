@@ -14,7 +14,7 @@ fn opts(reduction: bool) -> Options {
         box_limit: 64,
         reduction,
         crash: 0,
-        separate_events: false,
+        events: model::CycleEvents::LookComputeThenMove,
         k: 1,
     }
 }
@@ -348,19 +348,29 @@ fn ring_gathering_luminous_async_gathers_from_its_5_starts_with_look_compute_and
         (5, &[0, 0, 1, 2]),
         (5, &[0, 1, 1, 2]),
     ];
-    for (n, nodes) in starts {
-        let r: Vec<(i64, &str)> = nodes.iter().map(|&x| (x, "")).collect();
-        let scn = ring_scenario("ring-gathering-luminous-async", "", model, n, &r);
-        let apart = Options {
-            semantics: Semantics::Async,
-            separate_events: true,
-            ..opts(true)
-        };
-        let rep = explore(&scn, apart, &mut |_, _| {}).unwrap().report;
-        assert!(
-            rep.complete && !rep.violated,
-            "N = {n} {nodes:?}:\n{}",
-            rep.text()
+    // Under each grouping of a cycle's events (the paper's is three apart): all 5 gather.
+    for events in model::CycleEvents::ALL {
+        let (mut states, mut transitions) = (0, 0);
+        for (n, nodes) in starts {
+            let r: Vec<(i64, &str)> = nodes.iter().map(|&x| (x, "")).collect();
+            let scn = ring_scenario("ring-gathering-luminous-async", "", model, n, &r);
+            let o = Options {
+                semantics: Semantics::Async,
+                events,
+                ..opts(true)
+            };
+            let rep = explore(&scn, o, &mut |_, _| {}).unwrap().report;
+            assert!(
+                rep.complete && !rep.violated,
+                "{events:?} N = {n} {nodes:?}:\n{}",
+                rep.text()
+            );
+            states += rep.states;
+            transitions += rep.transitions;
+        }
+        eprintln!(
+            "P07 {}: {states} states, {transitions} transitions",
+            events.name()
         );
     }
 }

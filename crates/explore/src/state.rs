@@ -108,9 +108,9 @@ pub struct Codec {
     pub memory: usize,
     /// Robots are interchangeable (FSYNC, one input for all): a key holds them sorted.
     pub anonymous: bool,
-    /// Look, Compute and Move are separate events: a key also holds each robot's pending
-    /// light (one more byte a robot).
-    pub separate: bool,
+    /// A decided light may wait to show (Look, Compute and Move apart, or Compute and Move
+    /// one event): a key also holds each robot's pending light (one more byte a robot).
+    pub pending_light: bool,
     /// The scheduler keeps a byte per robot (`State::sched`): one more byte a robot.
     pub sched: bool,
 }
@@ -134,7 +134,7 @@ impl Codec {
             space,
             memory: memory_for(space),
             anonymous: false,
-            separate: false,
+            pending_light: false,
             sched: false,
         }
     }
@@ -144,12 +144,12 @@ impl Codec {
         self.n * ROBOT_BYTES
             + 1
             + 4 * self.memory
-            + if self.separate { self.n } else { 0 }
+            + if self.pending_light { self.n } else { 0 }
             + if self.sched { self.n } else { 0 }
     }
 
     fn sched_at(&self, i: usize) -> usize {
-        self.place() + 2 * self.n + if self.separate { self.n } else { 0 } + i
+        self.place() + 2 * self.n + if self.pending_light { self.n } else { 0 } + i
     }
 
     fn pending_at(&self, i: usize) -> usize {
@@ -208,7 +208,7 @@ impl Codec {
             if phase & LOOKED != 0 {
                 s.looked |= 1 << i;
             }
-            if self.separate {
+            if self.pending_light {
                 let l = b[self.pending_at(i)];
                 s.pending_lights.push((l != NO_PENDING).then_some(l));
             }
@@ -280,7 +280,7 @@ impl Codec {
             out[4 * i..4 * i + 4].copy_from_slice(b);
             out[self.light_at(i)] = *light;
             out[self.phase_at(i)] = *phase;
-            if self.separate {
+            if self.pending_light {
                 out[self.pending_at(i)] = *pending;
             }
             if self.sched {
@@ -381,7 +381,7 @@ impl Codec {
         ties: &mut Vec<usize>,
     ) -> bool {
         // Sorted robots move when one robot's bytes change: nothing to patch then.
-        if self.anonymous || self.separate || !self.place_ties(s, group, ties) {
+        if self.anonymous || self.pending_light || !self.place_ties(s, group, ties) {
             return false;
         }
         let st = self.stride();

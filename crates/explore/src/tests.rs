@@ -13,7 +13,7 @@ fn opts(semantics: Semantics, reduction: bool) -> Options {
         box_limit: 40,
         reduction,
         crash: 0,
-        separate_events: false,
+        events: model::CycleEvents::LookComputeThenMove,
         k: 1,
     }
 }
@@ -181,15 +181,24 @@ fn separate_look_compute_and_move_events_on_a_hand_computed_instance() {
         .report;
     assert_eq!(one.states, 3, "{}", one.text());
     let apart = Options {
-        separate_events: true,
+        events: model::CycleEvents::Separate,
         ..opts(Semantics::Async, true)
     };
     let r = explore(&scn, apart, &mut |_, _| {}).unwrap().report;
     assert_eq!(r.states, 5, "{}", r.text());
     assert!(!r.violated && !one.violated);
+    // Compute and Move as one event: (idle, 0) -> (held stay, shows 0, will show 3) ->
+    // (idle, 3) -> (held stay, 3) -> (idle, 3): 4 states.
+    let late = Options {
+        events: model::CycleEvents::LookThenComputeMove,
+        ..opts(Semantics::Async, true)
+    };
+    let r = explore(&scn, late, &mut |_, _| {}).unwrap().report;
+    assert_eq!(r.states, 4, "{}", r.text());
+    assert!(!r.violated);
     // Only ASYNC cycles have events to separate.
     let fsync = Options {
-        separate_events: true,
+        events: model::CycleEvents::Separate,
         ..opts(Semantics::Fsync, true)
     };
     assert!(crate::check_limits(1, &fsync).is_err());

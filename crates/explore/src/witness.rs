@@ -2,7 +2,7 @@
 //! robot Looks in which frame, whose move lands), found by following the concrete state along
 //! the path; and those steps run through the in-process runtime, whose run log replays.
 
-use crate::engine::{step_text, Explorer, Pseudo};
+use crate::engine::{step_text, Explorer};
 use crate::state::State;
 use model::{RunLog, Script, Step};
 
@@ -27,7 +27,7 @@ pub(crate) fn steps_along(
     x: &mut Explorer,
     from: State,
     edges: &[(u32, u32, Option<u32>)],
-) -> Result<(Vec<WalkStep>, State), String> {
+) -> Result<(Vec<Step>, State), String> {
     let mut at = from;
     let mut steps = Vec::with_capacity(edges.len());
     let group = x.group.clone();
@@ -35,65 +35,41 @@ pub(crate) fn steps_along(
     for &(a, b, label) in edges {
         let want = x.key_of(b).to_vec();
         let mut found = None;
-        for (step, next, pseudo) in x.successors(&at) {
-            if label.is_some_and(|l| pseudo.is_some() || l != crate::engine::edge_label(&step)) {
+        for (step, next) in x.successors(&at) {
+            if label.is_some_and(|l| l != crate::engine::edge_label(&step)) {
                 continue;
             }
             if x.codec.canonical(&next, &group, &mut key).is_some() && key == want {
-                found = Some((step, pseudo, next));
+                found = Some((step, next));
                 break;
             }
         }
-        let Some((step, pseudo, next)) = found else {
+        let Some((step, next)) = found else {
             return Err(format!("no transition from state {a} reaches state {b}"));
         };
-        steps.push(WalkStep { step, pseudo });
+        steps.push(step);
         at = next;
     }
     Ok((steps, at))
 }
 
-/// One step of a counterexample: a runtime step, or one of the explorer's own events (then
-/// `step` is `Step::Idle`).
-#[derive(Clone, Debug)]
-pub(crate) struct WalkStep {
-    pub step: Step,
-    pub pseudo: Option<Pseudo>,
-}
-
-impl WalkStep {
-    pub(crate) fn text(&self) -> String {
-        match self.pseudo {
-            Some(p) => p.text(),
-            None => step_text(&self.step),
-        }
-    }
-}
-
-/// Runs `steps` through the in-process runtime and returns its run log (runtime "explore").
-/// `None` when a step has no runtime counterpart yet (a Compute apart from its Look).
-pub(crate) fn run_log(x: &Explorer, steps: &[WalkStep]) -> Result<Option<RunLog>, String> {
-    if steps
-        .iter()
-        .any(|s| matches!(s.pseudo, Some(Pseudo::Compute(_))))
-    {
-        return Ok(None);
-    }
+/// Runs `steps` through the in-process runtime and returns its run log (runtime "explore"),
+/// under the explorer's semantics: ASYNC steps under an ASYNC scheduler, with the events the
+/// exploration separated.
+pub(crate) fn run_log(x: &Explorer, steps: &[Step]) -> Result<RunLog, String> {
     let opts = sim::SimOptions {
         check_unique_mover: false,
         record_log: true,
     };
-    let steps: Vec<Step> = steps
-        .iter()
-        .filter(|s| s.pseudo.is_none())
-        .map(|s| s.step.clone())
-        .collect();
-    let mut script = Script::new(steps);
-    let r = sim::run_steps(x.scn, &opts, &mut script, "explore", &mut |_| {})
+    let mut scn = x.scn.clone();
+    if x.opts.semantics == crate::Semantics::Async && !scn.policy.is_async() {
+        scn.policy = model::Policy::Async;
+    }
+    scn.events = x.opts.events;
+    let mut script = Script::new(steps.to_vec());
+    let r = sim::run_steps(&scn, &opts, &mut script, "explore", &mut |_| {})
         .map_err(|e| e.to_string())?;
-    r.log
-        .map(Some)
-        .ok_or_else(|| "the runtime kept no log".to_string())
+    r.log.ok_or_else(|| "the runtime kept no log".to_string())
 }
 
 /// The steps as text, one per line (for reports).

@@ -148,7 +148,7 @@ pub struct LandHeader {
 #[type_name("robots::LandEntry")]
 pub struct LandEntry {
     pub slot: u32,
-    /// `LAND_DROP`, `LAND_CRASH` or 0.
+    /// `LAND_DROP`, `LAND_CRASH`, `LAND_COMPUTE` or 0.
     pub flags: u32,
     pub seq: u64,
     /// When the scheduler took in the world's "received" note for this cycle: from here to
@@ -221,6 +221,9 @@ pub const LAND_DROP: u32 = 1;
 /// `LandEntry::flags`: the adversary crashes the robot (`[scheduler] crash`): a move the world
 /// holds for it never lands, and it never acts again (`seq` is not read).
 pub const LAND_CRASH: u32 = 2;
+/// `LandEntry::flags`: the robot of cycle `seq`, which Looked, Computes (Look, Compute and Move
+/// as separate events): the world shows the light it decided; its move still waits to land.
+pub const LAND_COMPUTE: u32 = 4;
 
 #[cfg(test)]
 mod abi_tests {

@@ -52,6 +52,9 @@ pub enum ScheduleEvent {
     /// The adversary crashed `robot` (`[scheduler] crash`) at world version `version`: it
     /// stays where it is, is still seen, and never acts again; a move it held was lost.
     Crash { robot: Slot, version: u64 },
+    /// With Look, Compute and Move as separate events: the robot of `cycle` (whose Look is an
+    /// earlier record) Computed; a light it set follows as a `Light` record.
+    Compute { cycle: Cycle },
 }
 
 /// The largest record a run can write (a landing of every robot of a large run, with room to
@@ -392,6 +395,7 @@ pub fn rebuild(mut world: crate::World, events: &[ScheduleEvent]) -> Result<Reco
                     return Err(format!("record {i}: the light gives version {} but the journal says {version_after}", world.version()));
                 }
             }
+            ScheduleEvent::Compute { .. } => {}
             ScheduleEvent::Crash { robot, .. } => {
                 if *robot as usize >= n || crashed.contains(robot) {
                     return Err(format!(

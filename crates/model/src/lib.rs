@@ -22,7 +22,8 @@ pub use outcome::{with_collisions, Outcome, Quiescence};
 pub use report::{FinalRobot, Report};
 pub use runlog::RunLog;
 pub use schedule::{
-    check_script, Demon, Policy, RobotPhase, Script, Scripted, SequentialOrder, Step, StepSource,
+    check_script, CycleEvents, Demon, LightShows, Policy, RobotPhase, Script, Scripted,
+    SequentialOrder, Step, StepSource,
 };
 pub use world::{MoveError, World, MAX_WORLD_COORD};
 

@@ -38,6 +38,65 @@ pub enum Policy {
     Script,
 }
 
+/// How an ASYNC cycle's Look, Compute and Move make up the adversary's events
+/// (`[scheduler] events`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum CycleEvents {
+    /// Look and Compute are one event, the Move another (the default).
+    #[default]
+    #[serde(rename = "look-compute+move")]
+    LookComputeThenMove,
+    /// Look, Compute and Move are three events: a light set at Compute shows at the Compute
+    /// event, a position at the Move event.
+    #[serde(rename = "look+compute+move")]
+    Separate,
+    /// The Look is one event, Compute and Move together another: the light shows when the
+    /// move lands.
+    #[serde(rename = "look+compute-move")]
+    LookThenComputeMove,
+}
+
+impl CycleEvents {
+    pub fn name(self) -> &'static str {
+        match self {
+            CycleEvents::LookComputeThenMove => "look-compute+move",
+            CycleEvents::Separate => "look+compute+move",
+            CycleEvents::LookThenComputeMove => "look+compute-move",
+        }
+    }
+
+    pub const ALL: [CycleEvents; 3] = [
+        CycleEvents::LookComputeThenMove,
+        CycleEvents::Separate,
+        CycleEvents::LookThenComputeMove,
+    ];
+
+    /// When a light a robot decides shows, under these events and `rounds` (a round's lights
+    /// show when the round lands).
+    pub fn light_shows(self, rounds: bool) -> LightShows {
+        match self {
+            _ if rounds => LightShows::AtLanding,
+            CycleEvents::LookComputeThenMove => LightShows::AtLook,
+            CycleEvents::Separate => LightShows::AtCompute,
+            CycleEvents::LookThenComputeMove => LightShows::AtLanding,
+        }
+    }
+}
+
+/// When a decided light becomes visible to the other robots: the one rule both runtimes
+/// follow (`CycleEvents::light_shows`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LightShows {
+    /// At the end of the Look-Compute event.
+    #[default]
+    AtLook,
+    /// At the robot's Compute event (`Step::Compute`).
+    AtCompute,
+    /// When its move lands (or its round does).
+    AtLanding,
+}
+
 /// The order of a sequential scheduler: written "round-robin", "random" or a list of slots.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(from = "OrderFields", into = "OrderFields")]
@@ -136,6 +195,8 @@ pub enum RobotPhase {
     Idle,
     /// Looked and computed; the move waits to land. `step` is false for a null move.
     Pending { step: bool },
+    /// Looked, its Compute still to come (Look, Compute and Move as separate events).
+    Looked { step: bool },
     /// Activated or scheduled and not yet heard back from: it cannot be chosen now.
     Busy,
     /// Will never be activated again (crashed).
@@ -152,6 +213,9 @@ pub enum Step {
     Look { robot: Slot, frame: Iso },
     /// One robot's pending move lands (ASYNC).
     Land { robot: Slot },
+    /// One robot that Looked Computes: the light it decided shows (Look, Compute and Move as
+    /// separate events).
+    Compute { robot: Slot },
     /// The adversary crashes this robot (`[scheduler] crash`): it keeps its vertex and its
     /// light, is still seen, and never acts again; a move it holds never lands.
     Crash { robot: Slot },
@@ -202,8 +266,12 @@ pub fn step_fits(step: &Step, phases: &[RobotPhase]) -> bool {
     match step {
         Step::Look { robot, .. } => is(*robot, |p| *p == RobotPhase::Idle),
         Step::Land { robot } => is(*robot, |p| matches!(p, RobotPhase::Pending { .. })),
+        Step::Compute { robot } => is(*robot, |p| matches!(p, RobotPhase::Looked { .. })),
         Step::Crash { robot } => is(*robot, |p| {
-            matches!(p, RobotPhase::Idle | RobotPhase::Pending { .. })
+            matches!(
+                p,
+                RobotPhase::Idle | RobotPhase::Pending { .. } | RobotPhase::Looked { .. }
+            )
         }),
         Step::Round { robots } => {
             !robots.is_empty()
@@ -218,18 +286,32 @@ pub fn step_fits(step: &Step, phases: &[RobotPhase]) -> bool {
 /// Checks a script from the start: every step names robots of the run in frames the model
 /// allows, and can be taken when it comes; rounds and ASYNC steps are not mixed, and a round
 /// names a robot once. The error names the step (1-based).
-pub fn check_script(steps: &[Step], robots: usize, frames: &[Iso]) -> Result<(), String> {
+///
+/// With `separate` (Look, Compute and Move as separate events) a Look leaves its robot to
+/// Compute (`compute,R`) before its move may land; without, a script has no Compute step.
+pub fn check_script(
+    steps: &[Step],
+    robots: usize,
+    frames: &[Iso],
+    separate: bool,
+) -> Result<(), String> {
     let mut phases = vec![RobotPhase::Idle; robots];
     let rounds = steps.iter().any(|s| matches!(s, Step::Round { .. }));
     for (i, step) in steps.iter().enumerate() {
         let at = |why: String| format!("step {}: {why}", i + 1);
         let named: Vec<Slot> = match step {
-            Step::Look { robot, .. } | Step::Land { robot } | Step::Crash { robot } => {
-                vec![*robot]
-            }
+            Step::Look { robot, .. }
+            | Step::Land { robot }
+            | Step::Crash { robot }
+            | Step::Compute { robot } => vec![*robot],
             Step::Round { robots } => robots.iter().map(|r| r.0).collect(),
             Step::Idle => return Err(at("an idle step is no step".into())),
         };
+        if matches!(step, Step::Compute { .. }) && !separate {
+            return Err(at(
+                "a Compute step needs [scheduler] events = \"look+compute+move\"".into(),
+            ));
+        }
         if let Some(r) = named.iter().find(|&&r| r as usize >= robots) {
             return Err(at(format!("robot {r} is not one of the {robots} robots")));
         }
@@ -259,12 +341,16 @@ pub fn check_script(steps: &[Step], robots: usize, frames: &[Iso]) -> Result<(),
                     format!("robot {robot} Looks with a move still to land")
                 }
                 Step::Land { robot } => format!("robot {robot} has no move to land"),
+                Step::Compute { robot } => format!("robot {robot} has no Look to Compute"),
                 Step::Crash { robot } => format!("robot {robot} has crashed already"),
                 _ => "impossible".into(),
             }));
         }
         match step {
-            Step::Look { robot, .. } => {
+            Step::Look { robot, .. } if separate => {
+                phases[*robot as usize] = RobotPhase::Looked { step: true }
+            }
+            Step::Look { robot, .. } | Step::Compute { robot } => {
                 phases[*robot as usize] = RobotPhase::Pending { step: true }
             }
             Step::Land { robot } => phases[*robot as usize] = RobotPhase::Idle,
@@ -356,13 +442,18 @@ impl CrashPlan {
         if self.due.last().is_none_or(|&t| t > self.given) {
             return None;
         }
-        let between_rounds = !phases
+        let between_rounds = phases
             .iter()
-            .any(|p| matches!(p, RobotPhase::Busy | RobotPhase::Pending { .. }));
+            .all(|p| matches!(p, RobotPhase::Idle | RobotPhase::Gone));
         if rounds && !between_rounds {
             return None;
         }
-        let can_crash = |p: &RobotPhase| matches!(p, RobotPhase::Idle | RobotPhase::Pending { .. });
+        let can_crash = |p: &RobotPhase| {
+            matches!(
+                p,
+                RobotPhase::Idle | RobotPhase::Pending { .. } | RobotPhase::Looked { .. }
+            )
+        };
         let count = phases.iter().filter(|p| can_crash(p)).count();
         if count == 0 {
             return None;
@@ -609,7 +700,12 @@ impl Demon {
         self.looked_at.resize(n, 0);
         self.recent_looks
             .resize(n, std::collections::VecDeque::new());
-        let under_way = |p: &RobotPhase| matches!(p, RobotPhase::Pending { .. } | RobotPhase::Busy);
+        let under_way = |p: &RobotPhase| {
+            matches!(
+                p,
+                RobotPhase::Pending { .. } | RobotPhase::Looked { .. } | RobotPhase::Busy
+            )
+        };
         // The two earliest Looks of cycles under way: robot r is bound by the earliest other.
         let mut earliest = [(u64::MAX, usize::MAX); 2];
         for (p, phase) in phases.iter().enumerate() {
@@ -632,7 +728,7 @@ impl Demon {
                 };
                 self.recent_looks[r].iter().filter(|&&t| t >= bound).count() < k
             }
-            RobotPhase::Pending { .. } => true,
+            RobotPhase::Pending { .. } | RobotPhase::Looked { .. } => true,
             RobotPhase::Busy | RobotPhase::Gone => false,
         };
         let able: Vec<usize> = (0..n).filter(|&r| may_act(r)).collect();
@@ -675,6 +771,7 @@ impl Demon {
                 robot: r,
                 frame: self.frame(),
             },
+            RobotPhase::Looked { .. } => Step::Compute { robot: r },
             _ => Step::Land { robot: r },
         }
     }
@@ -911,15 +1008,15 @@ mod tests {
             Step::Land { robot: 0 },
             Step::Land { robot: 1 },
         ];
-        assert_eq!(check_script(&ok, 2, &[f]), Ok(()));
-        let e = check_script(&ok[..3], 1, &[f]).unwrap_err();
+        assert_eq!(check_script(&ok, 2, &[f], false), Ok(()));
+        let e = check_script(&ok[..3], 1, &[f], false).unwrap_err();
         assert!(
             e.starts_with("step 2") && e.contains("robot 1 is not one"),
             "{e}"
         );
-        let e = check_script(&[Step::Land { robot: 0 }], 2, &[f]).unwrap_err();
+        let e = check_script(&[Step::Land { robot: 0 }], 2, &[f], false).unwrap_err();
         assert!(e.contains("no move to land"), "{e}");
-        let e = check_script(&[ok[0].clone(), ok[0].clone()], 2, &[f]).unwrap_err();
+        let e = check_script(&[ok[0].clone(), ok[0].clone()], 2, &[f], false).unwrap_err();
         assert!(
             e.starts_with("step 2") && e.contains("still to land"),
             "{e}"
@@ -930,7 +1027,7 @@ mod tests {
             },
             ok[0].clone(),
         ];
-        assert!(check_script(&mixed, 2, &[f])
+        assert!(check_script(&mixed, 2, &[f], false)
             .unwrap_err()
             .contains("all rounds"));
         let e = check_script(
@@ -940,6 +1037,7 @@ mod tests {
             }],
             2,
             &[f],
+            false,
         )
         .unwrap_err();
         assert!(e.contains("frame 3"), "{e}");
@@ -1000,6 +1098,9 @@ mod tests {
                 }
                 Step::Round { robots } => robots.iter().for_each(|(r, _)| cycles[*r as usize] += 1),
                 Step::Crash { robot } => phases[*robot as usize] = RobotPhase::Gone,
+                Step::Compute { robot } => {
+                    phases[*robot as usize] = RobotPhase::Pending { step: true }
+                }
                 Step::Idle => {}
             }
             out.push(step);
@@ -1116,12 +1217,12 @@ mod tests {
             Step::Crash { robot: 0 },
             Step::Crash { robot: 1 },
         ];
-        assert_eq!(check_script(&ok, 2, &Iso::ALL), Ok(()));
+        assert_eq!(check_script(&ok, 2, &Iso::ALL, false), Ok(()));
         let twice = [Step::Crash { robot: 1 }, Step::Crash { robot: 1 }];
-        let e = check_script(&twice, 2, &Iso::ALL).unwrap_err();
+        let e = check_script(&twice, 2, &Iso::ALL, false).unwrap_err();
         assert!(e.contains("step 2") && e.contains("crashed already"), "{e}");
         let acts = [Step::Crash { robot: 0 }, Step::Look { robot: 0, frame: f }];
-        assert!(check_script(&acts, 2, &Iso::ALL)
+        assert!(check_script(&acts, 2, &Iso::ALL, false)
             .unwrap_err()
             .contains("step 2"));
         let rounds = [
@@ -1134,9 +1235,53 @@ mod tests {
             },
         ];
         assert_eq!(
-            check_script(&rounds, 2, &Iso::ALL),
+            check_script(&rounds, 2, &Iso::ALL, false),
             Ok(()),
             "a crash between rounds"
         );
+    }
+
+    /// Look, Compute and Move apart: a robot that Looked (phase `Looked`) is given its Compute
+    /// before its move may land, under ASYNC and k-ASYNC; a script checks the same order.
+    #[test]
+    fn a_looked_robot_computes_before_its_move_lands() {
+        for policy in [Policy::Async, Policy::KAsync] {
+            let mut d =
+                Demon::new(policy, 4, 0.5, &Iso::ALL).with_schedule(1, SequentialOrder::RoundRobin);
+            let mut phases = vec![RobotPhase::Idle; 2];
+            let mut computed = [0u32; 2];
+            for _ in 0..200 {
+                match d.next(&phases, &[0, 0]) {
+                    Step::Look { robot, .. } => {
+                        phases[robot as usize] = RobotPhase::Looked { step: true }
+                    }
+                    Step::Compute { robot } => {
+                        assert!(matches!(phases[robot as usize], RobotPhase::Looked { .. }));
+                        computed[robot as usize] += 1;
+                        phases[robot as usize] = RobotPhase::Pending { step: true };
+                    }
+                    Step::Land { robot } => {
+                        assert_eq!(phases[robot as usize], RobotPhase::Pending { step: true });
+                        phases[robot as usize] = RobotPhase::Idle;
+                    }
+                    other => panic!("{policy:?}: {other:?}"),
+                }
+            }
+            assert!(computed.iter().all(|&c| c > 10), "{policy:?}: {computed:?}");
+        }
+        let f = Iso::IDENTITY;
+        let look = Step::Look { robot: 0, frame: f };
+        let (compute, land) = (Step::Compute { robot: 0 }, Step::Land { robot: 0 });
+        let ok = [look.clone(), compute.clone(), land.clone()];
+        assert_eq!(check_script(&ok, 1, &[f], true), Ok(()));
+        let skipped = check_script(&[look.clone(), land.clone()], 1, &[f], true).unwrap_err();
+        assert!(
+            skipped.contains("step 2") && skipped.contains("no move to land"),
+            "{skipped}"
+        );
+        let early = check_script(std::slice::from_ref(&compute), 1, &[f], true).unwrap_err();
+        assert!(early.contains("no Look to Compute"), "{early}");
+        let without = check_script(&ok, 1, &[f], false).unwrap_err();
+        assert!(without.contains("look+compute+move"), "{without}");
     }
 }

@@ -87,6 +87,10 @@ pub struct SchedulerSection {
     /// `sequential`: "round-robin" (the default), "random", or a list of slots.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub order: Option<SequentialOrder>,
+    /// ASYNC: how a cycle's Look, Compute and Move make up events: "look-compute+move" (the
+    /// default), "look+compute+move" (three events) or "look+compute-move".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub events: Option<model::CycleEvents>,
     /// The adversary crashes this many robots (crash faults): each keeps its vertex, is still
     /// seen, and never acts again. When and whom are drawn from the seed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -150,6 +154,7 @@ impl Default for SchedulerSection {
             kind: Policy::Async,
             k: None,
             order: None,
+            events: None,
             crash: None,
             script: None,
             ssync_probability: None,
@@ -214,6 +219,8 @@ pub struct Scenario {
     pub order: SequentialOrder,
     /// How many robots the adversary crashes (`[scheduler] crash`; 0: none).
     pub crash: u32,
+    /// How an ASYNC cycle's Look, Compute and Move make up events.
+    pub events: model::CycleEvents,
     /// The steps of `script` (checked: each can be taken when it comes).
     pub script: Vec<model::Step>,
     pub max_activations: Option<u64>,
@@ -349,6 +356,11 @@ impl Scenario {
                     .any(|s| matches!(s, model::Step::Look { .. })))
     }
 
+    /// When a light a robot decides shows (both runtimes follow it).
+    pub fn light_shows(&self) -> model::LightShows {
+        self.events.light_shows(!self.is_async())
+    }
+
     /// The seeded demon of this scenario's scheduler (the in-process runtime's; the scheduler
     /// process builds the same from its setup).
     pub fn demon(&self) -> Demon {
@@ -378,6 +390,7 @@ impl Scenario {
                     && self.order != SequentialOrder::RoundRobin)
                     .then(|| self.order.clone()),
                 crash: (self.crash > 0).then_some(self.crash),
+                events: (self.events != model::CycleEvents::default()).then_some(self.events),
                 script: (self.policy == Policy::Script).then(|| ScriptEntry::Inline {
                     steps: crate::script::to_csv(&self.script),
                 }),

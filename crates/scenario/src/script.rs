@@ -5,7 +5,8 @@
 //! CSV, one step a line (blank lines and `#` comments skipped, an optional header line
 //! `event,robots,frames`): `look,R,F` (robot R Looks and Computes in frame F, an isometry
 //! index 0..7), `land,R` (its move lands), `round,R1 R2 ...,F1 F2 ...` (those robots' whole
-//! cycles, together), `crash,R` (the adversary crashes robot R: it never acts again).
+//! cycles, together), `compute,R` (robot R, which Looked, Computes: with `[scheduler] events =
+//! "look+compute+move"`), `crash,R` (the adversary crashes robot R: it never acts again).
 
 use grid::Iso;
 use model::{ScheduleEvent, Slot, Step};
@@ -51,6 +52,9 @@ pub fn parse_csv(text: &str) -> Result<Vec<Step>, String> {
             ["crash", r] => Step::Crash {
                 robot: slot(r).map_err(at)?,
             },
+            ["compute", r] => Step::Compute {
+                robot: slot(r).map_err(at)?,
+            },
             ["round", rs, fs] => {
                 let robots: Vec<Slot> = rs
                     .split_whitespace()
@@ -75,7 +79,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<Step>, String> {
             }
             _ => {
                 return Err(at(format!(
-                    "{line:?} is not `look,R,F`, `land,R`, `round,R1 R2,F1 F2` or `crash,R`"
+                    "{line:?} is not `look,R,F`, `compute,R`, `land,R`, `round,R1 R2,F1 F2` or `crash,R`"
                 )))
             }
         };
@@ -92,6 +96,7 @@ pub fn to_csv(steps: &[Step]) -> String {
             Step::Look { robot, frame } => format!("look,{robot},{}", frame.index()),
             Step::Land { robot } => format!("land,{robot}"),
             Step::Crash { robot } => format!("crash,{robot}"),
+            Step::Compute { robot } => format!("compute,{robot}"),
             Step::Round { robots } => {
                 let rs: Vec<String> = robots.iter().map(|r| r.0.to_string()).collect();
                 let fs: Vec<String> = robots.iter().map(|r| r.1.index().to_string()).collect();
@@ -138,6 +143,7 @@ pub fn from_run_log(log: &model::RunLog, rounds: bool) -> Result<Vec<Step>, Stri
                 }
             }
             ScheduleEvent::Light { .. } => {}
+            ScheduleEvent::Compute { cycle } => steps.push(Step::Compute { robot: cycle.robot }),
             ScheduleEvent::Crash { robot, .. } => {
                 // A round's robots Look and land in one step: a crash comes between rounds.
                 steps.push(Step::Crash { robot: *robot });
@@ -163,10 +169,12 @@ mod tests {
 
     #[test]
     fn the_csv_form_round_trips_and_names_the_bad_line() {
-        let text = "event,robots,frames\nlook,0,3\n# a comment\nland,0\nround,1 2,0 4\ncrash,2\n";
+        let text = "event,robots,frames\nlook,0,3\n# a comment\ncompute,0\nland,0\n\
+                    round,1 2,0 4\ncrash,2\n";
         let steps = parse_csv(text).unwrap();
-        assert_eq!(steps.len(), 4);
-        assert_eq!(steps[3], Step::Crash { robot: 2 });
+        assert_eq!(steps.len(), 5);
+        assert_eq!(steps[1], Step::Compute { robot: 0 });
+        assert_eq!(steps[4], Step::Crash { robot: 2 });
         assert_eq!(parse_csv(&to_csv(&steps)).unwrap(), steps);
         for (bad, why) in [
             ("look,0\n", "line 1"),

@@ -257,13 +257,31 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     let (k, order) =
         scheduler_shape(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
     let crash = crash_count(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
+    let events = file.scheduler.events.unwrap_or_default();
+    let separate = events == model::CycleEvents::Separate;
     let script = script_of(&file.scheduler, origin)
         .and_then(|steps| {
-            model::check_script(&steps, positions.len(), model.frames())
+            model::check_script(&steps, positions.len(), model.frames(), separate)
                 .map(|()| steps)
                 .map_err(|why| ("scheduler.script".to_string(), why))
         })
         .map_err(|(f, m)| bad(f, m))?;
+    let rounds = match file.scheduler.kind {
+        model::Policy::Script => script
+            .iter()
+            .any(|s| matches!(s, model::Step::Round { .. })),
+        kind => !kind.is_async(),
+    };
+    if rounds && events != model::CycleEvents::default() {
+        return Err(bad(
+            "scheduler.events".into(),
+            format!(
+                "{} separates the events of ASYNC cycles; {} schedules whole cycles",
+                events.name(),
+                file.scheduler.kind.name()
+            ),
+        ));
+    }
     Ok(Scenario {
         seed: file.seed,
         policy: file.scheduler.kind,
@@ -271,6 +289,7 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         k,
         order,
         crash,
+        events,
         script,
         max_activations: file.max_activations,
         algorithm: plugin.name().to_string(),

@@ -5,8 +5,8 @@
 use algorithm::{activate, Label, Plugin, Problem, Robogram};
 use grid::{Iso, Move};
 use model::{
-    with_collisions, Cycle, Epochs, FinalRobot, Outcome, Quiescence, Report, RobotPhase, RunLog,
-    ScheduleEvent, Slot, Step, StepSource, World,
+    with_collisions, Cycle, Epochs, FinalRobot, LightShows, MoveError, Outcome, Quiescence, Report,
+    RobotPhase, RunLog, ScheduleEvent, Slot, Step, StepSource, World,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -33,6 +33,8 @@ struct Pending {
     mv: Move,
     label: Label,
     seen_version: u64,
+    /// A light decided and not shown yet (it shows at the Compute or the landing).
+    light: Option<u8>,
 }
 
 /// Where an in-process run stands, for live views and progress lines.
@@ -101,218 +103,326 @@ pub fn run_steps(
 ) -> Result<SimResult, ScenarioError> {
     let started = Instant::now();
     let prepared = scn.prepare_in_process()?;
-    let robogram = &*prepared.configured.robogram;
-    let labels = prepared.plugin.labels();
-    let n = scn.robots();
-    let mut world = scn.world(&prepared)?;
-    let mut checker = ChaCha8Rng::seed_from_u64(scn.seed ^ 0x5eed_c0de);
-    let mut phases = vec![RobotPhase::Idle; n];
-    let mut pending: Vec<Option<Pending>> = (0..n).map(|_| None).collect();
-    let mut seq = vec![0u64; n];
-    let mut cycles_done = vec![0u64; n];
-    let mut quiescence = Quiescence::new(n);
-    let mut epochs = Epochs::new(n);
-    let mut events = Vec::new();
-    let mut moves_by_label: BTreeMap<String, u64> = BTreeMap::new();
-    let mut activations = 0u64;
-    let mut irregular = 0u64;
-    let mut stale_landings = 0u64;
-    let mut max_enabled = None;
-    let mut crashed = Vec::new();
-    let budget = scn.activation_budget();
-    let mut snapshot = world.occupied();
-    let mut snapshot_version = world.version();
-    let mut check = |world: &World, max: &mut Option<usize>| {
-        let e = enabled_robots(world, scn, robogram, &mut checker);
-        *max = Some(max.unwrap_or(0).max(e));
-    };
+    let mut run = Run::new(scn, opts, &prepared)?;
     if opts.check_unique_mover {
-        check(&world, &mut max_enabled);
+        run.check_enabled();
     }
-
+    let budget = scn.activation_budget();
     let (outcome, reason) = loop {
-        if quiescence.is_quiescent(world.version()) {
-            break quiescence.ending(&world);
+        if run.quiescence.is_quiescent(run.world.version()) {
+            break run.quiescence.ending(&run.world);
         }
-        if activations >= budget {
+        if run.activations >= budget {
             break (
                 Outcome::Timeout,
                 format!("activation budget of {budget} spent"),
             );
         }
-        let step = source.next_step(&phases, &cycles_done);
-        let mut looks: Vec<(Slot, Iso)> = Vec::new();
-        let mut lands = Vec::new();
-        match step {
+        let step = source.next_step(&run.phases, &run.cycles_done);
+        let landed = match step {
             Step::Idle => break (Outcome::Stuck, source.why_idle().to_string()),
             Step::Crash { robot } => {
-                let r = robot as usize;
-                phases[r] = RobotPhase::Gone;
-                pending[r] = None;
-                quiescence.crashed(robot);
-                epochs.crashed(r);
-                crashed.push(robot);
-                if opts.record_log {
-                    events.push(ScheduleEvent::Crash {
-                        robot,
-                        version: world.version(),
-                    });
-                }
+                run.crash(robot);
                 continue;
             }
-            Step::Look { robot, frame } => looks.push((robot, frame)),
-            Step::Land { robot } => lands.push(robot),
-            Step::Round { robots } => {
-                lands.extend(robots.iter().map(|(r, _)| *r));
-                looks = robots;
+            Step::Compute { robot } => {
+                run.compute(robot);
+                continue;
             }
+            Step::Look { robot, frame } => {
+                run.looks(&[(robot, frame)]);
+                continue;
+            }
+            Step::Land { robot } => run.land(&[robot]),
+            Step::Round { robots } => {
+                run.looks(&robots);
+                let members: Vec<Slot> = robots.iter().map(|(r, _)| *r).collect();
+                run.land(&members)
+            }
+        };
+        match landed {
+            Err(e) => break (Outcome::Stuck, format!("the world refused a batch: {e}")),
+            Ok(Some(label)) => observe(&SimProgress {
+                world: &run.world,
+                activations: run.activations,
+                epochs: run.epochs.count(),
+                label,
+            }),
+            Ok(None) => {}
         }
-        if snapshot_version != world.version() {
-            snapshot = world.occupied();
-            snapshot_version = world.version();
+    };
+    Ok(run.finish(outcome, reason, runtime, started))
+}
+
+/// One in-process run under way: the world, what the adversary knows of each robot, the
+/// moves computed and not landed, and the counters of the report. One handler per step.
+struct Run<'a> {
+    scn: &'a Scenario,
+    opts: &'a SimOptions,
+    robogram: &'a dyn Robogram,
+    labels: &'static [algorithm::LabelInfo],
+    problem: &'a dyn Problem,
+    lights_show: LightShows,
+    world: World,
+    phases: Vec<RobotPhase>,
+    pending: Vec<Option<Pending>>,
+    seq: Vec<u64>,
+    cycles_done: Vec<u64>,
+    quiescence: Quiescence,
+    epochs: Epochs,
+    events: Vec<ScheduleEvent>,
+    moves_by_label: BTreeMap<String, u64>,
+    activations: u64,
+    irregular: u64,
+    stale_landings: u64,
+    max_enabled: Option<usize>,
+    crashed: Vec<Slot>,
+    checker: ChaCha8Rng,
+    snapshot: Vec<algorithm::Occupied>,
+    snapshot_version: u64,
+}
+
+impl<'a> Run<'a> {
+    fn new(
+        scn: &'a Scenario,
+        opts: &'a SimOptions,
+        prepared: &'a scenario::Prepared,
+    ) -> Result<Run<'a>, ScenarioError> {
+        let n = scn.robots();
+        let world = scn.world(prepared)?;
+        Ok(Run {
+            scn,
+            opts,
+            robogram: &*prepared.configured.robogram,
+            labels: prepared.plugin.labels(),
+            problem: &*prepared.configured.problem,
+            lights_show: scn.light_shows(),
+            snapshot: world.occupied(),
+            snapshot_version: world.version(),
+            world,
+            phases: vec![RobotPhase::Idle; n],
+            pending: (0..n).map(|_| None).collect(),
+            seq: vec![0; n],
+            cycles_done: vec![0; n],
+            quiescence: Quiescence::new(n),
+            epochs: Epochs::new(n),
+            events: Vec::new(),
+            moves_by_label: BTreeMap::new(),
+            activations: 0,
+            irregular: 0,
+            stale_landings: 0,
+            max_enabled: None,
+            crashed: Vec::new(),
+            checker: ChaCha8Rng::seed_from_u64(scn.seed ^ 0x5eed_c0de),
+        })
+    }
+
+    fn record(&mut self, event: ScheduleEvent) {
+        if self.opts.record_log {
+            self.events.push(event);
         }
-        // Everyone of a round Looks at the same configuration; lights change at the end of
-        // each Compute.
-        let seen_version = world.version();
-        let mut lights = Vec::new();
-        for (robot, frame) in looks {
+    }
+
+    fn check_enabled(&mut self) {
+        let e = enabled_robots(&self.world, self.scn, self.robogram, &mut self.checker);
+        self.max_enabled = Some(self.max_enabled.unwrap_or(0).max(e));
+    }
+
+    /// These robots Look at the same configuration, each in its frame, and Compute; the
+    /// lights they decide show now where the events say so (after every Look of a round).
+    fn looks(&mut self, robots: &[(Slot, Iso)]) {
+        if self.snapshot_version != self.world.version() {
+            self.snapshot = self.world.occupied();
+            self.snapshot_version = self.world.version();
+        }
+        let seen_version = self.world.version();
+        let mut lit = Vec::new();
+        for &(robot, frame) in robots {
             let r = robot as usize;
-            activations += 1;
-            seq[r] += 1;
-            let cycle = Cycle { robot, seq: seq[r] };
+            self.activations += 1;
+            self.seq[r] += 1;
+            let cycle = Cycle {
+                robot,
+                seq: self.seq[r],
+            };
             let act = activate(
-                robogram,
-                &snapshot,
-                world.positions()[r],
-                world.lights()[r],
+                self.robogram,
+                &self.snapshot,
+                self.world.positions()[r],
+                self.world.lights()[r],
                 frame,
-                &scn.model,
-                world.inputs()[r],
+                &self.scn.model,
+                self.world.inputs()[r],
             );
             let (mv, label, light) = match act {
                 Some(a) => (a.world_move, a.decision.label, a.decision.light),
                 None => (Move::Stay, Label(u8::MAX), None),
             };
-            if !labels.get(label.0 as usize).is_some_and(|l| l.regular) {
-                irregular += 1;
+            if !self.labels.get(label.0 as usize).is_some_and(|l| l.regular) {
+                self.irregular += 1;
             }
-            quiescence.looked(robot, seen_version, !mv.is_stay());
-            phases[r] = RobotPhase::Pending {
-                step: !mv.is_stay(),
+            // A light still to show is a change still to come.
+            let light_to_come = self.lights_show != LightShows::AtLook
+                && light.is_some_and(|c| self.world.lights()[r] != c);
+            self.quiescence
+                .looked(robot, seen_version, !mv.is_stay() || light_to_come);
+            let step = !mv.is_stay();
+            self.phases[r] = match self.lights_show {
+                LightShows::AtCompute => RobotPhase::Looked { step },
+                _ => RobotPhase::Pending { step },
             };
-            pending[r] = Some(Pending {
+            let shows_now = self.lights_show == LightShows::AtLook;
+            self.pending[r] = Some(Pending {
                 cycle,
                 mv,
                 label,
                 seen_version,
+                light: light.filter(|_| !shows_now),
             });
-            if opts.record_log {
-                events.push(ScheduleEvent::Look {
-                    cycle,
-                    frame: frame.index(),
-                    version: seen_version,
-                    world_move: mv,
-                });
-            }
-            if let Some(c) = light {
-                lights.push((cycle, c));
+            self.record(ScheduleEvent::Look {
+                cycle,
+                frame: frame.index(),
+                version: seen_version,
+                world_move: mv,
+            });
+            if let (true, Some(c)) = (shows_now, light) {
+                lit.push((cycle, c));
             }
         }
-        for (cycle, color) in lights {
-            if world.set_light(cycle.robot, color).unwrap_or(false) && opts.record_log {
-                events.push(ScheduleEvent::Light {
-                    cycle,
-                    color,
-                    version_after: world.version(),
-                    fingerprint: world.fingerprint(),
-                });
-            }
+        for (cycle, color) in lit {
+            self.show_light(cycle, color);
         }
-        if lands.is_empty() {
-            continue;
+    }
+
+    fn show_light(&mut self, cycle: Cycle, color: u8) {
+        if self.world.set_light(cycle.robot, color).unwrap_or(false) {
+            self.record(ScheduleEvent::Light {
+                cycle,
+                color,
+                version_after: self.world.version(),
+                fingerprint: self.world.fingerprint(),
+            });
         }
-        let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(lands.len());
-        let mut cycles = Vec::with_capacity(lands.len());
+    }
+
+    /// Robot `robot`, which Looked, Computes: its light shows.
+    fn compute(&mut self, robot: Slot) {
+        let r = robot as usize;
+        if let RobotPhase::Looked { step } = self.phases[r] {
+            self.phases[r] = RobotPhase::Pending { step };
+        }
+        let Some(p) = self.pending[r].as_mut() else {
+            return;
+        };
+        let (cycle, light) = (p.cycle, p.light.take());
+        self.record(ScheduleEvent::Compute { cycle });
+        if let Some(color) = light {
+            self.show_light(cycle, color);
+        }
+    }
+
+    /// The adversary crashes `robot`: it never acts again, a move it held never lands.
+    fn crash(&mut self, robot: Slot) {
+        let r = robot as usize;
+        self.phases[r] = RobotPhase::Gone;
+        self.pending[r] = None;
+        self.quiescence.crashed(robot);
+        self.epochs.crashed(r);
+        self.crashed.push(robot);
+        let version = self.world.version();
+        self.record(ScheduleEvent::Crash { robot, version });
+    }
+
+    /// The held moves of `robots` land together (lights shown at the landing first). The
+    /// label of the last move applied when the configuration changed.
+    fn land(&mut self, robots: &[Slot]) -> Result<Option<Option<&'static str>>, MoveError> {
+        let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(robots.len());
+        let mut cycles = Vec::with_capacity(robots.len());
         let mut last_label = None;
-        for robot in lands {
+        for &robot in robots {
             let r = robot as usize;
-            if let Some(p) = pending[r].take() {
-                if p.seen_version < world.version() {
-                    stale_landings += 1;
+            if let Some(mut p) = self.pending[r].take() {
+                if let Some(color) = p.light.take() {
+                    self.show_light(p.cycle, color);
+                }
+                if p.seen_version < self.world.version() {
+                    self.stale_landings += 1;
                 }
                 if !p.mv.is_stay() {
-                    let name = labels
+                    let name = self
+                        .labels
                         .get(p.label.0 as usize)
                         .map_or("unlabelled", |l| l.name);
-                    *moves_by_label.entry(name.to_string()).or_default() += 1;
+                    *self.moves_by_label.entry(name.to_string()).or_default() += 1;
                     last_label = Some(name);
                 }
                 batch.push((robot, p.mv));
                 cycles.push(p.cycle);
             }
-            quiescence.landed(robot);
-            phases[r] = RobotPhase::Idle;
-            cycles_done[r] += 1;
-            epochs.completed(r);
+            self.quiescence.landed(robot);
+            self.phases[r] = RobotPhase::Idle;
+            self.cycles_done[r] += 1;
+            self.epochs.completed(r);
         }
-        let changed = match world.apply(&batch) {
-            Ok(c) => c,
-            Err(e) => break (Outcome::Stuck, format!("the world refused a batch: {e}")),
-        };
-        if opts.record_log {
-            events.push(ScheduleEvent::Land {
-                cycles,
-                version_after: world.version(),
-                fingerprint: world.fingerprint(),
-            });
+        let changed = self.world.apply(&batch)?;
+        self.record(ScheduleEvent::Land {
+            cycles,
+            version_after: self.world.version(),
+            fingerprint: self.world.fingerprint(),
+        });
+        if !changed {
+            return Ok(None);
         }
-        if changed {
-            if opts.check_unique_mover {
-                check(&world, &mut max_enabled);
-            }
-            observe(&SimProgress {
-                world: &world,
-                activations,
-                epochs: epochs.count(),
-                label: last_label,
-            });
+        if self.opts.check_unique_mover {
+            self.check_enabled();
         }
-    };
-    let (outcome, reason) = with_collisions(outcome, reason, world.collisions());
-    let problem = &*prepared.configured.problem;
-    let report = Report {
-        success: outcome == Outcome::Success,
-        outcome,
-        reason,
-        algorithm: scn.algorithm.clone(),
-        runtime: runtime.into(),
-        scheduler: scn.policy.name().to_string(),
-        seed: scn.seed,
-        robots: n,
-        collisions: world.collisions(),
-        max_multiplicity_points: world.max_multiplicity_points(),
-        moves: world.moves(),
-        activations,
-        epochs: epochs.count(),
-        move_lower_bound: problem.move_lower_bound(&scn.start()),
-        // A move along no edge of the space is refused by the world, and irregular.
-        irregular_decisions: irregular + world.refused_moves(),
-        stale_landings,
-        max_enabled,
-        moves_by_label,
-        landmarks: landmarks(&world),
-        crashed,
-        wall_ms: started.elapsed().as_secs_f64() * 1e3,
-        final_positions: final_robots(&world, problem, scn.model.colors > 0),
-    };
-    Ok(SimResult {
-        report,
-        log: opts.record_log.then(|| RunLog {
-            scenario: scn.to_toml(),
+        Ok(Some(last_label))
+    }
+
+    fn finish(
+        self,
+        outcome: Outcome,
+        reason: String,
+        runtime: &str,
+        started: Instant,
+    ) -> SimResult {
+        let (outcome, reason) = with_collisions(outcome, reason, self.world.collisions());
+        let scn = self.scn;
+        let world = &self.world;
+        let report = Report {
+            success: outcome == Outcome::Success,
+            outcome,
+            reason,
+            algorithm: scn.algorithm.clone(),
             runtime: runtime.into(),
-            events,
-        }),
-    })
+            scheduler: scn.policy.name().to_string(),
+            seed: scn.seed,
+            robots: scn.robots(),
+            collisions: world.collisions(),
+            max_multiplicity_points: world.max_multiplicity_points(),
+            moves: world.moves(),
+            activations: self.activations,
+            epochs: self.epochs.count(),
+            move_lower_bound: self.problem.move_lower_bound(&scn.start()),
+            // A move along no edge of the space is refused by the world, and irregular.
+            irregular_decisions: self.irregular + world.refused_moves(),
+            stale_landings: self.stale_landings,
+            max_enabled: self.max_enabled,
+            moves_by_label: self.moves_by_label,
+            landmarks: landmarks(world),
+            crashed: self.crashed,
+            wall_ms: started.elapsed().as_secs_f64() * 1e3,
+            final_positions: final_robots(world, self.problem, scn.model.colors > 0),
+        };
+        SimResult {
+            report,
+            log: self.opts.record_log.then(|| RunLog {
+                scenario: scn.to_toml(),
+                runtime: runtime.into(),
+                events: self.events,
+            }),
+        }
+    }
 }
 
 /// Every robot's final vertex, role (as the problem styles it) and light.

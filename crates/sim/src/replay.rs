@@ -60,6 +60,8 @@ pub enum ReplayError {
         replayed_fp: u64,
         logged_fp: u64,
     },
+    #[error("event {index}: cycle {robot}#{seq} Computes without a Look")]
+    ComputeWithoutLook { index: usize, robot: Slot, seq: u64 },
     #[error("event {index}: robot {robot} acts or crashes after it crashed")]
     ActsAfterCrash { index: usize, robot: Slot },
     #[error("event {index}: {message}")]
@@ -256,6 +258,15 @@ pub fn replay_observed(
                     teleported: &[],
                     lit: Some((cycle.robot, *color)),
                 });
+            }
+            ScheduleEvent::Compute { cycle } => {
+                if !pending.contains_key(&(cycle.robot, cycle.seq)) {
+                    return Err(ReplayError::ComputeWithoutLook {
+                        index,
+                        robot: cycle.robot,
+                        seq: cycle.seq,
+                    });
+                }
             }
             ScheduleEvent::Crash { robot, .. } => {
                 if *robot as usize >= n {

@@ -245,7 +245,10 @@ fn ring_family(f: &RingFamily) -> anyhow::Result<RingFamilyRow> {
     let opts = Options {
         semantics: f.semantics,
         crash: f.crash,
-        separate_events: f.separate,
+        events: match f.separate {
+            true => model::CycleEvents::Separate,
+            false => model::CycleEvents::LookComputeThenMove,
+        },
         k: 1,
         ..opts(true)
     };
@@ -297,7 +300,7 @@ fn opts(reduction: bool) -> Options {
         box_limit: BENCH_BOX_LIMIT,
         reduction,
         crash: 0,
-        separate_events: false,
+        events: model::CycleEvents::LookComputeThenMove,
         k: 1,
     }
 }

@@ -29,6 +29,18 @@ enum EventsArg {
     LookComputeThenMove,
     #[value(name = "look+compute+move")]
     Separate,
+    #[value(name = "look+compute-move")]
+    LookThenComputeMove,
+}
+
+impl EventsArg {
+    fn events(self) -> model::CycleEvents {
+        match self {
+            EventsArg::LookComputeThenMove => model::CycleEvents::LookComputeThenMove,
+            EventsArg::Separate => model::CycleEvents::Separate,
+            EventsArg::LookThenComputeMove => model::CycleEvents::LookThenComputeMove,
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -56,11 +68,12 @@ pub struct Args {
     /// scenario's `[scheduler] k`, else 1).
     #[arg(long)]
     k: Option<u32>,
-    /// ASYNC cycles as one event for Look and Compute, then the Move (`look-compute+move`,
-    /// the runtimes' own), or as three events (`look+compute+move`: a light shows at the
-    /// Compute, a position at the Move).
-    #[arg(long, value_enum, default_value = "look-compute+move")]
-    events: EventsArg,
+    /// ASYNC cycles as one event for Look and Compute, then the Move (`look-compute+move`),
+    /// as three events (`look+compute+move`: a light shows at the Compute, a position at the
+    /// Move), or a Look, then Compute and Move as one event (`look+compute-move`: the light
+    /// shows at the landing). Default: the scenario's `[scheduler] events`, else the first.
+    #[arg(long, value_enum)]
+    events: Option<EventsArg>,
     /// Worker threads (--all-starts explores starts side by side; default: every core).
     #[arg(long)]
     threads: Option<usize>,
@@ -109,7 +122,9 @@ pub fn run(a: Args) -> CliResult {
         box_limit: a.box_limit,
         reduction: !a.no_reduction,
         crash: a.crash.unwrap_or(0),
-        separate_events: matches!(a.events, EventsArg::Separate),
+        events: a
+            .events
+            .map_or(model::CycleEvents::default(), EventsArg::events),
         k: a.k.unwrap_or(1),
     };
     if a.all_starts {
@@ -122,6 +137,7 @@ pub fn run(a: Args) -> CliResult {
     let opts = Options {
         crash: a.crash.unwrap_or(scn.crash as usize),
         k: a.k.unwrap_or(scn.k),
+        events: a.events.map_or(scn.events, EventsArg::events),
         ..opts
     };
     check_limits(scn.robots(), &opts).map_err(|e| anyhow!("{e}"))?;

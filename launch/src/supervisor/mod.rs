@@ -283,7 +283,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         incarnations: Vec::new(),
         incarnation: 0,
         control_floor: 0,
-        round_lights: !scn.is_async(),
+        light_shows: scn.light_shows(),
     };
     let scheduler_setup = SchedulerSetup {
         run_id: id.clone(),
@@ -295,6 +295,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         order: scn.order.clone(),
         script: scn.script.clone(),
         crash: scn.crash,
+        events: scn.events,
         look_delay: opts.look_delay,
         land_delay: opts.land_delay,
         model: scn.model,
