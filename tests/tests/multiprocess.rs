@@ -373,7 +373,10 @@ fn agents_run_at_the_niceness_asked_for_and_the_servers_do_not() {
     let _ = child.wait();
     assert_eq!(agents.len(), 16, "{agents:?}");
     assert!(agents.iter().all(|&n| n == 7), "{agents:?}");
-    assert_eq!(servers, [0, 0]);
+    // The servers keep the niceness the run was started with (the test's own: CI may run
+    // the suite under `nice`).
+    let own = nice_of(std::process::id()).expect("the test's own niceness");
+    assert_eq!(servers, [own, own]);
 }
 
 /// `launch run --json` with a wall limit: the report, whatever the outcome.

@@ -40,6 +40,8 @@ fn scenario(
         order: model::SequentialOrder::RoundRobin,
         crash: 0,
         events: model::CycleEvents::default(),
+        byzantine: Vec::new(),
+        byzantine_strategy: model::ByzantineStrategy::default(),
         script: Vec::new(),
         max_activations: Some(300_000),
         algorithm: "two-teams".into(),

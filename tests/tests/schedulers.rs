@@ -419,3 +419,54 @@ fn look_compute_and_move_apart_in_both_runtimes() {
         assert!(err.contains("scheduler.events"), "{cmd}: {err}");
     }
 }
+
+/// Byzantine robots are refused where the problem states no rule for them (the two-team
+/// problem), and by `launch run` (robot processes do not run them yet), with exit 2 naming the
+/// field; `sim` and `explore` run them.
+#[test]
+fn byzantine_robots_are_refused_where_nothing_defines_them() {
+    let mut scn = two_teams(6, 2, 4);
+    scn.policy = Policy::Fsync;
+    let text = scn
+        .to_toml()
+        .replace("[scheduler]\n", "[scheduler]\nbyzantine = 1\n");
+    let f = TempFile::with("byzantine-two-teams.toml", text.as_bytes());
+    for cmd in ["sim", "run", "explore"] {
+        let out = launch([OsString::from(cmd), f.0.clone().into()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(
+            err.contains("scheduler.byzantine") && err.contains("no rule"),
+            "{cmd}: {err}"
+        );
+    }
+    let compass = "[scheduler]\nkind = \"fsync\"\nbyzantine = [2]\n[algorithm]\n\
+                   name = \"compass-gathering\"\n[model]\naxes = \"compass\"\n[[robots]]\n\
+                   at = [1, 0]\n[[robots]]\nat = [3, 0]\n[[robots]]\nat = [0, 0]\n";
+    let f = TempFile::with("byzantine-compass.toml", compass.as_bytes());
+    let out = launch([OsString::from("run"), f.0.clone().into()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("scheduler.byzantine"), "{err}");
+    let out = launch_ok([OsString::from("sim"), f.0.clone().into(), "--json".into()]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["byzantine"], serde_json::json!([2]), "{v}");
+    // The explorer finds the Byzantine robot leading the others away for ever (exit 1).
+    let written = TempFile::empty("byzantine-counterexample.robolog");
+    let out = launch([
+        OsString::from("explore"),
+        f.0.clone().into(),
+        "--policy".into(),
+        "fsync".into(),
+        "--counterexample".into(),
+        written.0.clone().into(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = launch_ok([OsString::from("replay"), written.0.clone().into()]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+}

@@ -189,6 +189,116 @@ pub trait Problem: Send + Sync {
     fn terminating(&self) -> bool {
         false
     }
+    /// The problem's goal and collisions mean something for the correct robots alone (the
+    /// correct robots gather), so Byzantine robots may be added: their referee is
+    /// `CorrectRobots` over this one. False where the paper states no such rule.
+    fn has_byzantine_rule(&self) -> bool {
+        false
+    }
+}
+
+/// The referee of a run with Byzantine robots: the problem's own referee, asked about the
+/// correct robots only (their positions, their meetings, their inputs), as the Byzantine
+/// papers state their goals. A Byzantine robot meeting anyone is no collision.
+pub struct CorrectRobots {
+    inner: Box<dyn Referee>,
+    /// Per slot: its place among the correct robots, or `None` for a Byzantine robot.
+    index: Vec<Option<u32>>,
+    positions: Vec<Point>,
+}
+
+impl CorrectRobots {
+    /// `problem`'s referee for the robots with `inputs`, of which the slots in `byzantine` are
+    /// Byzantine.
+    pub fn new(problem: &dyn Problem, inputs: &[Input], byzantine: &[u32]) -> CorrectRobots {
+        let mut index = Vec::with_capacity(inputs.len());
+        let mut correct_inputs = Vec::new();
+        for (slot, input) in inputs.iter().enumerate() {
+            if byzantine.contains(&(slot as u32)) {
+                index.push(None);
+            } else {
+                index.push(Some(correct_inputs.len() as u32));
+                correct_inputs.push(*input);
+            }
+        }
+        CorrectRobots {
+            inner: problem.referee(&correct_inputs),
+            index,
+            positions: Vec::new(),
+        }
+    }
+
+    fn correct(&self, positions: &[Point]) -> Vec<Point> {
+        positions
+            .iter()
+            .zip(&self.index)
+            .filter(|(_, i)| i.is_some())
+            .map(|(p, _)| *p)
+            .collect()
+    }
+
+    fn counts(&self) -> std::collections::HashMap<Point, u32> {
+        let mut counts = std::collections::HashMap::new();
+        for p in self.correct(&self.positions) {
+            *counts.entry(p).or_insert(0) += 1;
+        }
+        counts
+    }
+}
+
+impl Referee for CorrectRobots {
+    fn start(&mut self, positions: &[Point], _: &dyn Fn(Point) -> u32) -> u64 {
+        self.positions = positions.to_vec();
+        let counts = self.counts();
+        let correct = self.correct(positions);
+        self.inner
+            .start(&correct, &|p| counts.get(&p).copied().unwrap_or(0))
+    }
+
+    fn judge(&mut self, moved: &[Moved], _: &dyn Fn(Point) -> u32) -> u64 {
+        for m in moved {
+            if let Some(p) = self.positions.get_mut(m.slot as usize) {
+                *p = m.to;
+            }
+        }
+        let counts = self.counts();
+        let correct: Vec<Moved> = moved
+            .iter()
+            .filter_map(|m| {
+                let slot = (*self.index.get(m.slot as usize)?)?;
+                Some(Moved { slot, ..*m })
+            })
+            .collect();
+        if correct.is_empty() {
+            return 0;
+        }
+        self.inner
+            .judge(&correct, &|p| counts.get(&p).copied().unwrap_or(0))
+    }
+
+    fn goal(&self, positions: &[Point]) -> Goal {
+        self.inner.goal(&self.correct(positions))
+    }
+
+    fn landmarks(&self) -> Vec<Landmark> {
+        self.inner.landmarks()
+    }
+
+    fn memory(&self) -> Vec<Point> {
+        self.inner.memory()
+    }
+
+    fn restore(&mut self, memory: &[Point]) {
+        self.inner.restore(memory)
+    }
+
+    fn box_clone(&self) -> Box<dyn Referee> {
+        Box::new(CorrectRobots {
+            inner: self.inner.box_clone(),
+            index: self.index.clone(),
+            positions: self.positions.clone(),
+        })
+    }
 }
 
 /// A configured algorithm: the robot's brain and the problem's side, built from one scenario.

@@ -108,6 +108,11 @@ impl Problem for Gathering {
         Box::new(GatherAnywhere)
     }
 
+    /// Byzantine gathering: the correct robots gather.
+    fn has_byzantine_rule(&self) -> bool {
+        true
+    }
+
     fn move_lower_bound(&self, start: &Start) -> Option<u64> {
         Some(algorithm::bounds::gather_bound(start.positions))
     }

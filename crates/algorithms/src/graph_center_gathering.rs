@@ -122,6 +122,11 @@ impl Problem for Gathering {
         Box::new(GatherAnywhere)
     }
 
+    /// Byzantine gathering: the correct robots gather.
+    fn has_byzantine_rule(&self) -> bool {
+        true
+    }
+
     fn terminating(&self) -> bool {
         true
     }

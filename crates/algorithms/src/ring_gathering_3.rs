@@ -140,6 +140,11 @@ impl Problem for Gathering {
     fn referee(&self, _inputs: &[Input]) -> Box<dyn Referee> {
         Box::new(GatherAnywhere)
     }
+
+    /// Byzantine gathering: the correct robots gather.
+    fn has_byzantine_rule(&self) -> bool {
+        true
+    }
 }
 
 impl Plugin for RingGathering3 {

@@ -80,6 +80,9 @@ pub(crate) fn compute_label(r: usize) -> u32 {
     1 << 31 | r as u32
 }
 
+/// The label of a Byzantine robot's decisions (none of the algorithm's).
+const BYZANTINE_LABEL: Label = Label(u8::MAX - 1);
+
 /// The label of an edge where the adversary crashed a robot: no robot's activity.
 pub(crate) const CRASH_LABEL: u32 = u32::MAX;
 
@@ -188,6 +191,8 @@ pub struct Explorer<'a> {
     pub(crate) boxed_out: u64,
     pub(crate) truncated: Option<String>,
     goal_referee: Box<dyn Referee>,
+    /// The Byzantine robots (bit i: robot i): their moves are the adversary's.
+    pub(crate) byzantine: u32,
 }
 
 impl<'a> Explorer<'a> {
@@ -201,12 +206,13 @@ impl<'a> Explorer<'a> {
         } else {
             vec![Symmetry::IDENTITY]
         };
-        let goal_referee = configured.problem.referee(&scn.inputs);
+        let goal_referee = scn.referee_of(&*configured.problem);
         // Under FSYNC every robot acts in every round: robots of one input are interchangeable
         // (the referee judges positions and inputs, never slots), and so are robots whose
         // inputs only chose their starting colours.
         let anonymous = opts.reduction
             && opts.semantics == Semantics::Fsync
+            && scn.byzantine.is_empty()
             && (plugin.input_is_only_a_starting_light()
                 || scn.inputs.windows(2).all(|w| w[0] == w[1]));
         Explorer {
@@ -240,6 +246,7 @@ impl<'a> Explorer<'a> {
             boxed_out: 0,
             truncated: None,
             goal_referee,
+            byzantine: scn.byzantine.iter().fold(0, |m, &r| m | 1 << r),
             configured,
             opts,
         }
@@ -255,7 +262,7 @@ impl<'a> Explorer<'a> {
         let w = World::new(
             self.scn.positions.clone(),
             self.inputs.clone(),
-            self.configured.problem.referee(&self.inputs),
+            self.scn.referee_of(&*self.configured.problem),
             self.lights,
         );
         let lights = if self.lights {
@@ -353,7 +360,7 @@ impl<'a> Explorer<'a> {
             s.positions.clone(),
             self.inputs.clone(),
             if self.lights { &s.lights } else { &[] },
-            self.configured.problem.referee(&self.inputs),
+            self.scn.referee_of(&*self.configured.problem),
             &s.memory,
             self.scn.model.space,
         )
@@ -404,12 +411,30 @@ impl<'a> Explorer<'a> {
 
     /// Calls `f` with each distinct outcome of robot `i` over the frames, with the first frame
     /// that gives it.
+    ///
+    /// A Byzantine robot's outcomes are the adversary's: every move along an edge at its node
+    /// `at`, or staying (in the first frame; its light never changes).
     pub(crate) fn for_distinct(
         &self,
         outcomes: &[Outcome],
         i: usize,
+        at: Point,
         mut f: impl FnMut(Iso, Outcome),
     ) {
+        if self.byzantine >> i & 1 == 1 {
+            for mv in self.scn.model.space.moves_from(at) {
+                let label = BYZANTINE_LABEL;
+                f(
+                    self.frames[0],
+                    Outcome {
+                        mv,
+                        light: None,
+                        label,
+                    },
+                );
+            }
+            return;
+        }
         let k = self.frames.len();
         let mine = &outcomes[i * k..(i + 1) * k];
         for (j, o) in mine.iter().enumerate() {
@@ -550,7 +575,7 @@ impl<'a> Explorer<'a> {
                         }
                         None if self.codec.pending_light => {
                             let separate = self.opts.events == model::CycleEvents::Separate;
-                            self.for_distinct(outcomes, i, |frame, o| {
+                            self.for_distinct(outcomes, i, s.positions[i], |frame, o| {
                                 let mut next = s.clone();
                                 next.phases[i] = Some(o.mv);
                                 if separate {
@@ -567,7 +592,7 @@ impl<'a> Explorer<'a> {
                                 })
                             })
                         }
-                        None => self.for_distinct(outcomes, i, |frame, o| {
+                        None => self.for_distinct(outcomes, i, s.positions[i], |frame, o| {
                             out.push(Transition {
                                 step: Step::Look { robot: r, frame },
                                 next: Next::Change {
@@ -713,7 +738,7 @@ impl<'a> Explorer<'a> {
         let choices: Vec<Vec<(Iso, Outcome)>> = (0..n)
             .map(|i| {
                 let mut v = Vec::new();
-                self.for_distinct(outcomes, i, |f, o| v.push((f, o)));
+                self.for_distinct(outcomes, i, s.positions[i], |f, o| v.push((f, o)));
                 v
             })
             .collect();
@@ -866,7 +891,9 @@ impl<'a> Explorer<'a> {
         let f = self.frames.len();
         let n = s.positions.len();
         let problem = self.configured.problem.clone();
-        let correct = |i: &usize| s.crashed >> i & 1 == 0;
+        // Crashed robots decide nothing, Byzantine robots the adversary's moves.
+        let byzantine = self.byzantine;
+        let correct = |i: &usize| (s.crashed | byzantine) >> i & 1 == 0;
         let enabled = (0..n)
             .filter(correct)
             .filter(|&i| outcomes[i * f..(i + 1) * f].iter().any(|o| !o.mv.is_stay()))

@@ -251,32 +251,32 @@ pub fn explore(
         (Some(v), _) => {
             let path = witness::tree_path(&x, v.state);
             let start = x.start_state();
-            let (steps, _) = witness::steps_along(&mut x, start, &path)
+            let (walk, _) = witness::steps_along(&mut x, start, &path)
                 .map_err(|e| invalid("counterexample", e))?;
-            let log = witness::run_log(&x, &steps).map_err(|e| invalid("counterexample", e))?;
+            let log = witness::run_log(&x, &walk).map_err(|e| invalid("counterexample", e))?;
             let c = Counterexample {
                 property: v.property,
                 kind: "path",
-                steps: steps.iter().map(engine::step_text).collect(),
+                steps: walk.steps.iter().map(engine::step_text).collect(),
             };
             (Some(c), Some(log))
         }
         (None, Some(l)) => {
             let path = witness::tree_path(&x, l.entry);
             let start = x.start_state();
-            let (mut steps, at) = witness::steps_along(&mut x, start, &path)
+            let (mut walk, at) = witness::steps_along(&mut x, start, &path)
                 .map_err(|e| invalid("counterexample", e))?;
             let (once, at) = witness::steps_along(&mut x, at, &l.walk)
                 .map_err(|e| invalid("counterexample", e))?;
             let (twice, _) = witness::steps_along(&mut x, at, &l.walk)
                 .map_err(|e| invalid("counterexample", e))?;
-            steps.extend(once);
-            steps.extend(twice);
-            let log = witness::run_log(&x, &steps).map_err(|e| invalid("counterexample", e))?;
+            walk.extend(once);
+            walk.extend(twice);
+            let log = witness::run_log(&x, &walk).map_err(|e| invalid("counterexample", e))?;
             let c = Counterexample {
                 property: "no fair livelock outside the goal",
                 kind: "lasso",
-                steps: steps.iter().map(engine::step_text).collect(),
+                steps: walk.steps.iter().map(engine::step_text).collect(),
             };
             (Some(c), Some(log))
         }

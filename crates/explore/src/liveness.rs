@@ -158,7 +158,8 @@ pub(crate) fn fair_livelock(x: &Explorer) -> Option<Livelock> {
         if comp.iter().all(|&v| x.terminal[v as usize]) {
             continue;
         }
-        let needs = required(x, robots, x.state(comp[0]).crashed);
+        // The adversary owes a Byzantine robot nothing: fairness is asked of the others.
+        let needs = required(x, robots, x.state(comp[0]).crashed | x.byzantine);
         let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
         // One internal edge of each required kind.
         let mut chosen: Vec<(u32, u32, u32)> = Vec::new();

@@ -328,3 +328,38 @@ fn the_demons_permutation_and_bounded_schedules_are_paths_of_the_explored_graphs
         }
     }
 }
+
+fn byzantine_scenario(space: &str, at: [(i64, i64); 3]) -> Scenario {
+    let robots: String = at
+        .iter()
+        .map(|(x, y)| format!("[[robots]]\nat = [{x}, {y}]\n"))
+        .collect();
+    let text = format!(
+        "[scheduler]\nkind = \"fsync\"\nbyzantine = [2]\n[algorithm]\nname = \"compass-gathering\"\n\
+         [model]\naxes = \"compass\"\n{space}\n{robots}"
+    );
+    Scenario::from_toml(&text, std::path::Path::new("<test>")).unwrap()
+}
+
+#[test]
+fn a_byzantine_robot_moves_every_way_and_the_goal_counts_the_correct_robots() {
+    // A 3 x 1 grid: correct robots at x = 0 (the smallest: it never moves) and x = 2, the
+    // Byzantine robot 2 at x = 1. Each FSYNC round robot 1 steps left and robot 2 goes to any
+    // node next to it or stays. States (robot 1's x, robot 2's x): (2, 1); (1, 0..2); (0, 0..2):
+    // 7. Transitions, one per move robot 2 has (2 at an end, 3 in the middle):
+    // 3 + (2 + 3 + 2) + (2 + 3 + 2) = 17. The correct robots always gather.
+    let scn = byzantine_scenario("space = { grid = [3, 1] }", [(0, 0), (2, 0), (1, 0)]);
+    let r = explore(&scn, opts(Semantics::Fsync, true), &mut |_, _| {})
+        .unwrap()
+        .report;
+    assert_eq!((r.states, r.transitions), (7, 17), "{}", r.text());
+    assert!(r.complete && !r.violated, "{}", r.text());
+    // On the infinite grid the Byzantine robot, the smallest, walks left for ever and the
+    // correct robots chase it without meeting: a fair livelock, whose counterexample replays
+    // with the adversary's moves.
+    let scn = byzantine_scenario("", [(1, 0), (3, 0), (0, 0)]);
+    let e = explore(&scn, opts(Semantics::Fsync, true), &mut |_, _| {}).unwrap();
+    assert!(e.report.violated, "{}", e.report.text());
+    let log = e.counterexample.expect("a counterexample");
+    sim::replay(&log).unwrap();
+}

@@ -27,9 +27,9 @@ pub(crate) fn steps_along(
     x: &mut Explorer,
     from: State,
     edges: &[(u32, u32, Option<u32>)],
-) -> Result<(Vec<Step>, State), String> {
+) -> Result<(Walk, State), String> {
     let mut at = from;
-    let mut steps = Vec::with_capacity(edges.len());
+    let mut walk = Walk::default();
     let group = x.group.clone();
     let mut key = Vec::new();
     for &(a, b, label) in edges {
@@ -47,16 +47,56 @@ pub(crate) fn steps_along(
         let Some((step, next)) = found else {
             return Err(format!("no transition from state {a} reaches state {b}"));
         };
-        steps.push(step);
+        walk.byzantine.extend(byzantine_moves(x, &step, &at, &next));
+        walk.steps.push(step);
         at = next;
     }
-    Ok((steps, at))
+    Ok((walk, at))
+}
+
+/// A counterexample's steps, and the moves the adversary gave its Byzantine robots' Looks in
+/// order (a runtime's Byzantine strategy would not make them).
+#[derive(Default)]
+pub(crate) struct Walk {
+    pub steps: Vec<Step>,
+    pub byzantine: Vec<grid::Move>,
+}
+
+impl Walk {
+    pub(crate) fn extend(&mut self, other: Walk) {
+        self.steps.extend(other.steps);
+        self.byzantine.extend(other.byzantine);
+    }
+}
+
+/// The moves of the Byzantine robots that Look in `step` from `at` to `next`, in the order a
+/// runtime takes their Looks.
+fn byzantine_moves(x: &Explorer, step: &Step, at: &State, next: &State) -> Vec<grid::Move> {
+    let space = x.scn.model.space;
+    let is_byzantine = |r: model::Slot| x.byzantine >> r & 1 == 1;
+    match step {
+        Step::Look { robot, .. } if is_byzantine(*robot) => {
+            vec![next.phases[*robot as usize].unwrap_or(grid::Move::Stay)]
+        }
+        Step::Round { robots } => robots
+            .iter()
+            .filter(|(r, _)| is_byzantine(*r))
+            .map(|&(r, _)| {
+                let (from, to) = (at.positions[r as usize], next.positions[r as usize]);
+                space
+                    .moves_from(from)
+                    .find(|&m| space.step(from, m) == Some(to))
+                    .unwrap_or(grid::Move::Stay)
+            })
+            .collect(),
+        _ => Vec::new(),
+    }
 }
 
 /// Runs `steps` through the in-process runtime and returns its run log (runtime "explore"),
 /// under the explorer's semantics: ASYNC steps under an ASYNC scheduler, with the events the
 /// exploration separated.
-pub(crate) fn run_log(x: &Explorer, steps: &[Step]) -> Result<RunLog, String> {
+pub(crate) fn run_log(x: &Explorer, walk: &Walk) -> Result<RunLog, String> {
     let opts = sim::SimOptions {
         check_unique_mover: false,
         record_log: true,
@@ -66,7 +106,8 @@ pub(crate) fn run_log(x: &Explorer, steps: &[Step]) -> Result<RunLog, String> {
         scn.policy = model::Policy::Async;
     }
     scn.events = x.opts.events;
-    let mut script = Script::new(steps.to_vec());
+    let mut script =
+        Script::new(walk.steps.clone()).with_byzantine_moves(walk.byzantine.iter().copied());
     let r = sim::run_steps(&scn, &opts, &mut script, "explore", &mut |_| {})
         .map_err(|e| e.to_string())?;
     r.log.ok_or_else(|| "the runtime kept no log".to_string())

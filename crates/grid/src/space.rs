@@ -371,6 +371,15 @@ impl Space {
         }
     }
 
+    /// The world moves that lead somewhere from node `p`: staying, and a step along each edge
+    /// at `p` (what an adversary may make a Byzantine robot do there).
+    pub fn moves_from(self, p: Point) -> impl Iterator<Item = Move> {
+        self.moves()
+            .iter()
+            .copied()
+            .filter(move |&m| self.step(p, m).is_some())
+    }
+
     /// The world moves a robot of this space may make (stay first).
     pub fn moves(self) -> &'static [Move] {
         if let Space::Graph(g) = self {

@@ -3,6 +3,7 @@
 //! traces, epochs, the quiescence and outcome rule, and the report. It knows no algorithm
 //! (the world asks the plug-in's referee) and no transport, process or clock.
 
+pub mod byzantine;
 pub mod cycle_trace;
 mod delay;
 mod epochs;
@@ -15,6 +16,7 @@ pub mod runlog;
 mod schedule;
 mod world;
 
+pub use byzantine::{byzantine_move, byzantine_slots, ByzantineStrategy};
 pub use delay::{Delay, DEFAULT_LAND, DEFAULT_LOOK};
 pub use epochs::Epochs;
 pub use journal::{Cycle, ScheduleEvent};

@@ -50,6 +50,8 @@ pub struct Quiescence {
     stayed_at: Vec<Option<u64>>,
     pending_step: Vec<bool>,
     gone: Vec<bool>,
+    /// Byzantine robots: gone for quiescence (they may move for ever), named apart.
+    byzantine: Vec<bool>,
 }
 
 impl Quiescence {
@@ -58,12 +60,13 @@ impl Quiescence {
             stayed_at: vec![None; n],
             pending_step: vec![false; n],
             gone: vec![false; n],
+            byzantine: vec![false; n],
         }
     }
 
     /// Robot `r` Looked at `version` and computed a step (`step`) or a null move.
     pub fn looked(&mut self, r: Slot, version: u64, step: bool) {
-        if let Some(i) = self.index(r) {
+        if let Some(i) = self.index(r).filter(|&i| !self.gone[i]) {
             self.stayed_at[i] = (!step).then_some(version);
             self.pending_step[i] = step;
         }
@@ -99,6 +102,14 @@ impl Quiescence {
         }
     }
 
+    /// Robot `r` is Byzantine: quiescence is judged on the correct robots.
+    pub fn byzantine(&mut self, r: Slot) {
+        self.crashed(r);
+        if let Some(i) = self.index(r) {
+            self.byzantine[i] = true;
+        }
+    }
+
     pub fn is_gone(&self, r: Slot) -> bool {
         self.index(r).is_some_and(|i| self.gone[i])
     }
@@ -119,15 +130,20 @@ impl Quiescence {
 
     /// How a quiescent run ended: success if the problem's goal holds, else stuck.
     pub fn ending(&self, world: &World) -> (Outcome, String) {
-        let crashed: Vec<String> = (0..self.gone.len())
-            .filter(|&i| self.gone[i])
-            .map(|i| format!("robot {i} at {}", world.positions()[i]))
-            .collect();
-        let because = if crashed.is_empty() {
-            String::new()
-        } else {
-            format!("; crash-stopped: {}", crashed.join(", "))
+        let named = |byzantine: bool| -> Vec<String> {
+            (0..self.gone.len())
+                .filter(|&i| self.gone[i] && self.byzantine[i] == byzantine)
+                .map(|i| format!("robot {i} at {}", world.positions()[i]))
+                .collect()
         };
+        let (crashed, byzantine) = (named(false), named(true));
+        let mut because = String::new();
+        if !crashed.is_empty() {
+            because.push_str(&format!("; crash-stopped: {}", crashed.join(", ")));
+        }
+        if !byzantine.is_empty() {
+            because.push_str(&format!("; Byzantine: {}", byzantine.join(", ")));
+        }
         match world.goal() {
             Goal::Reached => (
                 Outcome::Success,

@@ -48,6 +48,10 @@ pub struct Report {
     /// The robots the adversary crashed (`[scheduler] crash`), in the order it did.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub crashed: Vec<crate::Slot>,
+    /// The Byzantine robots (`[scheduler] byzantine`); the goal and collisions were judged on
+    /// the others.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub byzantine: Vec<crate::Slot>,
     pub wall_ms: f64,
     #[serde(rename = "final")]
     pub final_positions: Vec<FinalRobot>,
@@ -79,6 +83,13 @@ impl Report {
         );
         if let Some(m) = self.max_enabled {
             s.push_str(&format!("most robots enabled at once: {m}\n"));
+        }
+        if !self.byzantine.is_empty() {
+            let names: Vec<String> = self.byzantine.iter().map(|r| r.to_string()).collect();
+            s.push_str(&format!(
+                "Byzantine robots: {} (the goal and collisions count the others)\n",
+                names.join(", ")
+            ));
         }
         if !self.crashed.is_empty() {
             let names: Vec<String> = self.crashed.iter().map(|r| r.to_string()).collect();

@@ -227,6 +227,11 @@ pub enum Step {
 /// counterexample, a recorded schedule).
 pub trait StepSource {
     fn next_step(&mut self, phases: &[RobotPhase], cycles_done: &[u64]) -> Step;
+    /// The move the adversary makes a Byzantine robot take at its Look, where this source
+    /// decides it (an explorer's counterexample); `None`: the scenario's strategy decides.
+    fn byzantine_move(&mut self) -> Option<grid::Move> {
+        None
+    }
     /// Why a run this source gives no step to has stopped.
     fn why_idle(&self) -> &'static str {
         "no robot can be activated"
@@ -243,19 +248,31 @@ impl StepSource for Demon {
 #[derive(Clone, Debug, Default)]
 pub struct Script {
     steps: std::collections::VecDeque<Step>,
+    byzantine: std::collections::VecDeque<grid::Move>,
 }
 
 impl Script {
     pub fn new(steps: impl IntoIterator<Item = Step>) -> Script {
         Script {
             steps: steps.into_iter().collect(),
+            byzantine: Default::default(),
         }
+    }
+
+    /// The moves the Byzantine robots' Looks take, in order.
+    pub fn with_byzantine_moves(mut self, moves: impl IntoIterator<Item = grid::Move>) -> Script {
+        self.byzantine = moves.into_iter().collect();
+        self
     }
 }
 
 impl StepSource for Script {
     fn next_step(&mut self, _: &[RobotPhase], _: &[u64]) -> Step {
         self.steps.pop_front().unwrap_or(Step::Idle)
+    }
+
+    fn byzantine_move(&mut self) -> Option<grid::Move> {
+        self.byzantine.pop_front()
     }
 }
 

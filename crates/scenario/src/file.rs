@@ -91,6 +91,14 @@ pub struct SchedulerSection {
     /// default), "look+compute+move" (three events) or "look+compute-move".
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub events: Option<model::CycleEvents>,
+    /// Byzantine robots: a count (the slots drawn from the seed) or a list of slots. They move
+    /// as the adversary likes; the problem's goal and collisions count the correct robots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub byzantine: Option<ByzantineEntry>,
+    /// How Byzantine robots move in runs: "random" (the default) or "nearest" (toward the
+    /// nearest robot). The explorer tries every move.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub byzantine_strategy: Option<model::ByzantineStrategy>,
     /// The adversary crashes this many robots (crash faults): each keeps its vertex, is still
     /// seen, and never acts again. When and whom are drawn from the seed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -109,6 +117,14 @@ pub struct SchedulerSection {
     /// Multi-process runs: delay injected before each computed move lands.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub land_delay: Option<DelayEntry>,
+}
+
+/// `[scheduler] byzantine`: how many, or which.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ByzantineEntry {
+    Count(u32),
+    Slots(Vec<u32>),
 }
 
 /// Where a `script` scheduler's steps are.
@@ -155,6 +171,8 @@ impl Default for SchedulerSection {
             k: None,
             order: None,
             events: None,
+            byzantine: None,
+            byzantine_strategy: None,
             crash: None,
             script: None,
             ssync_probability: None,
@@ -221,6 +239,9 @@ pub struct Scenario {
     pub crash: u32,
     /// How an ASYNC cycle's Look, Compute and Move make up events.
     pub events: model::CycleEvents,
+    /// The Byzantine robots' slots (sorted) and how they move in runs.
+    pub byzantine: Vec<model::Slot>,
+    pub byzantine_strategy: model::ByzantineStrategy,
     /// The steps of `script` (checked: each can be taken when it comes).
     pub script: Vec<model::Step>,
     pub max_activations: Option<u64>,
@@ -329,11 +350,34 @@ impl Scenario {
 
     /// A fresh world at the start in the model's space, judged by the problem's referee.
     /// Refused when a robot stands on no node of the space (a scenario built as a value).
+    /// The run's referee: the problem's, asked about the correct robots only where some are
+    /// Byzantine.
+    pub fn referee(&self, prepared: &Prepared) -> Box<dyn algorithm::Referee> {
+        self.referee_of(&*prepared.configured.problem)
+    }
+
+    /// `referee` for the problem of a configured algorithm.
+    pub fn referee_of(&self, problem: &dyn algorithm::Problem) -> Box<dyn algorithm::Referee> {
+        match self.byzantine.is_empty() {
+            true => problem.referee(&self.inputs),
+            false => Box::new(algorithm::CorrectRobots::new(
+                problem,
+                &self.inputs,
+                &self.byzantine,
+            )),
+        }
+    }
+
+    /// Whether robot `slot` is Byzantine.
+    pub fn is_byzantine(&self, slot: model::Slot) -> bool {
+        self.byzantine.binary_search(&slot).is_ok()
+    }
+
     pub fn world(&self, prepared: &Prepared) -> Result<World, ScenarioError> {
         World::new(
             self.positions.clone(),
             self.inputs.clone(),
-            prepared.configured.problem.referee(&self.inputs),
+            self.referee(prepared),
             self.model.colors > 0,
         )
         .lit(&self.starting_lights(prepared))
@@ -391,6 +435,11 @@ impl Scenario {
                     .then(|| self.order.clone()),
                 crash: (self.crash > 0).then_some(self.crash),
                 events: (self.events != model::CycleEvents::default()).then_some(self.events),
+                byzantine: (!self.byzantine.is_empty())
+                    .then(|| ByzantineEntry::Slots(self.byzantine.clone())),
+                byzantine_strategy: (!self.byzantine.is_empty()
+                    && self.byzantine_strategy != model::ByzantineStrategy::default())
+                .then_some(self.byzantine_strategy),
                 script: (self.policy == Policy::Script).then(|| ScriptEntry::Inline {
                     steps: crate::script::to_csv(&self.script),
                 }),

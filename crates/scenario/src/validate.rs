@@ -257,6 +257,14 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
     let (k, order) =
         scheduler_shape(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
     let crash = crash_count(&file.scheduler, positions.len()).map_err(|(f, m)| bad(f, m))?;
+    let byzantine = byzantine_slots(
+        &file.scheduler,
+        file.seed,
+        positions.len(),
+        configured.problem.has_byzantine_rule(),
+        plugin.name(),
+    )
+    .map_err(|(f, m)| bad(f, m))?;
     let events = file.scheduler.events.unwrap_or_default();
     let separate = events == model::CycleEvents::Separate;
     let script = script_of(&file.scheduler, origin)
@@ -290,6 +298,8 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         order,
         crash,
         events,
+        byzantine,
+        byzantine_strategy: file.scheduler.byzantine_strategy.unwrap_or_default(),
         script,
         max_activations: file.max_activations,
         algorithm: plugin.name().to_string(),
@@ -302,6 +312,61 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         faults,
         agent_commands,
     })
+}
+
+/// `[scheduler] byzantine`: a count at most the robot count (its slots drawn from the seed) or
+/// a list of distinct slots of the scenario, under a problem with a rule for them; a
+/// `byzantine_strategy` only beside it.
+fn byzantine_slots(
+    s: &crate::file::SchedulerSection,
+    seed: u64,
+    robots: usize,
+    has_rule: bool,
+    algorithm: &str,
+) -> Result<Vec<model::Slot>, (String, String)> {
+    use crate::file::ByzantineEntry;
+    let field = || "scheduler.byzantine".to_string();
+    let slots = match &s.byzantine {
+        None if s.byzantine_strategy.is_some() => {
+            return Err((
+                "scheduler.byzantine_strategy".into(),
+                "there is no Byzantine robot to move (give byzantine = B or a list)".into(),
+            ))
+        }
+        None => return Ok(Vec::new()),
+        Some(ByzantineEntry::Count(b)) if *b as usize > robots => {
+            return Err((
+                field(),
+                format!("{b} Byzantine robots: there are {robots} robots"),
+            ))
+        }
+        Some(ByzantineEntry::Count(b)) => model::byzantine_slots(seed, robots, *b as usize),
+        Some(ByzantineEntry::Slots(list)) => {
+            if let Some(r) = list.iter().find(|&&r| r as usize >= robots) {
+                return Err((
+                    field(),
+                    format!("robot {r} is not one of the {robots} robots"),
+                ));
+            }
+            let mut sorted = list.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            if sorted.len() != list.len() {
+                return Err((field(), "the list names a robot twice".into()));
+            }
+            sorted
+        }
+    };
+    if !slots.is_empty() && !has_rule {
+        return Err((
+            field(),
+            format!(
+                "{algorithm}'s problem states no rule for Byzantine robots (what its goal asks \
+                 of the correct robots alone)"
+            ),
+        ));
+    }
+    Ok(slots)
 }
 
 /// `[scheduler] crash`: at most the robot count, and not under a script (a script crashes
@@ -552,6 +617,17 @@ mod tests {
         let crashing = parse(&with_scheduler("kind = \"fsync\"\ncrash = 3")).unwrap();
         assert_eq!(crashing.crash, 3);
         assert_eq!(parse(&crashing.to_toml()).unwrap(), crashing);
+        let counted = parse(&with_scheduler("kind = \"async\"\nbyzantine = 2")).unwrap();
+        assert_eq!(
+            counted.byzantine.len(),
+            2,
+            "a count names robots drawn from the seed"
+        );
+        assert_eq!(parse(&counted.to_toml()).unwrap(), counted);
+        let apart = parse(&with_scheduler(
+            "kind = \"async\"\nevents = \"look+compute+move\"",
+        ));
+        assert_eq!(apart.unwrap().events, model::CycleEvents::Separate);
         for (body, field, why) in [
             ("kind = \"bounded\"\nk = 0", "scheduler.k", "at least 1"),
             ("kind = \"k-async\"", "scheduler.k", "needs k"),
@@ -580,6 +656,31 @@ mod tests {
                 "kind = \"async\"\ncrash = 4",
                 "scheduler.crash",
                 "there are 3",
+            ),
+            (
+                "kind = \"async\"\nbyzantine = 4",
+                "scheduler.byzantine",
+                "there are 3",
+            ),
+            (
+                "kind = \"async\"\nbyzantine = [3]",
+                "scheduler.byzantine",
+                "robot 3 is not one",
+            ),
+            (
+                "kind = \"async\"\nbyzantine = [1, 1]",
+                "scheduler.byzantine",
+                "twice",
+            ),
+            (
+                "kind = \"async\"\nbyzantine_strategy = \"nearest\"",
+                "scheduler.byzantine_strategy",
+                "no Byzantine robot",
+            ),
+            (
+                "kind = \"fsync\"\nevents = \"look+compute+move\"",
+                "scheduler.events",
+                "whole cycles",
             ),
             (
                 "kind = \"script\"\ncrash = 1\nscript = { steps = \"look,0,0\" }",

@@ -37,6 +37,9 @@ struct Pending {
     light: Option<u8>,
 }
 
+/// The label a Byzantine robot's moves carry (no label of the algorithm's).
+const BYZANTINE_LABEL: Label = Label(u8::MAX - 1);
+
 /// Where an in-process run stands, for live views and progress lines.
 pub struct SimProgress<'a> {
     pub world: &'a World,
@@ -109,7 +112,7 @@ pub fn run_steps(
     }
     let budget = scn.activation_budget();
     let (outcome, reason) = loop {
-        if run.quiescence.is_quiescent(run.world.version()) {
+        if run.quiescence.is_quiescent(run.quiet_version()) {
             break run.quiescence.ending(&run.world);
         }
         if run.activations >= budget {
@@ -130,12 +133,12 @@ pub fn run_steps(
                 continue;
             }
             Step::Look { robot, frame } => {
-                run.looks(&[(robot, frame)]);
+                run.looks(&[(robot, frame)], source);
                 continue;
             }
             Step::Land { robot } => run.land(&[robot]),
             Step::Round { robots } => {
-                run.looks(&robots);
+                run.looks(&robots, source);
                 let members: Vec<Slot> = robots.iter().map(|(r, _)| *r).collect();
                 run.land(&members)
             }
@@ -180,6 +183,10 @@ struct Run<'a> {
     checker: ChaCha8Rng,
     snapshot: Vec<algorithm::Occupied>,
     snapshot_version: u64,
+    /// Changes of the correct robots' positions and lights: with Byzantine robots, the run
+    /// is over once every correct robot's last Look, after the last such change, stays (a
+    /// Byzantine robot may move forever).
+    correct_changes: u64,
 }
 
 impl<'a> Run<'a> {
@@ -214,6 +221,36 @@ impl<'a> Run<'a> {
             max_enabled: None,
             crashed: Vec::new(),
             checker: ChaCha8Rng::seed_from_u64(scn.seed ^ 0x5eed_c0de),
+            correct_changes: 0,
+        })
+        .map(|mut run| {
+            for &b in &scn.byzantine {
+                run.quiescence.byzantine(b);
+            }
+            run
+        })
+    }
+
+    /// The version quiescence is judged at: the world's, or with Byzantine robots the count
+    /// of the correct robots' changes.
+    fn quiet_version(&self) -> u64 {
+        match self.scn.byzantine.is_empty() {
+            true => self.world.version(),
+            false => self.correct_changes,
+        }
+    }
+
+    /// A Byzantine robot's Look: the move the source gives, else the scenario's strategy.
+    fn byzantine_decision(&self, robot: Slot, source: &mut dyn StepSource) -> Move {
+        source.byzantine_move().unwrap_or_else(|| {
+            model::byzantine_move(
+                self.scn.byzantine_strategy,
+                self.scn.model.space,
+                self.scn.seed,
+                robot,
+                self.seq[robot as usize],
+                self.world.positions(),
+            )
         })
     }
 
@@ -230,12 +267,13 @@ impl<'a> Run<'a> {
 
     /// These robots Look at the same configuration, each in its frame, and Compute; the
     /// lights they decide show now where the events say so (after every Look of a round).
-    fn looks(&mut self, robots: &[(Slot, Iso)]) {
+    fn looks(&mut self, robots: &[(Slot, Iso)], source: &mut dyn StepSource) {
         if self.snapshot_version != self.world.version() {
             self.snapshot = self.world.occupied();
             self.snapshot_version = self.world.version();
         }
         let seen_version = self.world.version();
+        let quiet_version = self.quiet_version();
         let mut lit = Vec::new();
         for &(robot, frame) in robots {
             let r = robot as usize;
@@ -245,27 +283,36 @@ impl<'a> Run<'a> {
                 robot,
                 seq: self.seq[r],
             };
-            let act = activate(
-                self.robogram,
-                &self.snapshot,
-                self.world.positions()[r],
-                self.world.lights()[r],
-                frame,
-                &self.scn.model,
-                self.world.inputs()[r],
-            );
-            let (mv, label, light) = match act {
-                Some(a) => (a.world_move, a.decision.label, a.decision.light),
-                None => (Move::Stay, Label(u8::MAX), None),
+            let byzantine = self.scn.is_byzantine(robot);
+            let (mv, label, light) = if byzantine {
+                (
+                    self.byzantine_decision(robot, source),
+                    BYZANTINE_LABEL,
+                    None,
+                )
+            } else {
+                let act = activate(
+                    self.robogram,
+                    &self.snapshot,
+                    self.world.positions()[r],
+                    self.world.lights()[r],
+                    frame,
+                    &self.scn.model,
+                    self.world.inputs()[r],
+                );
+                match act {
+                    Some(a) => (a.world_move, a.decision.label, a.decision.light),
+                    None => (Move::Stay, Label(u8::MAX), None),
+                }
             };
-            if !self.labels.get(label.0 as usize).is_some_and(|l| l.regular) {
+            if !byzantine && !self.labels.get(label.0 as usize).is_some_and(|l| l.regular) {
                 self.irregular += 1;
             }
             // A light still to show is a change still to come.
             let light_to_come = self.lights_show != LightShows::AtLook
                 && light.is_some_and(|c| self.world.lights()[r] != c);
             self.quiescence
-                .looked(robot, seen_version, !mv.is_stay() || light_to_come);
+                .looked(robot, quiet_version, !mv.is_stay() || light_to_come);
             let step = !mv.is_stay();
             self.phases[r] = match self.lights_show {
                 LightShows::AtCompute => RobotPhase::Looked { step },
@@ -296,6 +343,7 @@ impl<'a> Run<'a> {
 
     fn show_light(&mut self, cycle: Cycle, color: u8) {
         if self.world.set_light(cycle.robot, color).unwrap_or(false) {
+            self.correct_changes += u64::from(!self.scn.is_byzantine(cycle.robot));
             self.record(ScheduleEvent::Light {
                 cycle,
                 color,
@@ -349,10 +397,13 @@ impl<'a> Run<'a> {
                     self.stale_landings += 1;
                 }
                 if !p.mv.is_stay() {
-                    let name = self
-                        .labels
-                        .get(p.label.0 as usize)
-                        .map_or("unlabelled", |l| l.name);
+                    let name = match p.label {
+                        BYZANTINE_LABEL if self.scn.is_byzantine(robot) => "byzantine",
+                        label => self
+                            .labels
+                            .get(label.0 as usize)
+                            .map_or("unlabelled", |l| l.name),
+                    };
                     *self.moves_by_label.entry(name.to_string()).or_default() += 1;
                     last_label = Some(name);
                 }
@@ -365,6 +416,10 @@ impl<'a> Run<'a> {
             self.epochs.completed(r);
         }
         let changed = self.world.apply(&batch)?;
+        let correct_moved = batch
+            .iter()
+            .any(|(r, m)| !m.is_stay() && !self.scn.is_byzantine(*r));
+        self.correct_changes += u64::from(changed && correct_moved);
         self.record(ScheduleEvent::Land {
             cycles,
             version_after: self.world.version(),
@@ -411,6 +466,7 @@ impl<'a> Run<'a> {
             moves_by_label: self.moves_by_label,
             landmarks: landmarks(world),
             crashed: self.crashed,
+            byzantine: self.scn.byzantine.clone(),
             wall_ms: started.elapsed().as_secs_f64() * 1e3,
             final_positions: final_robots(world, self.problem, scn.model.colors > 0),
         };

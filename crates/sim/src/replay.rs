@@ -200,6 +200,21 @@ pub fn replay_observed(
                     })?;
                 seen[r] = *version;
                 let frame = Iso::from_index(*frame).unwrap_or(Iso::IDENTITY);
+                if scn.is_byzantine(cycle.robot) {
+                    // The adversary moves a Byzantine robot as it likes: any move along an edge.
+                    if scn.model.space.step(pos[r], *world_move).is_none() {
+                        return Err(ReplayError::World {
+                            index,
+                            message: format!(
+                                "Byzantine robot {} moves {world_move} along no edge",
+                                cycle.robot
+                            ),
+                        });
+                    }
+                    pending.insert((cycle.robot, cycle.seq), (*world_move, Label(0), None));
+                    looks += 1;
+                    continue;
+                }
                 if !decides {
                     // Robots that are other programs: the recorded move is the decision, and
                     // the light (if any) the recorded one.

@@ -155,3 +155,51 @@ fn a_crashing_adversary_is_reported_replayed_and_kept_to() {
         replay(&bad)
     );
 }
+
+/// `[scheduler] byzantine`: the Byzantine robot moves by its strategy (random: along edges;
+/// nearest: toward the nearest robot), is no irregular decision and no collision, the report
+/// names it, the goal is judged on the others, and the log replays.
+#[test]
+fn byzantine_robots_move_by_their_strategy_and_the_goal_counts_the_others() {
+    for strategy in ["random", "nearest"] {
+        let mut scn = generate(&GenSpec::new("compass-gathering", 5, 8)).unwrap();
+        let text = scn.to_toml().replace(
+            "[scheduler]\n",
+            &format!("[scheduler]\nbyzantine = [1]\nbyzantine_strategy = \"{strategy}\"\n"),
+        );
+        scn = scenario::Scenario::from_toml(&text, std::path::Path::new("t")).unwrap();
+        assert_eq!(scn.byzantine, [1]);
+        let back = scenario::Scenario::from_toml(&scn.to_toml(), std::path::Path::new("t"));
+        assert_eq!(back.unwrap(), scn, "written and read back");
+        let r = run_in_process(
+            &scn,
+            &SimOptions {
+                record_log: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let report = &r.report;
+        assert_eq!(report.byzantine, [1], "{}", report.summary());
+        assert_eq!(report.irregular_decisions, 0, "{}", report.summary());
+        let log = r.log.unwrap();
+        let byzantine_steps = log
+            .events
+            .iter()
+            .filter(|e| matches!(e, ScheduleEvent::Look { cycle, world_move, .. } if cycle.robot == 1 && !world_move.is_stay()))
+            .count();
+        assert!(byzantine_steps > 0, "{strategy}: the Byzantine robot moved");
+        replay(&log).unwrap();
+        if report.success {
+            // The correct robots stand on one vertex; the Byzantine one need not.
+            let at: Vec<[i64; 2]> = report
+                .final_positions
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != 1)
+                .map(|(_, f)| f.at)
+                .collect();
+            assert!(at.windows(2).all(|w| w[0] == w[1]), "{strategy}: {at:?}");
+        }
+    }
+}

@@ -732,6 +732,7 @@ fn report_of(scn: &Scenario, s: &WorldSummary, wall_ms: f64) -> anyhow::Result<R
         moves_by_label: s.moves_by_label.clone(),
         landmarks: s.landmarks.clone(),
         crashed: Vec::new(),
+        byzantine: Vec::new(),
         wall_ms,
         final_positions: s
             .positions
