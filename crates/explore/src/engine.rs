@@ -34,6 +34,9 @@ pub enum Semantics {
     /// A transition is a full cycle of a non-empty set of robots that holds every robot that
     /// has not acted for k - 1 rounds (`Options::k`; the `bounded` scheduler).
     Bounded,
+    /// ASYNC transitions in which no robot Looks more than k times while another robot's
+    /// cycle is under way (`Options::k`; the `k-async` scheduler).
+    KAsync,
 }
 
 impl Semantics {
@@ -45,12 +48,23 @@ impl Semantics {
             Semantics::Sequential => "sequential",
             Semantics::Permutation => "permutation",
             Semantics::Bounded => "bounded",
+            Semantics::KAsync => "k-async",
         }
     }
 
-    /// Whether the scheduler remembers something of each robot (`State::sched`).
-    pub fn keeps_schedule(self) -> bool {
-        matches!(self, Semantics::Permutation | Semantics::Bounded)
+    /// Whether a cycle's Look and landing are separate transitions.
+    pub fn is_async(self) -> bool {
+        matches!(self, Semantics::Async | Semantics::KAsync)
+    }
+
+    /// The scheduler bytes each robot's state holds (`State::sched`): for `permutation` and
+    /// `bounded` one, for `k-async` one per robot (its Looks inside each other robot's cycle).
+    pub fn schedule_bytes(self, robots: usize) -> usize {
+        match self {
+            Semantics::Permutation | Semantics::Bounded => 1,
+            Semantics::KAsync => robots,
+            _ => 0,
+        }
     }
 }
 
@@ -223,7 +237,7 @@ impl<'a> Explorer<'a> {
             codec: Codec {
                 anonymous,
                 pending_light: opts.events != model::CycleEvents::LookComputeThenMove,
-                sched: opts.semantics.keeps_schedule(),
+                sched: opts.semantics.schedule_bytes(scn.robots()),
                 ..Codec::new(scn.robots(), space)
             },
             frames,
@@ -282,11 +296,7 @@ impl<'a> Explorer<'a> {
             } else {
                 Vec::new()
             },
-            sched: if self.codec.sched {
-                vec![0; n]
-            } else {
-                Vec::new()
-            },
+            sched: vec![0; n * self.codec.sched],
             positions: self.scn.positions.clone(),
             lights,
             phases: vec![None; n],
@@ -537,71 +547,28 @@ impl<'a> Explorer<'a> {
             .filter(|p| p.is_some_and(|m| !m.is_stay()))
             .count();
         match self.opts.semantics {
-            Semantics::Async => {
+            Semantics::Async | Semantics::KAsync => {
+                let k_async = self.opts.semantics == Semantics::KAsync;
                 for i in (0..n).filter(|&i| s.crashed >> i & 1 == 0) {
-                    let r = i as Slot;
                     if s.looked >> i & 1 == 1 {
                         out.push(Self::compute(s, i));
                         continue;
                     }
-                    match s.phases[i] {
-                        Some(mv) if s.pending_lights.get(i).is_some_and(Option::is_some) => {
-                            // Compute and Move as one event: the light shows as it lands.
-                            let lit = Self::computed(s, i);
-                            if !mv.is_stay() {
-                                movers -= 1;
-                            }
-                            let (next, fx) = self.land(&lit, &mut None, &[(r, mv)], true);
-                            out.push(Transition {
-                                step: Step::Land { robot: r },
-                                next: Next::Moved(next, fx),
-                            });
+                    if k_async && s.phases[i].is_none() && !self.may_look(s, i) {
+                        continue;
+                    }
+                    let first = out.len();
+                    self.async_transitions(s, i, outcomes, &mut world, &mut movers, out);
+                    if k_async {
+                        for t in &mut out[first..] {
+                            let next = std::mem::replace(
+                                &mut t.next,
+                                Next::Moved(s.clone(), Effects::default()),
+                            );
+                            let (mut next, fx) = next.materialize(s);
+                            next.sched = self.k_async_after(s, &t.step);
+                            t.next = Next::Moved(next, fx);
                         }
-                        Some(mv) if mv.is_stay() => out.push(Transition {
-                            step: Step::Land { robot: r },
-                            next: Next::Change {
-                                robot: i,
-                                phase: None,
-                                light: None,
-                            },
-                        }),
-                        Some(mv) => {
-                            movers -= 1;
-                            let (next, fx) = self.land(s, &mut world, &[(r, mv)], movers == 0);
-                            out.push(Transition {
-                                step: Step::Land { robot: r },
-                                next: Next::Moved(next, fx),
-                            });
-                        }
-                        None if self.codec.pending_light => {
-                            let separate = self.opts.events == model::CycleEvents::Separate;
-                            self.for_distinct(outcomes, i, s.positions[i], |frame, o| {
-                                let mut next = s.clone();
-                                next.phases[i] = Some(o.mv);
-                                if separate {
-                                    next.looked |= 1 << i;
-                                }
-                                // Shown at the Compute, or with Compute and Move one event at
-                                // the landing (a light it already shows changes nothing).
-                                next.pending_lights[i] = o
-                                    .light
-                                    .filter(|&c| self.lights && (separate || c != s.lights[i]));
-                                out.push(Transition {
-                                    step: Step::Look { robot: r, frame },
-                                    next: Next::Moved(next, Effects::default()),
-                                })
-                            })
-                        }
-                        None => self.for_distinct(outcomes, i, s.positions[i], |frame, o| {
-                            out.push(Transition {
-                                step: Step::Look { robot: r, frame },
-                                next: Next::Change {
-                                    robot: i,
-                                    phase: Some(o.mv),
-                                    light: o.light.filter(|_| self.lights),
-                                },
-                            })
-                        }),
                     }
                 }
             }
@@ -610,6 +577,109 @@ impl<'a> Explorer<'a> {
             | Semantics::Sequential
             | Semantics::Permutation
             | Semantics::Bounded => self.rounds(s, outcomes, out),
+        }
+    }
+
+    /// `k-async`: whether robot `i` may Look in `s`: it has Looked fewer than k times inside
+    /// every other robot's cycle under way.
+    fn may_look(&self, s: &State, i: usize) -> bool {
+        let n = s.positions.len();
+        (0..n)
+            .filter(|&p| p != i && s.phases[p].is_some())
+            .all(|p| u32::from(s.sched[i * n + p]) < self.opts.k)
+    }
+
+    /// `k-async`: the Looks each robot made inside each other robot's cycle, after `step`
+    /// from `s`: a Look counts inside every other cycle under way and starts its own cycle
+    /// (counted from 0); a landing or a crash ends one.
+    fn k_async_after(&self, s: &State, step: &Step) -> Vec<u8> {
+        let n = s.positions.len();
+        let mut sched = s.sched.clone();
+        let mut end_cycle = |p: usize| (0..n).for_each(|q| sched[q * n + p] = 0);
+        match step {
+            Step::Look { robot, .. } => {
+                let r = *robot as usize;
+                end_cycle(r);
+                for p in (0..n).filter(|&p| p != r && s.phases[p].is_some()) {
+                    sched[r * n + p] = sched[r * n + p].saturating_add(1);
+                }
+            }
+            Step::Land { robot } => end_cycle(*robot as usize),
+            _ => {}
+        }
+        sched
+    }
+
+    /// The ASYNC transitions of robot `i` (correct, not between its Look and its Compute)
+    /// from `s`: its Look in each frame giving a distinct outcome, or its held move landing.
+    fn async_transitions(
+        &mut self,
+        s: &State,
+        i: usize,
+        outcomes: &[Outcome],
+        world: &mut Option<World>,
+        movers: &mut usize,
+        out: &mut Vec<Transition>,
+    ) {
+        let r = i as Slot;
+        match s.phases[i] {
+            Some(mv) if s.pending_lights.get(i).is_some_and(Option::is_some) => {
+                // Compute and Move as one event: the light shows as it lands.
+                let lit = Self::computed(s, i);
+                if !mv.is_stay() {
+                    *movers -= 1;
+                }
+                let (next, fx) = self.land(&lit, &mut None, &[(r, mv)], true);
+                out.push(Transition {
+                    step: Step::Land { robot: r },
+                    next: Next::Moved(next, fx),
+                });
+            }
+            Some(mv) if mv.is_stay() => out.push(Transition {
+                step: Step::Land { robot: r },
+                next: Next::Change {
+                    robot: i,
+                    phase: None,
+                    light: None,
+                },
+            }),
+            Some(mv) => {
+                *movers -= 1;
+                let (next, fx) = self.land(s, world, &[(r, mv)], *movers == 0);
+                out.push(Transition {
+                    step: Step::Land { robot: r },
+                    next: Next::Moved(next, fx),
+                });
+            }
+            None if self.codec.pending_light => {
+                let separate = self.opts.events == model::CycleEvents::Separate;
+                self.for_distinct(outcomes, i, s.positions[i], |frame, o| {
+                    let mut next = s.clone();
+                    next.phases[i] = Some(o.mv);
+                    if separate {
+                        next.looked |= 1 << i;
+                    }
+                    // Shown at the Compute, or with Compute and Move one event at
+                    // the landing (a light it already shows changes nothing).
+                    next.pending_lights[i] = o
+                        .light
+                        .filter(|&c| self.lights && (separate || c != s.lights[i]));
+                    out.push(Transition {
+                        step: Step::Look { robot: r, frame },
+                        next: Next::Moved(next, Effects::default()),
+                    })
+                })
+            }
+            None => self.for_distinct(outcomes, i, s.positions[i], |frame, o| {
+                out.push(Transition {
+                    step: Step::Look { robot: r, frame },
+                    next: Next::Change {
+                        robot: i,
+                        phase: Some(o.mv),
+                        light: o.light.filter(|_| self.lights),
+                    },
+                })
+            }),
         }
     }
 
@@ -684,7 +754,7 @@ impl<'a> Explorer<'a> {
                 Semantics::Bounded => (0..n)
                     .filter(|&i| correct >> i & 1 == 1 && due(i))
                     .all(|i| mask >> i & 1 == 1),
-                Semantics::Ssync | Semantics::Async => true,
+                Semantics::Ssync | Semantics::Async | Semantics::KAsync => true,
             }
     }
 
@@ -713,6 +783,17 @@ impl<'a> Explorer<'a> {
                     _ => 0,
                 })
                 .collect(),
+            // A crashed robot's cycle is over and it never Looks again.
+            Semantics::KAsync => {
+                let mut sched = s.sched.clone();
+                for i in (0..n).filter(|&i| !live(i)) {
+                    for q in 0..n {
+                        sched[q * n + i] = 0;
+                        sched[i * n + q] = 0;
+                    }
+                }
+                sched
+            }
             _ => s.sched.clone(),
         }
     }
@@ -784,6 +865,23 @@ impl<'a> Explorer<'a> {
     /// The state a runtime's `step` leads to from `s` (the frame given, not a representative
     /// one), or `None` if the step is not possible there.
     pub(crate) fn apply_step(&mut self, s: &State, step: &Step) -> Option<State> {
+        if self.opts.semantics != Semantics::KAsync {
+            return self.apply_plain_step(s, step);
+        }
+        if let Step::Look { robot, .. } = step {
+            if !self.may_look(s, *robot as usize) {
+                return None;
+            }
+        }
+        let mut next = self.apply_plain_step(s, step)?;
+        if matches!(step, Step::Look { .. } | Step::Land { .. }) {
+            next.sched = self.k_async_after(s, step);
+        }
+        Some(next)
+    }
+
+    /// `apply_step` without the k-async bookkeeping.
+    fn apply_plain_step(&mut self, s: &State, step: &Step) -> Option<State> {
         let outcomes = self.outcomes(s);
         let f = self.frames.len();
         let frame_index = |g: Iso| self.frames.iter().position(|x| *x == g);
@@ -795,7 +893,7 @@ impl<'a> Explorer<'a> {
             }
             Step::Look { robot, frame } => {
                 let i = *robot as usize;
-                if self.opts.semantics != Semantics::Async
+                if !self.opts.semantics.is_async()
                     || s.phases.get(i)?.is_some()
                     || s.crashed >> i & 1 == 1
                 {
@@ -831,7 +929,7 @@ impl<'a> Explorer<'a> {
             }
             Step::Round { robots } => {
                 let mask = robots.iter().fold(0u64, |m, (r, _)| m | 1 << r);
-                if self.opts.semantics == Semantics::Async || !self.may_round(s, mask) {
+                if self.opts.semantics.is_async() || !self.may_round(s, mask) {
                     return None;
                 }
                 let mut lit = s.clone();

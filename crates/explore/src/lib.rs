@@ -70,7 +70,7 @@ pub fn check_limits(robots: usize, opts: &Options) -> Result<(), String> {
             opts.max_states
         ));
     }
-    if opts.events != model::CycleEvents::default() && opts.semantics != Semantics::Async {
+    if opts.events != model::CycleEvents::default() && !opts.semantics.is_async() {
         return Err(format!(
             "--events {} separates the events of ASYNC cycles: give --policy async",
             opts.events.name()
@@ -93,10 +93,13 @@ pub fn check_limits(robots: usize, opts: &Options) -> Result<(), String> {
             "{robots} robots: the explorer takes at most {MAX_ROBOTS}"
         ));
     }
-    if opts.semantics == Semantics::Bounded && !(1..=MAX_BOUNDED_K).contains(&opts.k) {
+    if matches!(opts.semantics, Semantics::Bounded | Semantics::KAsync)
+        && !(1..=MAX_BOUNDED_K).contains(&opts.k)
+    {
         return Err(format!(
-            "--k {}: the bounded scheduler's k is 1 to {MAX_BOUNDED_K}",
-            opts.k
+            "--k {}: the {} scheduler's k is 1 to {MAX_BOUNDED_K}",
+            opts.k,
+            opts.semantics.name()
         ));
     }
     if matches!(opts.semantics, Semantics::Ssync | Semantics::Bounded) && robots > MAX_SSYNC_ROBOTS
@@ -297,7 +300,7 @@ pub fn explore(
             semantics: opts.semantics,
             reduction: reduction_text(scn, opts.reduction, x.group.len(), x.codec.anonymous),
             crash: opts.crash,
-            k: (opts.semantics == Semantics::Bounded).then_some(opts.k),
+            k: matches!(opts.semantics, Semantics::Bounded | Semantics::KAsync).then_some(opts.k),
             separate_events: opts.events == model::CycleEvents::Separate,
             events: opts.events.name(),
             states,

@@ -95,7 +95,7 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
 fn required(x: &Explorer, robots: usize, crashed: u32) -> Vec<Box<dyn Fn(u32) -> bool>> {
     let live = move |r: &u32| crashed >> r & 1 == 0;
     match x.opts.semantics {
-        Semantics::Async => (0..robots as u32)
+        Semantics::Async | Semantics::KAsync => (0..robots as u32)
             .filter(live)
             .flat_map(|r| {
                 let look: Box<dyn Fn(u32) -> bool> = Box::new(move |l| l == r << 1);

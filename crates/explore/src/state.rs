@@ -13,7 +13,8 @@ pub const MAX_FINITE_MEMORY: usize = 64;
 /// Bytes per robot: x and y (i16 each), light, phase (see `Codec::place`).
 const ROBOT_BYTES: usize = 6;
 /// The longest encoding (`crate::MAX_ROBOTS` robots).
-const MAX_STRIDE: usize = crate::MAX_ROBOTS * (ROBOT_BYTES + 2) + 1 + 4 * MAX_FINITE_MEMORY;
+const MAX_STRIDE: usize =
+    crate::MAX_ROBOTS * (ROBOT_BYTES + 1 + crate::MAX_ROBOTS) + 1 + 4 * MAX_FINITE_MEMORY;
 
 /// A robot's phase: idle, or holding the move (in world coordinates) it computed from an
 /// earlier Look that has not landed yet.
@@ -111,8 +112,8 @@ pub struct Codec {
     /// A decided light may wait to show (Look, Compute and Move apart, or Compute and Move
     /// one event): a key also holds each robot's pending light (one more byte a robot).
     pub pending_light: bool,
-    /// The scheduler keeps a byte per robot (`State::sched`): one more byte a robot.
-    pub sched: bool,
+    /// The scheduler's bytes per robot (`State::sched`; 0: none).
+    pub sched: usize,
 }
 
 fn memory_for(space: Space) -> usize {
@@ -135,7 +136,7 @@ impl Codec {
             memory: memory_for(space),
             anonymous: false,
             pending_light: false,
-            sched: false,
+            sched: 0,
         }
     }
 
@@ -145,11 +146,11 @@ impl Codec {
             + 1
             + 4 * self.memory
             + if self.pending_light { self.n } else { 0 }
-            + if self.sched { self.n } else { 0 }
+            + self.n * self.sched
     }
 
     fn sched_at(&self, i: usize) -> usize {
-        self.place() + 2 * self.n + if self.pending_light { self.n } else { 0 } + i
+        self.place() + 2 * self.n + if self.pending_light { self.n } else { 0 } + i * self.sched
     }
 
     fn pending_at(&self, i: usize) -> usize {
@@ -212,9 +213,8 @@ impl Codec {
                 let l = b[self.pending_at(i)];
                 s.pending_lights.push((l != NO_PENDING).then_some(l));
             }
-            if self.sched {
-                s.sched.push(b[self.sched_at(i)]);
-            }
+            let at = self.sched_at(i);
+            s.sched.extend_from_slice(&b[at..at + self.sched]);
             s.phases.push(match phase & !(CRASHED | LOOKED) {
                 0 => None,
                 c => Move::from_code(c - 1),
@@ -252,7 +252,7 @@ impl Codec {
             Some([x[0], x[1], y[0], y[1]])
         };
         // Each robot's place, light and phase byte; sorted when robots are interchangeable.
-        let mut robots = [([0u8; 4], 0u8, 0u8, 0u8, 0u8); crate::MAX_ROBOTS];
+        let mut robots = [([0u8; 4], 0u8, 0u8, 0u8); crate::MAX_ROBOTS];
         for i in 0..self.n {
             let Some(b) = bytes(image[i]) else {
                 return false;
@@ -270,21 +270,27 @@ impl Codec {
                 s.lights[i],
                 Self::phase_byte(s.phases[i], g.iso) | flags,
                 pending,
-                s.sched.get(i).copied().unwrap_or(0),
             );
         }
         if self.anonymous {
             robots[..self.n].sort_unstable();
         }
-        for (i, (b, light, phase, pending, sched)) in robots.iter().take(self.n).enumerate() {
+        for (i, (b, light, phase, pending)) in robots.iter().take(self.n).enumerate() {
             out[4 * i..4 * i + 4].copy_from_slice(b);
             out[self.light_at(i)] = *light;
             out[self.phase_at(i)] = *phase;
             if self.pending_light {
                 out[self.pending_at(i)] = *pending;
             }
-            if self.sched {
-                out[self.sched_at(i)] = *sched;
+            if self.sched > 0 {
+                // Robots keep their slots whenever the scheduler remembers anything.
+                debug_assert!(
+                    !self.anonymous,
+                    "no interchangeable robots with scheduler memory"
+                );
+                let at = self.sched_at(i);
+                let w = self.sched;
+                out[at..at + w].copy_from_slice(&s.sched[i * w..(i + 1) * w]);
             }
         }
         let o = self.n * 4;

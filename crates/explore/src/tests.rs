@@ -363,3 +363,64 @@ fn a_byzantine_robot_moves_every_way_and_the_goal_counts_the_correct_robots() {
     let log = e.counterexample.expect("a counterexample");
     sim::replay(&log).unwrap();
 }
+
+#[test]
+fn the_k_async_adversary_on_a_hand_counted_instance() {
+    // compass_pair(2): robot 0 always stays, robot 1 steps left once (A, then home H). Plain
+    // ASYNC: robot 0 idle or holding its stay, robot 1 idle or holding its move, at A or H: 8
+    // states, 2 transitions each (each robot Looks or lands): 16. With k = 1 a state also holds
+    // whether each robot has Looked inside the other's cycle under way, and a second such Look
+    // is not allowed. At A: (idle, idle), (holding, idle), (idle, holding), both holding with
+    // 1's Look inside 0's cycle or 0's inside 1's, and (idle, holding) with 0's Look inside
+    // 1's cycle spent: 6. At H the same 6, and (holding, idle) with 1's Look inside 0's cycle
+    // spent (1 landed since): 7. 13 states; the 3 with a Look spent have one transition, the
+    // others 2: 23.
+    let plain = explore(
+        &compass_pair(2),
+        opts(Semantics::Async, true),
+        &mut |_, _| {},
+    )
+    .unwrap()
+    .report;
+    assert_eq!(
+        (plain.states, plain.transitions),
+        (8, 16),
+        "{}",
+        plain.text()
+    );
+    let one = Options {
+        k: 1,
+        ..opts(Semantics::KAsync, true)
+    };
+    let r = explore(&compass_pair(2), one, &mut |_, _| {})
+        .unwrap()
+        .report;
+    assert_eq!((r.states, r.transitions), (13, 23), "{}", r.text());
+    assert!(!r.violated && r.k == Some(1), "{}", r.text());
+    // The demon's k-async schedules are paths of the graph.
+    let mut scn = compass_pair(3);
+    scn.policy = model::Policy::KAsync;
+    scn.k = 1;
+    let prepared = scn.prepare().unwrap();
+    let mut x = Explorer::new(
+        &scn,
+        prepared,
+        Options {
+            k: 1,
+            ..opts(Semantics::KAsync, true)
+        },
+    );
+    x.run(&mut |_, _| {});
+    for seed in 0..10 {
+        let mut run = scn.clone();
+        run.seed = seed;
+        let o = sim::SimOptions {
+            record_log: true,
+            ..Default::default()
+        };
+        let log = sim::run_in_process(&run, &o).unwrap().log.unwrap();
+        let steps = scenario::script::from_run_log(&log, false).unwrap();
+        x.follows(&steps)
+            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+    }
+}

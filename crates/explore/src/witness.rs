@@ -102,7 +102,7 @@ pub(crate) fn run_log(x: &Explorer, walk: &Walk) -> Result<RunLog, String> {
         record_log: true,
     };
     let mut scn = x.scn.clone();
-    if x.opts.semantics == crate::Semantics::Async && !scn.policy.is_async() {
+    if x.opts.semantics.is_async() && !scn.policy.is_async() {
         scn.policy = model::Policy::Async;
     }
     scn.events = x.opts.events;

@@ -21,6 +21,7 @@ enum PolicyArg {
     Sequential,
     Permutation,
     Bounded,
+    KAsync,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -64,8 +65,9 @@ pub struct Args {
     /// crash`, else 0.
     #[arg(long)]
     crash: Option<usize>,
-    /// `--policy bounded`: every robot acts at least once every K rounds (default: the
-    /// scenario's `[scheduler] k`, else 1).
+    /// `--policy bounded`: every robot acts at least once every K rounds; `--policy k-async`:
+    /// no robot Looks more than K times inside another's cycle (default: the scenario's
+    /// `[scheduler] k`, else 1).
     #[arg(long)]
     k: Option<u32>,
     /// ASYNC cycles as one event for Look and Compute, then the Move (`look-compute+move`),
@@ -117,6 +119,7 @@ pub fn run(a: Args) -> CliResult {
             PolicyArg::Sequential => Semantics::Sequential,
             PolicyArg::Permutation => Semantics::Permutation,
             PolicyArg::Bounded => Semantics::Bounded,
+            PolicyArg::KAsync => Semantics::KAsync,
         },
         max_states: a.max_states,
         box_limit: a.box_limit,
