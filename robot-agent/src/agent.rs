@@ -27,6 +27,14 @@ pub struct AgentSetup {
     /// of the run. Only in the setup file, which only the run's user can read.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bus_key: Option<String>,
+    /// The Byzantine robots: an agent of one of these slots moves as the adversary's strategy
+    /// says (`model::byzantine_move`, from the run's seed), not as the algorithm does.
+    #[serde(default)]
+    pub byzantine: Vec<u32>,
+    #[serde(default)]
+    pub byzantine_strategy: model::ByzantineStrategy,
+    #[serde(default)]
+    pub seed: u64,
 }
 
 impl AgentSetup {
@@ -61,9 +69,14 @@ pub enum Wake {
     Finished,
 }
 
+/// The label a Byzantine robot's moves carry (no label of the algorithm's).
+pub const BYZANTINE_LABEL: u8 = u8::MAX - 1;
+
 pub struct Agent {
     slot: u32,
     input: Input,
+    /// This robot is Byzantine: its strategy and the run's seed.
+    byzantine: Option<(model::ByzantineStrategy, u64)>,
     pid: u32,
     robogram: Arc<dyn Robogram>,
     model: ModelOptions,
@@ -95,6 +108,10 @@ impl Agent {
         Agent {
             slot,
             input,
+            byzantine: setup
+                .byzantine
+                .contains(&slot)
+                .then_some((setup.byzantine_strategy, setup.seed)),
             pid: std::process::id(),
             robogram,
             model: setup.algorithm.model,
@@ -235,27 +252,52 @@ impl Agent {
         let frame = Iso::from_index(act.frame).unwrap_or(Iso::IDENTITY);
         let compute_start_ns = monotonic_ns();
         let my_light = me.lights.min(u8::MAX as u32) as u8;
-        let Some(a) = activate(
-            &*self.robogram,
-            &view,
-            Point::new(me.x, me.y),
-            my_light,
-            frame,
-            &self.model,
-            self.input,
-        ) else {
-            return Ok(Wake::Idle);
+        let (world_move, label, light) = match self.byzantine {
+            Some((strategy, seed)) => {
+                // The snapshot's cells after the occupied ones: each slot's node.
+                let positions: Vec<Point> = self.cells[occ..]
+                    .iter()
+                    .map(|c| Point::new(c.x, c.y))
+                    .collect();
+                let mv = model::byzantine_move(
+                    strategy,
+                    self.model.space,
+                    seed,
+                    self.slot,
+                    act.seq,
+                    &positions,
+                );
+                (mv, BYZANTINE_LABEL, NO_LIGHT)
+            }
+            None => {
+                let Some(a) = activate(
+                    &*self.robogram,
+                    &view,
+                    Point::new(me.x, me.y),
+                    my_light,
+                    frame,
+                    &self.model,
+                    self.input,
+                ) else {
+                    return Ok(Wake::Idle);
+                };
+                (
+                    a.world_move,
+                    a.decision.label.0,
+                    a.decision.light.unwrap_or(NO_LIGHT),
+                )
+            }
         };
         let compute_end_ns = monotonic_ns();
-        debug!(slot = self.slot, seq = act.seq, version = self.header.version, mv = %a.world_move, label = a.decision.label.0, "computed");
+        debug!(slot = self.slot, seq = act.seq, version = self.header.version, mv = %world_move, label, "computed");
         let answer = MoveMsg {
             slot: self.slot,
             pid: self.pid,
             kind: MOVE_KIND_MOVE,
-            dir: a.world_move.code(),
+            dir: world_move.code(),
             frame: act.frame,
-            label: a.decision.label.0,
-            light: a.decision.light.unwrap_or(NO_LIGHT),
+            label,
+            light,
             _pad: [0; 3],
             seq: act.seq,
             seen_version: self.header.version,
@@ -294,6 +336,9 @@ mod tests {
             transport: Transport::Iceoryx2,
             zenoh_router: None,
             bus_key: None,
+            byzantine: Vec::new(),
+            byzantine_strategy: model::ByzantineStrategy::default(),
+            seed: 0,
         }
     }
 

@@ -421,10 +421,13 @@ fn look_compute_and_move_apart_in_both_runtimes() {
 }
 
 /// Byzantine robots are refused where the problem states no rule for them (the two-team
-/// problem), and by `launch run` (robot processes do not run them yet), with exit 2 naming the
-/// field; `sim` and `explore` run them.
+/// problem) and given a program of their own, with exit 2 naming the field. Where they are
+/// defined, robot processes run them as `sim` does: the Byzantine agent moves by the strategy,
+/// the report names it, the goal counts the others, the run ends and its log replays; the
+/// explorer finds the Byzantine robot leading the others away for ever (exit 1), and its
+/// counterexample replays.
 #[test]
-fn byzantine_robots_are_refused_where_nothing_defines_them() {
+fn byzantine_robots_in_every_tool() {
     let mut scn = two_teams(6, 2, 4);
     scn.policy = Policy::Fsync;
     let text = scn
@@ -440,18 +443,47 @@ fn byzantine_robots_are_refused_where_nothing_defines_them() {
             "{cmd}: {err}"
         );
     }
-    let compass = "[scheduler]\nkind = \"fsync\"\nbyzantine = [2]\n[algorithm]\n\
-                   name = \"compass-gathering\"\n[model]\naxes = \"compass\"\n[[robots]]\n\
-                   at = [1, 0]\n[[robots]]\nat = [3, 0]\n[[robots]]\nat = [0, 0]\n";
-    let f = TempFile::with("byzantine-compass.toml", compass.as_bytes());
-    let out = launch([OsString::from("run"), f.0.clone().into()]);
+    let compass = |kind: &str, strategy: &str, extra: &str| {
+        format!(
+            "seed = 4\n[scheduler]\nkind = \"{kind}\"\nbyzantine = [2]\n\
+             byzantine_strategy = \"{strategy}\"\n[algorithm]\nname = \"compass-gathering\"\n\
+             [model]\naxes = \"compass\"\n[[robots]]\nat = [1, 0]\n[[robots]]\nat = [3, 0]\n\
+             [[robots]]\nat = [0, 0]\n{extra}"
+        )
+    };
+    let own = TempFile::with(
+        "byzantine-own-agent.toml",
+        compass("async", "random", "agent = [\"python3\", \"x.py\"]\n").as_bytes(),
+    );
+    let out = launch([OsString::from("sim"), own.0.clone().into()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("scheduler.byzantine"), "{err}");
-    let out = launch_ok([OsString::from("sim"), f.0.clone().into(), "--json".into()]);
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["byzantine"], serde_json::json!([2]), "{v}");
-    // The explorer finds the Byzantine robot leading the others away for ever (exit 1).
+    assert!(err.contains("robots[2].agent"), "{err}");
+    for (kind, strategy) in [("async", "nearest"), ("fsync", "random")] {
+        let f = TempFile::with(
+            "byzantine-compass.toml",
+            compass(kind, strategy, "").as_bytes(),
+        );
+        let log = TempFile::empty("byzantine-compass.robolog");
+        let report = run(&f.0, Some(&log.0));
+        check_run(&report, 3);
+        assert_eq!(report["byzantine"], serde_json::json!([2]), "{report}");
+        assert_eq!(report["irregular_decisions"], 0, "{report}");
+        let events = model::runlog::read_run_log(&log.0).unwrap().events;
+        let moved = events.iter().any(|e| {
+            matches!(e, ScheduleEvent::Look { cycle, world_move, .. } if cycle.robot == 2 && !world_move.is_stay())
+        });
+        assert!(moved, "{kind} {strategy}: the Byzantine robot moved");
+        let out = launch_ok([OsString::from("replay"), log.0.clone().into()]);
+        assert!(String::from_utf8_lossy(&out.stdout).contains("replay agrees"));
+        let out = launch_ok([OsString::from("sim"), f.0.clone().into(), "--json".into()]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["byzantine"], serde_json::json!([2]), "{v}");
+    }
+    let f = TempFile::with(
+        "byzantine-explore.toml",
+        compass("fsync", "random", "").as_bytes(),
+    );
     let written = TempFile::empty("byzantine-counterexample.robolog");
     let out = launch([
         OsString::from("explore"),

@@ -48,6 +48,10 @@ pub struct WorldSetup {
     /// Looks at the same configuration).
     #[serde(default)]
     pub light_shows: model::LightShows,
+    /// The Byzantine robots: their moves are the adversary's (no irregular decision), the goal
+    /// and collisions count the others, and quiescence waits for the others only.
+    #[serde(default)]
+    pub byzantine: Vec<u32>,
 }
 
 /// What the world-server reports at the end.

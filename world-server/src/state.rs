@@ -9,7 +9,7 @@ use messages::auth::{verify_binding, Key, Verifier};
 use messages::*;
 use model::cycle_trace::{CycleRecord, TraceWriter, OUTCOME_DROPPED, OUTCOME_NULL, OUTCOME_STEP};
 use model::journal::{read_journal, rebuild, JournalWriter};
-use model::{Cycle, Epochs, LightShows, Quiescence, ScheduleEvent, Slot, World};
+use model::{CorrectVersions, Cycle, Epochs, LightShows, Quiescence, ScheduleEvent, Slot, World};
 use std::collections::BTreeMap;
 use tracing::{debug, info, warn};
 
@@ -54,6 +54,9 @@ pub struct WorldServer {
     received: Vec<Option<Received>>,
     last_applied: Vec<u64>,
     quiescence: Quiescence,
+    /// The clock quiescence is judged by (the world's version, or with Byzantine robots the
+    /// correct robots' changes): told every published version.
+    versions: CorrectVersions,
     epochs: Epochs,
     /// Which publisher port speaks for each slot (bound at its hello).
     owner: Vec<Option<u128>>,
@@ -103,7 +106,7 @@ impl WorldServer {
         let fresh = World::new(
             setup.positions.clone(),
             setup.inputs.clone(),
-            configured.problem.referee(&setup.inputs),
+            algorithm::referee_for(&*configured.problem, &setup.inputs, &setup.byzantine),
             setup.algorithm.model.colors > 0,
         )
         .lit(
@@ -139,6 +142,7 @@ impl WorldServer {
             received: (0..n).map(|_| None).collect(),
             last_applied: vec![0; n],
             quiescence: Quiescence::new(n),
+            versions: CorrectVersions::new(n, &setup.byzantine),
             epochs: Epochs::new(n),
             owner: vec![None; n],
             incarnation: (0..n)
@@ -161,6 +165,9 @@ impl WorldServer {
             pid: std::process::id(),
             setup,
         };
+        for b in s.setup.byzantine.clone() {
+            s.quiescence.byzantine(b);
+        }
         if s.setup.recover {
             s.recover(fresh)?;
         }
@@ -218,6 +225,7 @@ impl WorldServer {
     }
 
     fn publish(&mut self, link: &mut dyn WorldLink, finished: bool) -> anyhow::Result<u64> {
+        self.versions.observe(&self.world);
         self.cells.clear();
         let occ = self.world.occupied();
         self.cells.extend(occ.iter().map(|o| Cell {
@@ -497,9 +505,11 @@ impl WorldServer {
         let light_to_come = self.setup.light_shows != LightShows::AtLook
             && m.light != NO_LIGHT
             && self.world.lights().get(slot) != Some(&m.light);
+        let seen = self.versions.at(m.seen_version);
         self.quiescence
-            .looked(m.slot, m.seen_version, !mv.is_stay() || light_to_come);
-        if !self.labels.get(m.label as usize).is_some_and(|l| l.regular) {
+            .looked(m.slot, seen, !mv.is_stay() || light_to_come);
+        let byzantine = self.setup.byzantine.contains(&m.slot);
+        if !byzantine && !self.labels.get(m.label as usize).is_some_and(|l| l.regular) {
             self.irregular += 1;
         }
         self.received[slot] = Some(Received {
@@ -769,10 +779,13 @@ impl WorldServer {
                         self.stale_landings += 1;
                     }
                     if let (false, Some(label)) = (r.mv.is_stay(), r.label) {
-                        let name = self
-                            .labels
-                            .get(label as usize)
-                            .map_or("unlabelled", |l| l.name);
+                        let name = match self.setup.byzantine.contains(&e.slot) {
+                            true => "byzantine",
+                            false => self
+                                .labels
+                                .get(label as usize)
+                                .map_or("unlabelled", |l| l.name),
+                        };
                         *self.moves_by_label.entry(name.to_string()).or_default() += 1;
                     }
                     if self.trace.is_some() {
@@ -967,7 +980,10 @@ impl WorldServer {
                 )
             });
         }
-        if self.quiescence.is_quiescent(self.world.version()) {
+        if self
+            .quiescence
+            .is_quiescent(self.versions.now(self.world.version()))
+        {
             let (outcome, reason) = self.quiescence.ending(&self.world);
             return Some((outcome.name().to_string(), reason));
         }

@@ -41,6 +41,7 @@ fn setup(name: &str) -> WorldSetup {
     ));
     WorldSetup {
         light_shows: model::LightShows::AtLook,
+        byzantine: Vec::new(),
         run_id: "test".into(),
         algorithm: Selection::new("two-teams", &params, ModelOptions::default()),
         positions: [(0, 0), (1, 0), (3, 1), (0, 5), (4, 4)]

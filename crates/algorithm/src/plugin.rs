@@ -197,6 +197,15 @@ pub trait Problem: Send + Sync {
     }
 }
 
+/// The referee of a run: the problem's, asked about the correct robots only where the slots in
+/// `byzantine` are Byzantine (`CorrectRobots`). Every runtime builds its referee here.
+pub fn referee_for(problem: &dyn Problem, inputs: &[Input], byzantine: &[u32]) -> Box<dyn Referee> {
+    match byzantine.is_empty() {
+        true => problem.referee(inputs),
+        false => Box::new(CorrectRobots::new(problem, inputs, byzantine)),
+    }
+}
+
 /// The referee of a run with Byzantine robots: the problem's own referee, asked about the
 /// correct robots only (their positions, their meetings, their inputs), as the Byzantine
 /// papers state their goals. A Byzantine robot meeting anyone is no collision.

@@ -36,6 +36,7 @@ pub enum Semantics {
     Bounded,
     /// ASYNC transitions in which no robot Looks more than k times while another robot's
     /// cycle is under way (`Options::k`; the `k-async` scheduler).
+    #[serde(rename = "k-async")]
     KAsync,
 }
 

@@ -20,7 +20,7 @@ pub use byzantine::{byzantine_move, byzantine_slots, ByzantineStrategy};
 pub use delay::{Delay, DEFAULT_LAND, DEFAULT_LOOK};
 pub use epochs::Epochs;
 pub use journal::{Cycle, ScheduleEvent};
-pub use outcome::{with_collisions, Outcome, Quiescence};
+pub use outcome::{with_collisions, CorrectVersions, Outcome, Quiescence};
 pub use report::{FinalRobot, Report};
 pub use runlog::RunLog;
 pub use schedule::{

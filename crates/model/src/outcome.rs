@@ -110,8 +110,10 @@ impl Quiescence {
         }
     }
 
+    /// Whether robot `r` crash-stopped (a Byzantine robot is not gone: it acts).
     pub fn is_gone(&self, r: Slot) -> bool {
-        self.index(r).is_some_and(|i| self.gone[i])
+        self.index(r)
+            .is_some_and(|i| self.gone[i] && !self.byzantine[i])
     }
 
     fn index(&self, r: Slot) -> Option<usize> {
@@ -166,4 +168,81 @@ pub fn with_collisions(outcome: Outcome, reason: String, collisions: u64) -> (Ou
         Outcome::Collision,
         format!("{collisions} collision(s); the run then ended: {reason}"),
     )
+}
+
+/// The most world versions `CorrectVersions` remembers; a Look older than these is taken as
+/// seeing a configuration of the correct robots that has changed since.
+pub const MAX_CORRECT_VERSIONS: usize = 1 << 20;
+
+/// The clock quiescence is judged by. Without Byzantine robots: the world's version. With
+/// them: the count of changes of the correct robots' configuration (their nodes and lights),
+/// so that a Byzantine robot moving for ever does not keep a run from ending once every
+/// correct robot's last Look, after the correct robots' last change, chose to stay. Both
+/// runtimes tell it every new world version (`observe`).
+#[derive(Clone, Debug, Default)]
+pub struct CorrectVersions {
+    byzantine: Vec<bool>,
+    last_key: Option<u64>,
+    changes: u64,
+    at: std::collections::BTreeMap<u64, u64>,
+}
+
+impl CorrectVersions {
+    pub fn new(robots: usize, byzantine: &[Slot]) -> CorrectVersions {
+        let mut flags = vec![false; robots];
+        for &b in byzantine {
+            if let Some(f) = flags.get_mut(b as usize) {
+                *f = true;
+            }
+        }
+        CorrectVersions {
+            byzantine: flags,
+            ..CorrectVersions::default()
+        }
+    }
+
+    fn active(&self) -> bool {
+        self.byzantine.iter().any(|b| *b)
+    }
+
+    /// The world as it is now (call after every change, and once at the start).
+    pub fn observe(&mut self, world: &World) {
+        if !self.active() {
+            return;
+        }
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let robots = world.positions().iter().zip(world.lights());
+        for ((p, l), _) in robots.zip(&self.byzantine).filter(|(_, b)| !**b) {
+            for v in [p.x as u64, p.y as u64, u64::from(*l)] {
+                h = (h ^ v).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        if self.last_key != Some(h) {
+            self.changes += u64::from(self.last_key.is_some());
+            self.last_key = Some(h);
+        }
+        self.at.insert(world.version(), self.changes);
+        while self.at.len() > MAX_CORRECT_VERSIONS {
+            self.at.pop_first();
+        }
+    }
+
+    /// The clock at world version `version` (a Look's).
+    pub fn at(&self, version: u64) -> u64 {
+        if !self.active() {
+            return version;
+        }
+        self.at
+            .range(..=version)
+            .next_back()
+            .map_or(u64::MAX, |(_, c)| *c)
+    }
+
+    /// The clock now, for a world at `version`.
+    pub fn now(&self, version: u64) -> u64 {
+        match self.active() {
+            true => self.changes,
+            false => version,
+        }
+    }
 }

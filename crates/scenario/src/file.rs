@@ -358,14 +358,7 @@ impl Scenario {
 
     /// `referee` for the problem of a configured algorithm.
     pub fn referee_of(&self, problem: &dyn algorithm::Problem) -> Box<dyn algorithm::Referee> {
-        match self.byzantine.is_empty() {
-            true => problem.referee(&self.inputs),
-            false => Box::new(algorithm::CorrectRobots::new(
-                problem,
-                &self.inputs,
-                &self.byzantine,
-            )),
-        }
+        algorithm::referee_for(problem, &self.inputs, &self.byzantine)
     }
 
     /// Whether robot `slot` is Byzantine.

@@ -265,6 +265,15 @@ pub fn validate(file: ScenarioFile, origin: &Path) -> Result<Scenario, ScenarioE
         plugin.name(),
     )
     .map_err(|(f, m)| bad(f, m))?;
+    if let Some(&b) = byzantine
+        .iter()
+        .find(|&&b| agent_commands.get(b as usize).is_some_and(Option::is_some))
+    {
+        return Err(bad(
+            format!("robots[{b}].agent"),
+            format!("robot {b} is Byzantine: the adversary moves it, no program of its own"),
+        ));
+    }
     let events = file.scheduler.events.unwrap_or_default();
     let separate = events == model::CycleEvents::Separate;
     let script = script_of(&file.scheduler, origin)

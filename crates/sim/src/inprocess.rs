@@ -5,8 +5,8 @@
 use algorithm::{activate, Label, Plugin, Problem, Robogram};
 use grid::{Iso, Move};
 use model::{
-    with_collisions, Cycle, Epochs, FinalRobot, LightShows, MoveError, Outcome, Quiescence, Report,
-    RobotPhase, RunLog, ScheduleEvent, Slot, Step, StepSource, World,
+    with_collisions, CorrectVersions, Cycle, Epochs, FinalRobot, LightShows, MoveError, Outcome,
+    Quiescence, Report, RobotPhase, RunLog, ScheduleEvent, Slot, Step, StepSource, World,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -183,10 +183,9 @@ struct Run<'a> {
     checker: ChaCha8Rng,
     snapshot: Vec<algorithm::Occupied>,
     snapshot_version: u64,
-    /// Changes of the correct robots' positions and lights: with Byzantine robots, the run
-    /// is over once every correct robot's last Look, after the last such change, stays (a
-    /// Byzantine robot may move forever).
-    correct_changes: u64,
+    /// The clock quiescence is judged by (the world's version, or with Byzantine robots the
+    /// correct robots' changes).
+    versions: CorrectVersions,
 }
 
 impl<'a> Run<'a> {
@@ -221,23 +220,20 @@ impl<'a> Run<'a> {
             max_enabled: None,
             crashed: Vec::new(),
             checker: ChaCha8Rng::seed_from_u64(scn.seed ^ 0x5eed_c0de),
-            correct_changes: 0,
+            versions: CorrectVersions::new(n, &scn.byzantine),
         })
         .map(|mut run| {
             for &b in &scn.byzantine {
                 run.quiescence.byzantine(b);
             }
+            run.versions.observe(&run.world);
             run
         })
     }
 
-    /// The version quiescence is judged at: the world's, or with Byzantine robots the count
-    /// of the correct robots' changes.
+    /// The clock quiescence is judged at now.
     fn quiet_version(&self) -> u64 {
-        match self.scn.byzantine.is_empty() {
-            true => self.world.version(),
-            false => self.correct_changes,
-        }
+        self.versions.now(self.world.version())
     }
 
     /// A Byzantine robot's Look: the move the source gives, else the scenario's strategy.
@@ -343,7 +339,7 @@ impl<'a> Run<'a> {
 
     fn show_light(&mut self, cycle: Cycle, color: u8) {
         if self.world.set_light(cycle.robot, color).unwrap_or(false) {
-            self.correct_changes += u64::from(!self.scn.is_byzantine(cycle.robot));
+            self.versions.observe(&self.world);
             self.record(ScheduleEvent::Light {
                 cycle,
                 color,
@@ -416,10 +412,7 @@ impl<'a> Run<'a> {
             self.epochs.completed(r);
         }
         let changed = self.world.apply(&batch)?;
-        let correct_moved = batch
-            .iter()
-            .any(|(r, m)| !m.is_stay() && !self.scn.is_byzantine(*r));
-        self.correct_changes += u64::from(changed && correct_moved);
+        self.versions.observe(&self.world);
         self.record(ScheduleEvent::Land {
             cycles,
             version_after: self.world.version(),

@@ -115,15 +115,6 @@ pub fn run(a: Args) -> CliResult {
             .map_err(|(field, msg)| anyhow::anyhow!("--fault {f}: {field}: {msg}"))?;
         scn.faults.push(spec);
     }
-    if !scn.byzantine.is_empty() {
-        return Err(super::InputError(anyhow::anyhow!(
-            "{}: scheduler.byzantine: Byzantine robots run in `launch sim`, `batch` and \
-             `explore`; robot processes do not run them yet",
-            a.scenario
-                .as_deref()
-                .map_or("<default>".into(), |p| p.display().to_string())
-        )));
-    }
     let agent_command = a
         .agent
         .as_deref()

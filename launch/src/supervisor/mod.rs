@@ -284,6 +284,7 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         incarnation: 0,
         control_floor: 0,
         light_shows: scn.light_shows(),
+        byzantine: scn.byzantine.clone(),
     };
     let scheduler_setup = SchedulerSetup {
         run_id: id.clone(),
@@ -312,6 +313,9 @@ fn write_setups(scn: &Scenario, opts: &RunOptions, files: &RunFiles) -> anyhow::
         transport: opts.transport,
         zenoh_router: None,
         bus_key: (opts.transport == Transport::Zenoh).then(|| run_key.bus().to_hex()),
+        byzantine: scn.byzantine.clone(),
+        byzantine_strategy: scn.byzantine_strategy,
+        seed: scn.seed,
     };
     let launch = Launch {
         bin_dir: opts.bin_dir.clone(),
@@ -732,7 +736,7 @@ fn report_of(scn: &Scenario, s: &WorldSummary, wall_ms: f64) -> anyhow::Result<R
         moves_by_label: s.moves_by_label.clone(),
         landmarks: s.landmarks.clone(),
         crashed: Vec::new(),
-        byzantine: Vec::new(),
+        byzantine: scn.byzantine.clone(),
         wall_ms,
         final_positions: s
             .positions
