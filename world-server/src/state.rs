@@ -90,6 +90,16 @@ fn note(link: &mut dyn WorldLink, n: WorldNote) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A landing order's entries taken in: the batch to apply, its cycles, their trace records and
+/// the lights that show with it.
+#[derive(Default)]
+struct Landing {
+    batch: Vec<(Slot, Move)>,
+    cycles: Vec<(Slot, u64, Move)>,
+    traced: Vec<CycleRecord>,
+    lit: Vec<(Cycle, u8)>,
+}
+
 impl WorldServer {
     /// A fresh world, or (after a crash) the world rebuilt from the journal; publishes the
     /// first snapshot. A journal damaged in the middle is an error (and is never cut).
@@ -731,7 +741,7 @@ impl WorldServer {
         land: LandHeader,
         entries: &[LandEntry],
     ) -> anyhow::Result<()> {
-        let land_received_ns = monotonic_ns();
+        let received_ns = monotonic_ns();
         if !self.landings.land(&land, entries) {
             warn!("a landing order that does not verify was refused");
             return Ok(());
@@ -742,95 +752,117 @@ impl WorldServer {
         for e in entries.iter().filter(|e| e.flags & LAND_COMPUTE != 0) {
             self.compute(link, e)?;
         }
-        let mut batch: Vec<(Slot, Move)> = Vec::with_capacity(entries.len());
-        let mut cycles: Vec<(Slot, u64, Move)> = Vec::with_capacity(entries.len());
-        let mut traced: Vec<CycleRecord> = Vec::new();
-        let mut lit: Vec<(Cycle, u8)> = Vec::new();
+        let mut landing = Landing::default();
         for e in entries
             .iter()
             .filter(|e| e.flags & (LAND_CRASH | LAND_COMPUTE) == 0)
         {
-            let slot = e.slot as usize;
             debug_assert!(
-                !cycles.iter().any(|c| c.0 == e.slot),
+                !landing.cycles.iter().any(|c| c.0 == e.slot),
                 "a batch has no repeated slot"
             );
-            let r = self
-                .received
-                .get_mut(slot)
-                .and_then(|r| r.take_if(|r| r.seq == e.seq));
-            if let Some(r) = r.as_ref().filter(|r| {
-                self.setup.light_shows == LightShows::AtLanding && r.msg.light != NO_LIGHT
-            }) {
-                let cycle = Cycle {
-                    robot: e.slot,
-                    seq: r.seq,
-                };
-                lit.push((cycle, r.msg.light));
-            }
-            match r {
-                Some(r) if e.flags & LAND_DROP != 0 => {
-                    self.accepted();
-                    self.drop_cycle(link, r, e, &land, land_received_ns)?;
-                }
-                Some(r) => {
-                    self.accepted();
-                    if r.seen_version < self.world.version() {
-                        self.stale_landings += 1;
-                    }
-                    if let (false, Some(label)) = (r.mv.is_stay(), r.label) {
-                        let name = match self.setup.byzantine.contains(&e.slot) {
-                            true => "byzantine",
-                            false => self
-                                .labels
-                                .get(label as usize)
-                                .map_or("unlabelled", |l| l.name),
-                        };
-                        *self.moves_by_label.entry(name.to_string()).or_default() += 1;
-                    }
-                    if self.trace.is_some() {
-                        let outcome = if r.mv.is_stay() {
-                            OUTCOME_NULL
-                        } else {
-                            OUTCOME_STEP
-                        };
-                        traced.push(CycleRecord {
-                            outcome,
-                            ..self.cycle_record(&r, e, &land, land_received_ns)
-                        });
-                    }
-                    batch.push((e.slot, r.mv));
-                    cycles.push((e.slot, e.seq, r.mv));
-                    self.last_applied[slot] = e.seq;
-                    self.quiescence.landed(e.slot);
-                    self.epochs.completed(slot);
-                }
-                None => {
-                    self.refused += 1;
-                    debug!(
-                        slot,
-                        seq = e.seq,
-                        "landing for a move never received (or already applied) refused"
-                    );
-                    // The scheduler must not wait for this cycle any longer.
-                    if slot < self.n {
-                        note(
-                            link,
-                            WorldNote {
-                                kind: NOTE_REFUSED,
-                                slot: e.slot,
-                                seq: e.seq,
-                                ..Default::default()
-                            },
-                        )?;
-                    }
-                }
-            }
+            self.take_entry(link, e, &land, received_ns, &mut landing)?;
         }
-        self.show_round_lights(link, &lit)?;
-        if batch.is_empty() {
+        self.show_round_lights(link, &landing.lit)?;
+        if landing.batch.is_empty() {
             return Ok(());
         }
+        self.apply_landing(link, landing)
+    }
+
+    /// One entry of a landing order: the held move of its cycle joins the batch (or is
+    /// dropped, as a fault asks), or the order is refused if the world holds no such move.
+    fn take_entry(
+        &mut self,
+        link: &mut dyn WorldLink,
+        e: &LandEntry,
+        land: &LandHeader,
+        received_ns: u64,
+        landing: &mut Landing,
+    ) -> anyhow::Result<()> {
+        let slot = e.slot as usize;
+        let held = self
+            .received
+            .get_mut(slot)
+            .and_then(|r| r.take_if(|r| r.seq == e.seq));
+        let Some(r) = held else {
+            return self.refuse_landing(link, e);
+        };
+        if self.setup.light_shows == LightShows::AtLanding && r.msg.light != NO_LIGHT {
+            let cycle = Cycle {
+                robot: e.slot,
+                seq: r.seq,
+            };
+            landing.lit.push((cycle, r.msg.light));
+        }
+        self.accepted();
+        if e.flags & LAND_DROP != 0 {
+            return self.drop_cycle(link, r, e, land, received_ns);
+        }
+        if r.seen_version < self.world.version() {
+            self.stale_landings += 1;
+        }
+        if let (false, Some(label)) = (r.mv.is_stay(), r.label) {
+            let name = match self.setup.byzantine.contains(&e.slot) {
+                true => "byzantine",
+                false => self
+                    .labels
+                    .get(label as usize)
+                    .map_or("unlabelled", |l| l.name),
+            };
+            *self.moves_by_label.entry(name.to_string()).or_default() += 1;
+        }
+        if self.trace.is_some() {
+            let outcome = if r.mv.is_stay() {
+                OUTCOME_NULL
+            } else {
+                OUTCOME_STEP
+            };
+            landing.traced.push(CycleRecord {
+                outcome,
+                ..self.cycle_record(&r, e, land, received_ns)
+            });
+        }
+        landing.batch.push((e.slot, r.mv));
+        landing.cycles.push((e.slot, e.seq, r.mv));
+        self.last_applied[slot] = e.seq;
+        self.quiescence.landed(e.slot);
+        self.epochs.completed(slot);
+        Ok(())
+    }
+
+    /// A landing for a move never received (or already applied): refused, and the scheduler
+    /// told, so that it does not wait for the cycle any longer.
+    fn refuse_landing(&mut self, link: &mut dyn WorldLink, e: &LandEntry) -> anyhow::Result<()> {
+        self.refused += 1;
+        debug!(
+            slot = e.slot,
+            seq = e.seq,
+            "landing for a move never received (or already applied) refused"
+        );
+        if (e.slot as usize) < self.n {
+            note(
+                link,
+                WorldNote {
+                    kind: NOTE_REFUSED,
+                    slot: e.slot,
+                    seq: e.seq,
+                    ..Default::default()
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Applies a landing's batch: journalled first, then published, traced, and each cycle
+    /// noted as applied.
+    fn apply_landing(&mut self, link: &mut dyn WorldLink, landing: Landing) -> anyhow::Result<()> {
+        let Landing {
+            batch,
+            cycles,
+            traced,
+            ..
+        } = landing;
         let version_before = self.world.version();
         let changed = self.world.apply(&batch)?;
         debug_assert!(
@@ -859,19 +891,7 @@ impl WorldServer {
         } else {
             applied_ns
         };
-        if let Some(t) = self.trace.as_mut() {
-            for mut r in traced {
-                r.version_after = self.world.version();
-                r.applied_ns = applied_ns;
-                r.published_ns = if r.outcome == OUTCOME_STEP {
-                    published_ns
-                } else {
-                    applied_ns
-                };
-                tracing::trace!(target: "robots::cycle", slot = r.slot, seq = r.seq, total_ns = r.total_ns(), "cycle applied");
-                t.append(&r)?;
-            }
-        }
+        self.trace_applied(traced, applied_ns, published_ns)?;
         let last = cycles.len() - 1;
         for (i, (slot, seq, mv)) in cycles.into_iter().enumerate() {
             note(
@@ -887,6 +907,31 @@ impl WorldServer {
                     ..Default::default()
                 },
             )?;
+        }
+        Ok(())
+    }
+
+    /// The cycle records of an applied landing, with when it was applied and published.
+    fn trace_applied(
+        &mut self,
+        traced: Vec<CycleRecord>,
+        applied_ns: u64,
+        published_ns: u64,
+    ) -> anyhow::Result<()> {
+        let version = self.world.version();
+        let Some(t) = self.trace.as_mut() else {
+            return Ok(());
+        };
+        for mut r in traced {
+            r.version_after = version;
+            r.applied_ns = applied_ns;
+            r.published_ns = if r.outcome == OUTCOME_STEP {
+                published_ns
+            } else {
+                applied_ns
+            };
+            tracing::trace!(target: "robots::cycle", slot = r.slot, seq = r.seq, total_ns = r.total_ns(), "cycle applied");
+            t.append(&r)?;
         }
         Ok(())
     }
