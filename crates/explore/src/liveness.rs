@@ -19,7 +19,9 @@ fn as_edges(path: &[u32]) -> impl Iterator<Item = (u32, u32, Option<u32>)> + '_ 
 }
 
 /// The strongly connected components (each a list of state ids) of the graph of expanded
-/// states outside the goal.
+/// states outside the goal that hold a cycle: a single state without an edge to itself holds
+/// none, and most states are such (keeping each as a list was a third of the memory of an
+/// exploration at N = 16).
 fn components(x: &Explorer) -> Vec<Vec<u32>> {
     let n = x.edge_start.len().saturating_sub(1).min(x.states());
     // A terminating problem's run must also end: its goal states are no way out of a cycle.
@@ -43,7 +45,7 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
             continue;
         }
         // (vertex, next edge to look at)
-        let mut call: Vec<(u32, usize)> = vec![(root, 0)];
+        let mut call: Vec<(u32, u32)> = vec![(root, 0)];
         index[root as usize] = counter;
         low[root as usize] = counter;
         counter += 1;
@@ -51,8 +53,8 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
         on_stack[root as usize] = true;
         while let Some(&mut (v, ref mut k)) = call.last_mut() {
             let edges = succ(v);
-            if *k < edges.len() {
-                let w = edges[*k].to;
+            if (*k as usize) < edges.len() {
+                let w = edges[*k as usize].to;
                 *k += 1;
                 if !inside(w) {
                     continue;
@@ -73,7 +75,14 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
             if let Some(&(u, _)) = call.last() {
                 low[u as usize] = low[u as usize].min(low[v as usize]);
             }
-            if low[v as usize] == index[v as usize] {
+            if low[v as usize] == index[v as usize] && stack.last() == Some(&v) {
+                // A component of one state: a cycle only through an edge to itself.
+                stack.pop();
+                on_stack[v as usize] = false;
+                if succ(v).iter().any(|e| e.to == v) {
+                    out.push(vec![v]);
+                }
+            } else if low[v as usize] == index[v as usize] {
                 let mut comp = Vec::new();
                 while let Some(w) = stack.pop() {
                     on_stack[w as usize] = false;
