@@ -319,17 +319,26 @@ impl WorldServer {
         cycle: Cycle,
         color: u8,
     ) -> anyhow::Result<()> {
-        if color != NO_LIGHT && self.world.set_light(cycle.robot, color)? {
-            self.journal.append(&ScheduleEvent::Light {
-                cycle,
-                color,
-                version_after: self.world.version(),
-                fingerprint: self.world.fingerprint(),
-            })?;
+        if self.set_light(cycle, color)? {
             self.journal.flush()?;
             self.publish(link, false)?;
         }
         Ok(())
+    }
+
+    /// Sets the light `cycle` decided, journalled if it changed anything (not yet flushed nor
+    /// published); whether it did.
+    fn set_light(&mut self, cycle: Cycle, color: u8) -> anyhow::Result<bool> {
+        if color == NO_LIGHT || !self.world.set_light(cycle.robot, color)? {
+            return Ok(false);
+        }
+        self.journal.append(&ScheduleEvent::Light {
+            cycle,
+            color,
+            version_after: self.world.version(),
+            fingerprint: self.world.fingerprint(),
+        })?;
+        Ok(true)
     }
 
     /// The scheduler's Compute order for the cycle the world holds (separate events): the
@@ -945,15 +954,7 @@ impl WorldServer {
     ) -> anyhow::Result<()> {
         let mut changed = false;
         for &(cycle, color) in lit {
-            if self.world.set_light(cycle.robot, color)? {
-                changed = true;
-                self.journal.append(&ScheduleEvent::Light {
-                    cycle,
-                    color,
-                    version_after: self.world.version(),
-                    fingerprint: self.world.fingerprint(),
-                })?;
-            }
+            changed |= self.set_light(cycle, color)?;
         }
         if changed {
             self.journal.flush()?;

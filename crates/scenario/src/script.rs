@@ -110,26 +110,39 @@ pub fn to_csv(steps: &[Step]) -> String {
     out
 }
 
-/// The schedule a run log records: under ASYNC each Look and each landing; under the round
+/// The schedule a run log records: under ASYNC each Look, Compute and landing; under the round
 /// policies each landing with the Looks of its round. A log with faults is refused: its
 /// schedule alone would not make the same run.
 pub fn from_run_log(log: &model::RunLog, rounds: bool) -> Result<Vec<Step>, String> {
+    if log.events.iter().any(|e| {
+        matches!(
+            e,
+            ScheduleEvent::Drop { .. } | ScheduleEvent::Teleport { .. }
+        )
+    }) {
+        return Err("the run log has faults: its schedule alone does not make that run".into());
+    }
+    match rounds {
+        true => round_steps(log),
+        false => async_steps(log),
+    }
+}
+
+fn frame_of(index: u8) -> Result<Iso, String> {
+    Iso::from_index(index).ok_or_else(|| "a Look in no frame".to_string())
+}
+
+/// Rounds: each landing with the Looks of its round, and the last round's Looks if it ended
+/// the run before landing (its robots would all stay).
+fn round_steps(log: &model::RunLog) -> Result<Vec<Step>, String> {
     let mut steps = Vec::new();
     let mut looks: Vec<(Slot, Iso)> = Vec::new();
     for e in &log.events {
         match e {
             ScheduleEvent::Look { cycle, frame, .. } => {
-                let f = Iso::from_index(*frame).ok_or("a Look in no frame")?;
-                if rounds {
-                    looks.push((cycle.robot, f));
-                } else {
-                    steps.push(Step::Look {
-                        robot: cycle.robot,
-                        frame: f,
-                    });
-                }
+                looks.push((cycle.robot, frame_of(*frame)?))
             }
-            ScheduleEvent::Land { cycles, .. } if rounds => {
+            ScheduleEvent::Land { cycles, .. } => {
                 let robots: Vec<(Slot, Iso)> = cycles
                     .iter()
                     .filter_map(|c| looks.iter().find(|l| l.0 == c.robot).copied())
@@ -137,30 +150,75 @@ pub fn from_run_log(log: &model::RunLog, rounds: bool) -> Result<Vec<Step>, Stri
                 looks.retain(|l| !cycles.iter().any(|c| c.robot == l.0));
                 steps.push(Step::Round { robots });
             }
-            ScheduleEvent::Land { cycles, .. } => {
-                for c in cycles {
-                    steps.push(Step::Land { robot: c.robot });
-                }
-            }
-            ScheduleEvent::Light { .. } => {}
+            // A round's robots Look and land in one step: a crash comes between rounds.
+            ScheduleEvent::Crash { robot, .. } => steps.push(Step::Crash { robot: *robot }),
             ScheduleEvent::Compute { cycle } => steps.push(Step::Compute { robot: cycle.robot }),
-            ScheduleEvent::Crash { robot, .. } => {
-                // A round's robots Look and land in one step: a crash comes between rounds.
-                steps.push(Step::Crash { robot: *robot });
-            }
-            ScheduleEvent::Drop { .. } | ScheduleEvent::Teleport { .. } => {
-                return Err(
-                    "the run log has faults: its schedule alone does not make that run".into(),
-                )
-            }
+            _ => {}
         }
     }
-    // A round whose robots Looked and would all stay ends a run before it lands: still a
-    // round of the schedule (without it the replayed run would not see the ending).
-    if rounds && !looks.is_empty() {
+    if !looks.is_empty() {
         steps.push(Step::Round { robots: looks });
     }
     Ok(steps)
+}
+
+/// ASYNC: every step in the log's order, except that each Look goes where its robot Looked:
+/// right after the change that made the version it saw (and after its robot's previous
+/// landing). A multi-process log records a Look when its move reaches the world, possibly
+/// after later changes; taken there, the Look would see those changes and decide otherwise.
+fn async_steps(log: &model::RunLog) -> Result<Vec<Step>, String> {
+    use std::collections::HashMap;
+    // Keys: event i has 2(i + 1); a Look placed after the event with key k has k + 1.
+    let mut keyed: Vec<(u64, Step)> = Vec::new();
+    let mut made_at: HashMap<u64, u64> = HashMap::from([(0, 0)]);
+    let mut landed_at: HashMap<Slot, u64> = HashMap::new();
+    let mut version = 0u64;
+    for (i, e) in log.events.iter().enumerate() {
+        let key = 2 * (i as u64 + 1);
+        match e {
+            ScheduleEvent::Look {
+                cycle,
+                frame,
+                version: seen,
+                ..
+            } => {
+                let place = match made_at.get(seen) {
+                    Some(&made) => made.max(landed_at.get(&cycle.robot).copied().unwrap_or(0)) + 1,
+                    None => key,
+                };
+                let step = Step::Look {
+                    robot: cycle.robot,
+                    frame: frame_of(*frame)?,
+                };
+                keyed.push((place, step));
+            }
+            ScheduleEvent::Land {
+                cycles,
+                version_after,
+                ..
+            } => {
+                for c in cycles {
+                    keyed.push((key, Step::Land { robot: c.robot }));
+                    landed_at.insert(c.robot, key);
+                }
+                if *version_after != version {
+                    made_at.insert(*version_after, key);
+                    version = *version_after;
+                }
+            }
+            ScheduleEvent::Light { version_after, .. } => {
+                made_at.insert(*version_after, key);
+                version = *version_after;
+            }
+            ScheduleEvent::Compute { cycle } => {
+                keyed.push((key, Step::Compute { robot: cycle.robot }))
+            }
+            ScheduleEvent::Crash { robot, .. } => keyed.push((key, Step::Crash { robot: *robot })),
+            ScheduleEvent::Drop { .. } | ScheduleEvent::Teleport { .. } => {}
+        }
+    }
+    keyed.sort_by_key(|(k, _)| *k);
+    Ok(keyed.into_iter().map(|(_, s)| s).collect())
 }
 
 #[cfg(test)]
@@ -186,5 +244,37 @@ mod tests {
             let e = parse_csv(bad).unwrap_err();
             assert!(e.contains(why), "{bad:?}: {e}");
         }
+    }
+
+    /// A multi-process log records robot 1's Look after robot 0's landing although it saw the
+    /// version before it: as a script the Look comes before that landing.
+    #[test]
+    fn a_look_goes_where_its_robot_looked_not_where_its_move_arrived() {
+        let look = |robot, version| ScheduleEvent::Look {
+            cycle: model::Cycle { robot, seq: 1 },
+            frame: 0,
+            version,
+            world_move: grid::Move::LEFT,
+        };
+        let land = |robot, version_after| ScheduleEvent::Land {
+            cycles: vec![model::Cycle { robot, seq: 1 }],
+            version_after,
+            fingerprint: 0,
+        };
+        let log = model::RunLog {
+            scenario: String::new(),
+            runtime: "multi-process".into(),
+            events: vec![look(0, 0), land(0, 1), look(1, 0), land(1, 2)],
+        };
+        let f = Iso::IDENTITY;
+        assert_eq!(
+            from_run_log(&log, false).unwrap(),
+            [
+                Step::Look { robot: 0, frame: f },
+                Step::Look { robot: 1, frame: f },
+                Step::Land { robot: 0 },
+                Step::Land { robot: 1 },
+            ]
+        );
     }
 }
