@@ -162,19 +162,32 @@ fn round_steps(log: &model::RunLog) -> Result<Vec<Step>, String> {
     Ok(steps)
 }
 
-/// ASYNC: every step in the log's order, except that each Look goes where its robot Looked:
-/// right after the change that made the version it saw (and after its robot's previous
-/// landing). A multi-process log records a Look when its move reaches the world, possibly
-/// after later changes; taken there, the Look would see those changes and decide otherwise.
+/// ASYNC: every step in the log's order, except that a Look of an older version than the
+/// world's at its record goes where its robot Looked: just before the change that took the
+/// world away from the version it saw. A multi-process log records a Look when its move
+/// reaches the world, possibly after later changes; taken there, the Look would see those
+/// changes and decide otherwise.
 fn async_steps(log: &model::RunLog) -> Result<Vec<Step>, String> {
     use std::collections::HashMap;
-    // Keys: event i has 2(i + 1); a Look placed after the event with key k has k + 1.
-    let mut keyed: Vec<(u64, Step)> = Vec::new();
-    let mut made_at: HashMap<u64, u64> = HashMap::from([(0, 0)]);
-    let mut landed_at: HashMap<Slot, u64> = HashMap::new();
+    // Keys: event i has 2(i + 1); a Look placed just before the event with key k has k - 1.
+    let key_of = |i: usize| 2 * (i as u64 + 1);
+    // The key of the change that took the world away from each version.
+    let mut left_at: HashMap<u64, u64> = HashMap::new();
     let mut version = 0u64;
     for (i, e) in log.events.iter().enumerate() {
-        let key = 2 * (i as u64 + 1);
+        if let ScheduleEvent::Land { version_after, .. }
+        | ScheduleEvent::Light { version_after, .. } = e
+        {
+            if *version_after != version {
+                left_at.insert(version, key_of(i));
+                version = *version_after;
+            }
+        }
+    }
+    let mut keyed: Vec<(u64, Step)> = Vec::new();
+    let mut version = 0u64;
+    for (i, e) in log.events.iter().enumerate() {
+        let key = key_of(i);
         match e {
             ScheduleEvent::Look {
                 cycle,
@@ -182,9 +195,9 @@ fn async_steps(log: &model::RunLog) -> Result<Vec<Step>, String> {
                 version: seen,
                 ..
             } => {
-                let place = match made_at.get(seen) {
-                    Some(&made) => made.max(landed_at.get(&cycle.robot).copied().unwrap_or(0)) + 1,
-                    None => key,
+                let place = match left_at.get(seen) {
+                    Some(&left) if *seen != version => left - 1,
+                    _ => key,
                 };
                 let step = Step::Look {
                     robot: cycle.robot,
@@ -197,19 +210,10 @@ fn async_steps(log: &model::RunLog) -> Result<Vec<Step>, String> {
                 version_after,
                 ..
             } => {
-                for c in cycles {
-                    keyed.push((key, Step::Land { robot: c.robot }));
-                    landed_at.insert(c.robot, key);
-                }
-                if *version_after != version {
-                    made_at.insert(*version_after, key);
-                    version = *version_after;
-                }
-            }
-            ScheduleEvent::Light { version_after, .. } => {
-                made_at.insert(*version_after, key);
+                keyed.extend(cycles.iter().map(|c| (key, Step::Land { robot: c.robot })));
                 version = *version_after;
             }
+            ScheduleEvent::Light { version_after, .. } => version = *version_after,
             ScheduleEvent::Compute { cycle } => {
                 keyed.push((key, Step::Compute { robot: cycle.robot }))
             }
