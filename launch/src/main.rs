@@ -14,11 +14,22 @@ fn main() -> ExitCode {
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .with_writer(std::io::stderr)
         .init();
-    match cli::run(cli::Cli::parse()) {
+    let code = match cli::run(cli::Cli::parse()) {
         Ok(code) => code,
         Err(cli::InputError(e)) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
+    };
+    // A robot program that decided for an in-process tool and failed voids what the tool made
+    // of its decisions; no program outlives the tool.
+    let failure = decide::first_failure();
+    decide::stop_shared();
+    match failure {
+        Some(why) => {
+            eprintln!("error: {why}");
+            ExitCode::from(1)
+        }
+        None => code,
     }
 }

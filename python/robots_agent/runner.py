@@ -178,8 +178,16 @@ def take_agent_key():
 
 def run(decide: Callable[[Look, int], Decision], argv=None):
     """Joins the run named by the command line and serves until it is over. `decide(look,
-    input)` is the robot's brain: a pure function of its Look and its private input."""
+    input)` is the robot's brain: a pure function of its Look and its private input. Started
+    with `--decide` (by `launch sim`, `batch`, `explore`, `replay`), it answers Looks on its
+    standard input instead (`service.serve`)."""
     adopt_launcher()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--decide" in argv:
+        from .service import serve
+
+        serve(decide)
+        return
     args = parse_args(argv)
     key_hex = take_agent_key()
     if not key_hex:

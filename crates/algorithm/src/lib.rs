@@ -18,7 +18,7 @@ pub use model::{
 };
 pub use params::{ParamError, ParamInfo};
 pub use plugin::{
-    activate, referee_for, Activation, Configured, CorrectRobots, GatherAnywhere, GenRequest,
-    Generated, Goal, Input, Landmark, Moved, Plugin, Problem, Referee, Refusal, Robogram,
-    RobotCount, Start, StartShape, Style, Synchrony,
+    activate, activate_all, referee_for, Activation, Ask, Configured, CorrectRobots,
+    GatherAnywhere, GenRequest, Generated, Goal, Input, Landmark, Moved, Plugin, Problem, Referee,
+    Refusal, Robogram, RobotCount, Start, StartShape, Style, Synchrony,
 };

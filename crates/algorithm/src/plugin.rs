@@ -26,6 +26,12 @@ pub struct Input(pub u32);
 /// activations (the one state the model allows, a light, comes back in the Look).
 pub trait Robogram: Send + Sync {
     fn decide(&self, look: &Look, input: Input) -> Decision;
+
+    /// The decisions of several Looks, in order: a program asked over a pipe answers them in
+    /// one round trip (`decide::ServiceRobogram`); the default asks `decide` for each.
+    fn decide_all(&self, asks: &[(&Look, Input)]) -> Vec<Decision> {
+        asks.iter().map(|&(l, i)| self.decide(l, i)).collect()
+    }
 }
 
 /// Whether a configuration is the problem's goal.
@@ -506,15 +512,58 @@ pub fn activate(
     input: Input,
 ) -> Option<Activation> {
     let look = observe(snapshot, me, my_light, frame, model)?;
-    let mut decision = robogram.decide(&look, input);
+    Some(finish(robogram.decide(&look, input), frame, model))
+}
+
+/// One Look of `activate_all`: the observer, its light, the frame, its input.
+#[derive(Copy, Clone, Debug)]
+pub struct Ask {
+    pub me: Point,
+    pub light: u8,
+    pub frame: Iso,
+    pub input: Input,
+}
+
+/// `activate` for several robots (or frames) on one snapshot, the robogram asked once for all
+/// of them (`Robogram::decide_all`).
+pub fn activate_all(
+    robogram: &dyn Robogram,
+    snapshot: &[Occupied],
+    asks: &[Ask],
+    model: &ModelOptions,
+) -> Vec<Option<Activation>> {
+    let looks: Vec<Option<Look>> = asks
+        .iter()
+        .map(|a| observe(snapshot, a.me, a.light, a.frame, model))
+        .collect();
+    let seen: Vec<(&Look, Input)> = looks
+        .iter()
+        .zip(asks)
+        .filter_map(|(l, a)| l.as_ref().map(|l| (l, a.input)))
+        .collect();
+    let mut decisions = robogram.decide_all(&seen).into_iter();
+    looks
+        .iter()
+        .zip(asks)
+        .map(|(l, a)| {
+            l.as_ref()?;
+            let d = decisions.next()?;
+            Some(finish(d, a.frame, model))
+        })
+        .collect()
+}
+
+/// A decision as the world takes it: a colour the model lacks is no change; the move in world
+/// coordinates.
+fn finish(mut decision: Decision, frame: Iso, model: &ModelOptions) -> Activation {
     if model.colors == 0 {
         decision.light = None;
     } else if let Some(c) = decision.light {
         // A colour the model does not have is no colour change.
         decision.light = (c < model.colors).then_some(c);
     }
-    Some(Activation {
+    Activation {
         world_move: frame.inverse().apply_move(decision.mv),
         decision,
-    })
+    }
 }

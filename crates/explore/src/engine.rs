@@ -3,8 +3,11 @@
 //! for landings, so that the checked rules are the ones the runtimes run. It records the graph
 //! for the liveness analysis and checks the safety properties on the way.
 
+use crate::edge_labels::EdgeLabels;
 use crate::state::{Codec, State};
-use algorithm::{activate, Configured, Goal, Input, Label, LabelInfo, Occupied, Plugin, Referee};
+use algorithm::{
+    activate_all, Ask, Configured, Goal, Input, Label, LabelInfo, Occupied, Plugin, Referee,
+};
 use grid::{Iso, Move, Point, Symmetry};
 use hashbrown::HashTable;
 use model::{Slot, Step, World};
@@ -154,13 +157,10 @@ pub(crate) struct Effects {
     pub multiplicities: usize,
 }
 
-/// An edge of the explored graph: the target state and who acted (for the fairness test):
-/// ASYNC `robot << 1 | landed`, SSYNC/FSYNC the set of robots of the round as a bit mask.
-#[derive(Copy, Clone, Debug)]
-pub(crate) struct Edge {
-    pub to: u32,
-    pub label: u32,
-}
+/// Who acted on an edge of the explored graph (for the fairness test): ASYNC
+/// `robot << 1 | landed`, SSYNC/FSYNC the set of robots of the round as a bit mask (stored in
+/// `EdgeLabels`, a byte each under ASYNC).
+pub(crate) type EdgeLabel = u32;
 
 /// A property that failed, where it first did (breadth-first: at the shortest depth).
 #[derive(Clone, Debug)]
@@ -195,7 +195,11 @@ pub struct Explorer<'a> {
     table: HashTable<u32>,
     hasher: rustc_hash::FxBuildHasher,
     pub(crate) parent: Vec<u32>,
-    pub(crate) edges: Vec<Edge>,
+    /// The target of every edge of the explored graph (with `edge_labels`, more than half the
+    /// memory of a large exploration).
+    pub(crate) edges: Vec<u32>,
+    /// The label of every edge, in the order of `edges`.
+    pub(crate) edge_labels: EdgeLabels,
     /// Edges of state i: `edges[edge_start[i]..edge_start[i + 1]]` (expanded states only).
     pub(crate) edge_start: Vec<u32>,
     pub(crate) goal: Vec<bool>,
@@ -204,15 +208,23 @@ pub struct Explorer<'a> {
     pub(crate) transitions: u64,
     pub(crate) depth: u32,
     pub(crate) boxed_out: u64,
+    /// A narrow codec met a coordinate it cannot hold (`run` then searches again, wide).
+    unencodable: bool,
     pub(crate) truncated: Option<String>,
     goal_referee: Box<dyn Referee>,
     /// The Byzantine robots (bit i: robot i): their moves are the adversary's.
     pub(crate) byzantine: u32,
+    /// The program that decides, where the robogram is one: the search stops at its failure.
+    service: Option<Arc<decide::ServiceRobogram>>,
 }
 
 impl<'a> Explorer<'a> {
     pub fn new(scn: &'a Scenario, prepared: Prepared, opts: Options) -> Explorer<'a> {
-        let Prepared { plugin, configured } = prepared;
+        let Prepared {
+            plugin,
+            configured,
+            service,
+        } = prepared;
         let labels = plugin.labels();
         let frames = scn.model.frames();
         let space = scn.model.space;
@@ -239,6 +251,7 @@ impl<'a> Explorer<'a> {
                 anonymous,
                 pending_light: opts.events != model::CycleEvents::LookComputeThenMove,
                 sched: opts.semantics.schedule_bytes(scn.robots()),
+                narrow: true,
                 ..Codec::new(scn.robots(), space)
             },
             frames,
@@ -252,6 +265,7 @@ impl<'a> Explorer<'a> {
             hasher: rustc_hash::FxBuildHasher,
             parent: Vec::new(),
             edges: Vec::new(),
+            edge_labels: EdgeLabels::new(opts.semantics.is_async()),
             edge_start: Vec::new(),
             goal: Vec::new(),
             terminal: Vec::new(),
@@ -259,9 +273,11 @@ impl<'a> Explorer<'a> {
             transitions: 0,
             depth: 0,
             boxed_out: 0,
+            unencodable: false,
             truncated: None,
             goal_referee,
             byzantine: scn.byzantine.iter().fold(0, |m, &r| m | 1 << r),
+            service,
             configured,
             opts,
         }
@@ -309,6 +325,20 @@ impl<'a> Explorer<'a> {
     /// The state stored for `id`: its class's canonical image.
     pub fn state(&self, id: u32) -> State {
         self.codec.decode(self.key_of(id))
+    }
+
+    /// State `id`'s key in the wide codec: the same for every exploration of the scenario,
+    /// whichever codec its search used (one byte a coordinate orders states as two do, so
+    /// both pick the same canonical image).
+    pub(crate) fn wide_key(&self, id: u32) -> Vec<u8> {
+        let wide = Codec {
+            narrow: false,
+            ..self.codec
+        };
+        let mut key = vec![0; wide.stride()];
+        let fits = wide.encode_image(&self.state(id), Symmetry::IDENTITY, &mut key);
+        debug_assert!(fits, "a wide codec holds what a narrow one does");
+        key
     }
 
     pub(crate) fn key_of(&self, id: u32) -> &[u8] {
@@ -388,32 +418,32 @@ impl<'a> Explorer<'a> {
         }
         let snapshot = occupied(s, self.lights);
         let robogram = &*self.configured.robogram;
-        let mut all = Vec::with_capacity(s.positions.len() * self.frames.len());
+        let mut asks = Vec::with_capacity(s.positions.len() * self.frames.len());
         for (i, &me) in s.positions.iter().enumerate() {
-            for &f in self.frames {
-                let a = activate(
-                    robogram,
-                    &snapshot,
+            for &frame in self.frames {
+                asks.push(Ask {
                     me,
-                    s.lights[i],
-                    f,
-                    &self.scn.model,
-                    self.inputs[i],
-                );
-                all.push(match a {
-                    Some(a) => Outcome {
-                        mv: a.world_move,
-                        light: a.decision.light,
-                        label: a.decision.label,
-                    },
-                    None => Outcome {
-                        mv: Move::Stay,
-                        light: None,
-                        label: Label(u8::MAX),
-                    },
+                    light: s.lights[i],
+                    frame,
+                    input: self.inputs[i],
                 });
             }
         }
+        let all: Vec<Outcome> = activate_all(robogram, &snapshot, &asks, &self.scn.model)
+            .into_iter()
+            .map(|a| match a {
+                Some(a) => Outcome {
+                    mv: a.world_move,
+                    light: a.decision.light,
+                    label: a.decision.label,
+                },
+                None => Outcome {
+                    mv: Move::Stay,
+                    light: None,
+                    label: Label(u8::MAX),
+                },
+            })
+            .collect();
         let o: Arc<[Outcome]> = all.into();
         self.memo.insert(key.as_slice().into(), o.clone());
         self.memo_key = key;
@@ -1059,8 +1089,50 @@ impl<'a> Explorer<'a> {
         }
     }
 
-    /// Explores everything reachable from the start (or until a limit).
+    /// Explores everything reachable from the start (or until a limit): with the narrow codec
+    /// first, and again from the start with the wide one if a state's coordinates did not fit.
     pub fn run(&mut self, progress: &mut dyn FnMut(usize, u32)) {
+        self.search(progress);
+        if self.unencodable {
+            self.forget_search();
+            self.codec.narrow = false;
+            self.search(progress);
+        }
+    }
+
+    /// Everything `search` found, forgotten (the decisions' memo is kept: it does not depend
+    /// on the codec).
+    fn forget_search(&mut self) {
+        self.keys = Vec::new();
+        self.table = HashTable::new();
+        self.parent = Vec::new();
+        self.edges = Vec::new();
+        self.edge_labels = EdgeLabels::new(self.opts.semantics.is_async());
+        self.edge_start = Vec::new();
+        self.goal = Vec::new();
+        self.terminal = Vec::new();
+        self.violations.clear();
+        self.transitions = 0;
+        self.depth = 0;
+        self.boxed_out = 0;
+        self.truncated = None;
+        self.unencodable = false;
+    }
+
+    /// A state the codec cannot encode: a narrow codec's search stops (`run` starts again
+    /// wide); a wide one counts the state as out of the box. Whether the search goes on.
+    fn cannot_encode(&mut self) -> bool {
+        if self.codec.narrow {
+            self.unencodable = true;
+            false
+        } else {
+            self.boxed_out += 1;
+            true
+        }
+    }
+
+    /// The breadth-first search of `run` with the codec as it is.
+    fn search(&mut self, progress: &mut dyn FnMut(usize, u32)) {
         let start = self.start_state();
         let mut key = Vec::new();
         if self
@@ -1068,7 +1140,11 @@ impl<'a> Explorer<'a> {
             .canonical(&start, &self.group.clone(), &mut key)
             .is_none()
         {
-            self.truncated = Some("the start does not fit the state encoding".into());
+            if self.codec.narrow {
+                self.unencodable = true;
+            } else {
+                self.truncated = Some("the start does not fit the state encoding".into());
+            }
             return;
         }
         self.insert(&key.clone(), &start, u32::MAX);
@@ -1086,6 +1162,11 @@ impl<'a> Explorer<'a> {
                 self.depth += 1;
                 level_end = self.states();
                 progress(self.states(), self.depth);
+                if let Some(e) = self.service.as_ref().and_then(|s| s.failure()) {
+                    self.truncated = Some(e.to_string());
+                    self.edge_start.push(self.edges.len() as u32);
+                    return;
+                }
             }
             let id = next as u32;
             next += 1;
@@ -1151,13 +1232,14 @@ impl<'a> Explorer<'a> {
                 }
                 let step = t.step;
                 let Some(to) = to else {
-                    self.boxed_out += 1;
-                    continue;
+                    if self.cannot_encode() {
+                        continue;
+                    }
+                    self.edge_start.push(self.edges.len() as u32);
+                    return;
                 };
-                self.edges.push(Edge {
-                    to,
-                    label: edge_label(&step),
-                });
+                self.edges.push(to);
+                self.edge_labels.push(edge_label(&step));
                 if fx.collision {
                     self.violate("no collision", to, format!("after {}", step_text(&step)));
                 }

@@ -4,6 +4,7 @@
 //! shortest counterexample written as a run log the runtimes replay. It runs the real algorithm
 //! and the real world rules; it never re-models either.
 
+mod edge_labels;
 mod engine;
 mod liveness;
 pub mod starts;
@@ -292,7 +293,7 @@ pub fn explore(
         + 2.0 // goal and terminal flags
         + 5.0 // hash table slot and control byte, amortised
         + 4.0 // edge offset
-        + x.edges.len() as f64 * 8.0 / states.max(1) as f64;
+        + x.edges.len() as f64 * (4 + x.edge_labels.width()) as f64 / states.max(1) as f64;
     Ok(Exploration {
         report: ExploreReport {
             algorithm: scn.algorithm.clone(),
@@ -425,12 +426,12 @@ pub fn shared_graph(family: &[Scenario], opts: &Options) -> Result<SharedGraph, 
             *classes.entry(key.into()).or_insert(next)
         };
         let ids: Vec<u32> = (0..x.states() as u32)
-            .map(|id| class(x.key_of(id)))
+            .map(|id| class(&x.wide_key(id)))
             .collect();
         for (id, &from) in ids.iter().enumerate() {
             let (a, b) = (x.edge_start[id], x.edge_start[id + 1]);
-            for e in &x.edges[a as usize..b as usize] {
-                edges.insert((from, ids[e.to as usize]));
+            for &to in &x.edges[a as usize..b as usize] {
+                edges.insert((from, ids[to as usize]));
             }
         }
     }

@@ -5,7 +5,7 @@
 //! each required kind, since a strongly connected component can visit all its edges in one
 //! closed walk; the walk itself is the counterexample.
 
-use crate::engine::{Edge, Explorer, Semantics};
+use crate::engine::{EdgeLabel, Explorer, Semantics};
 
 /// A fair cycle outside the goal: a closed walk from `entry` back to it, as edges (from, to,
 /// and the label the edge must carry where the fairness test chose it).
@@ -26,7 +26,7 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
     let n = x.edge_start.len().saturating_sub(1).min(x.states());
     // A terminating problem's run must also end: its goal states are no way out of a cycle.
     let inside = |v: u32| (v as usize) < n && (x.terminating || !x.goal[v as usize]);
-    let succ = |v: u32| -> &[Edge] {
+    let succ = |v: u32| -> &[u32] {
         let (a, b) = (
             x.edge_start[v as usize] as usize,
             x.edge_start[v as usize + 1] as usize,
@@ -54,7 +54,7 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
         while let Some(&mut (v, ref mut k)) = call.last_mut() {
             let edges = succ(v);
             if (*k as usize) < edges.len() {
-                let w = edges[*k as usize].to;
+                let w = edges[*k as usize];
                 *k += 1;
                 if !inside(w) {
                     continue;
@@ -79,7 +79,7 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
                 // A component of one state: a cycle only through an edge to itself.
                 stack.pop();
                 on_stack[v as usize] = false;
-                if succ(v).iter().any(|e| e.to == v) {
+                if succ(v).contains(&v) {
                     out.push(vec![v]);
                 }
             } else if low[v as usize] == index[v as usize] {
@@ -98,7 +98,7 @@ fn components(x: &Explorer) -> Vec<Vec<u32>> {
     out
 }
 
-/// The edge kinds a fair cycle must contain, as labels (see `Edge::label`): every robot but
+/// The edge kinds a fair cycle must contain, as labels (see `EdgeLabel`): every robot but
 /// the crashed ones (`crashed`, a bit per robot: crashes never undo, so a component's states
 /// share them).
 fn required(x: &Explorer, robots: usize, crashed: u32) -> Vec<Box<dyn Fn(u32) -> bool>> {
@@ -149,14 +149,44 @@ fn path_within(
             x.edge_start[v as usize] as usize,
             x.edge_start[v as usize + 1] as usize,
         );
-        for edge in &x.edges[s..e] {
-            if comp.contains(&edge.to) && !prev.contains_key(&edge.to) {
-                prev.insert(edge.to, v);
-                queue.push_back(edge.to);
+        for &to in &x.edges[s..e] {
+            if comp.contains(&to) && !prev.contains_key(&to) {
+                prev.insert(to, v);
+                queue.push_back(to);
             }
         }
     }
     None
+}
+
+/// For each of `needs`, the first internal edge of component `comp` (states in order, each
+/// state's edges in order) whose label it accepts, as (from, to, label); `None` if one has
+/// none. One pass, stopping once every need is met.
+fn internal_edge_of_each(
+    x: &Explorer,
+    comp: &[u32],
+    set: &std::collections::HashSet<u32>,
+    needs: &[Box<dyn Fn(EdgeLabel) -> bool>],
+) -> Option<Vec<(u32, u32, EdgeLabel)>> {
+    let mut chosen: Vec<Option<(u32, u32, EdgeLabel)>> = vec![None; needs.len()];
+    for &v in comp {
+        let (a, b) = (x.edge_start[v as usize], x.edge_start[v as usize + 1]);
+        for k in a as usize..b as usize {
+            let (to, label) = (x.edges[k], x.edge_labels.get(k));
+            if !set.contains(&to) {
+                continue;
+            }
+            for (slot, need) in chosen.iter_mut().zip(needs) {
+                if slot.is_none() && need(label) {
+                    *slot = Some((v, to, label));
+                }
+            }
+        }
+        if chosen.iter().all(Option::is_some) {
+            break;
+        }
+    }
+    chosen.into_iter().collect()
 }
 
 /// The first fair cycle outside the goal, if there is one; components made only of quiescent
@@ -170,27 +200,10 @@ pub(crate) fn fair_livelock(x: &Explorer) -> Option<Livelock> {
         // The adversary owes a Byzantine robot nothing: fairness is asked of the others.
         let needs = required(x, robots, x.state(comp[0]).crashed | x.byzantine);
         let set: std::collections::HashSet<u32> = comp.iter().copied().collect();
-        // One internal edge of each required kind.
-        let mut chosen: Vec<(u32, u32, u32)> = Vec::new();
-        for need in &needs {
-            let found = comp.iter().find_map(|&v| {
-                let (s, e) = (
-                    x.edge_start[v as usize] as usize,
-                    x.edge_start[v as usize + 1] as usize,
-                );
-                x.edges[s..e]
-                    .iter()
-                    .find(|edge| set.contains(&edge.to) && need(edge.label))
-                    .map(|edge| (v, edge.to, edge.label))
-            });
-            match found {
-                Some(e) => chosen.push(e),
-                None => {
-                    chosen.clear();
-                    break;
-                }
-            }
-        }
+        // No robot owes anything (all crashed or Byzantine): not a livelock of the algorithm.
+        let Some(chosen) = internal_edge_of_each(x, &comp, &set, &needs) else {
+            continue;
+        };
         if chosen.is_empty() {
             continue;
         }

@@ -395,7 +395,7 @@ fn p03_by_rounds(n: u32) -> (usize, usize) {
         let ids: Vec<usize> = (0..x.states() as u32)
             .map(|i| {
                 let next = index.len();
-                let id = *index.entry(x.key_of(i).to_vec()).or_insert(next);
+                let id = *index.entry(x.wide_key(i)).or_insert(next);
                 if id == succ.len() {
                     succ.push(HashSet::new());
                     goal.push(false);
@@ -407,7 +407,7 @@ fn p03_by_rounds(n: u32) -> (usize, usize) {
         for (i, &v) in ids.iter().enumerate() {
             goal[v] = x.goal[i];
             for e in &x.edges[x.edge_start[i] as usize..x.edge_start[i + 1] as usize] {
-                succ[v].insert(ids[e.to as usize]);
+                succ[v].insert(ids[*e as usize]);
             }
         }
     }

@@ -10,11 +10,12 @@ use grid::{Iso, Move, Point, Space, Symmetry};
 pub const MAX_MEMORY: usize = 2;
 /// The most vertices a referee may remember in a finite space.
 pub const MAX_FINITE_MEMORY: usize = 64;
-/// Bytes per robot: x and y (i16 each), light, phase (see `Codec::place`).
-const ROBOT_BYTES: usize = 6;
-/// The longest encoding (`crate::MAX_ROBOTS` robots).
+/// Bytes of a point at most: x and y as i16 each (one byte each in a narrow codec).
+const POINT_BYTES: usize = 4;
+/// The longest encoding (`crate::MAX_ROBOTS` robots): per robot a point, a light, a phase, a
+/// pending light and a scheduler byte per robot.
 const MAX_STRIDE: usize =
-    crate::MAX_ROBOTS * (ROBOT_BYTES + 1 + crate::MAX_ROBOTS) + 1 + 4 * MAX_FINITE_MEMORY;
+    crate::MAX_ROBOTS * (POINT_BYTES + 3 + crate::MAX_ROBOTS) + 1 + POINT_BYTES * MAX_FINITE_MEMORY;
 
 /// A robot's phase: idle, or holding the move (in world coordinates) it computed from an
 /// earlier Look that has not landed yet.
@@ -114,6 +115,10 @@ pub struct Codec {
     pub pending_light: bool,
     /// The scheduler's bytes per robot (`State::sched`; 0: none).
     pub sched: usize,
+    /// Coordinates as one signed byte each instead of two (a third less memory a state at
+    /// N = 16): an encoding fails where one does not fit, and the explorer then starts again
+    /// with two (`Explorer::run`).
+    pub narrow: bool,
 }
 
 fn memory_for(space: Space) -> usize {
@@ -127,6 +132,10 @@ fn coord(v: i64) -> Option<[u8; 2]> {
     i16::try_from(v).ok().map(i16::to_le_bytes)
 }
 
+fn narrow_coord(v: i64) -> Option<u8> {
+    i8::try_from(v).ok().map(|c| c as u8)
+}
+
 impl Codec {
     /// The codec of `n` robots in `space`, robots told apart.
     pub fn new(n: usize, space: Space) -> Codec {
@@ -137,14 +146,44 @@ impl Codec {
             anonymous: false,
             pending_light: false,
             sched: 0,
+            narrow: false,
+        }
+    }
+
+    /// Bytes of one point (x then y).
+    fn point_bytes(&self) -> usize {
+        if self.narrow {
+            2
+        } else {
+            POINT_BYTES
+        }
+    }
+
+    /// The bytes of point `q` (the first `point_bytes` of them; the rest 0), `None` if a
+    /// coordinate does not fit.
+    fn point(&self, q: Point) -> Option<[u8; POINT_BYTES]> {
+        if self.narrow {
+            Some([narrow_coord(q.x)?, narrow_coord(q.y)?, 0, 0])
+        } else {
+            let (x, y) = (coord(q.x)?, coord(q.y)?);
+            Some([x[0], x[1], y[0], y[1]])
+        }
+    }
+
+    /// The point encoded at `b[k..]`.
+    fn point_at(&self, b: &[u8], k: usize) -> Point {
+        if self.narrow {
+            Point::new(b[k] as i8 as i64, b[k + 1] as i8 as i64)
+        } else {
+            let c = |k: usize| i16::from_le_bytes([b[k], b[k + 1]]) as i64;
+            Point::new(c(k), c(k + 2))
         }
     }
 
     /// Bytes of one encoded state.
     pub fn stride(&self) -> usize {
-        self.n * ROBOT_BYTES
-            + 1
-            + 4 * self.memory
+        self.place()
+            + 2 * self.n
             + if self.pending_light { self.n } else { 0 }
             + self.n * self.sched
     }
@@ -157,11 +196,11 @@ impl Codec {
         self.place() + 2 * self.n + i
     }
 
-    /// The encoding's layout: every robot's position (x, y as i16), then the referee's memory
+    /// The encoding's layout: every robot's position (`point`), then the referee's memory
     /// (a count and `memory` points), then every light, then every phase. The first two parts
     /// (`place`) come first so that images that differ only in phases compare by place first.
     fn place(&self) -> usize {
-        self.n * 4 + 1 + 4 * self.memory
+        self.n * self.point_bytes() + 1 + self.point_bytes() * self.memory
     }
 
     fn light_at(&self, i: usize) -> usize {
@@ -189,7 +228,7 @@ impl Codec {
 
     /// `decode` into an existing state, reusing its storage.
     pub fn decode_into(&self, b: &[u8], s: &mut State) {
-        let i16_at = |k: usize| i16::from_le_bytes([b[k], b[k + 1]]) as i64;
+        let pb = self.point_bytes();
         s.positions.clear();
         s.lights.clear();
         s.phases.clear();
@@ -199,8 +238,7 @@ impl Codec {
         s.pending_lights.clear();
         s.sched.clear();
         for i in 0..self.n {
-            s.positions
-                .push(Point::new(i16_at(4 * i), i16_at(4 * i + 2)));
+            s.positions.push(self.point_at(b, pb * i));
             s.lights.push(b[self.light_at(i)]);
             let phase = b[self.phase_at(i)];
             if phase & CRASHED != 0 {
@@ -220,10 +258,9 @@ impl Codec {
                 c => Move::from_code(c - 1),
             });
         }
-        let o = self.n * 4;
+        let o = self.n * pb;
         for j in 0..(b[o] as usize).min(self.memory) {
-            let k = o + 1 + 4 * j;
-            s.memory.push(Point::new(i16_at(k), i16_at(k + 2)));
+            s.memory.push(self.point_at(b, o + 1 + pb * j));
         }
     }
 
@@ -246,11 +283,8 @@ impl Codec {
         } else {
             Point::ORIGIN
         };
-        let bytes = |q: Point| -> Option<[u8; 4]> {
-            let q = q.minus(off);
-            let (x, y) = (coord(q.x)?, coord(q.y)?);
-            Some([x[0], x[1], y[0], y[1]])
-        };
+        let bytes = |q: Point| self.point(q.minus(off));
+        let pb = self.point_bytes();
         // Each robot's place, light and phase byte; sorted when robots are interchangeable.
         let mut robots = [([0u8; 4], 0u8, 0u8, 0u8); crate::MAX_ROBOTS];
         for i in 0..self.n {
@@ -276,7 +310,7 @@ impl Codec {
             robots[..self.n].sort_unstable();
         }
         for (i, (b, light, phase, pending)) in robots.iter().take(self.n).enumerate() {
-            out[4 * i..4 * i + 4].copy_from_slice(b);
+            out[pb * i..pb * (i + 1)].copy_from_slice(&b[..pb]);
             out[self.light_at(i)] = *light;
             out[self.phase_at(i)] = *phase;
             if self.pending_light {
@@ -293,10 +327,10 @@ impl Codec {
                 out[at..at + w].copy_from_slice(&s.sched[i * w..(i + 1) * w]);
             }
         }
-        let o = self.n * 4;
+        let o = self.n * pb;
         let k = s.memory.len();
         out[o] = k as u8;
-        let mut memory = [[0u8; 4]; MAX_FINITE_MEMORY];
+        let mut memory = [[0u8; POINT_BYTES]; MAX_FINITE_MEMORY];
         for (m, p) in memory.iter_mut().zip(&s.memory) {
             let Some(b) = bytes(space.image(g, *p)) else {
                 return false;
@@ -305,10 +339,10 @@ impl Codec {
         }
         // The referee's memory is a set of vertices: its images are compared sorted.
         memory[..k].sort_unstable();
-        let slots = out[o + 1..o + 1 + 4 * self.memory].chunks_exact_mut(4);
+        let slots = out[o + 1..o + 1 + pb * self.memory].chunks_exact_mut(pb);
         for (j, slot) in slots.enumerate() {
             match memory.get(j).filter(|_| j < k) {
-                Some(m) => slot.copy_from_slice(m),
+                Some(m) => slot.copy_from_slice(&m[..pb]),
                 None => slot.fill(0),
             }
         }
@@ -345,17 +379,13 @@ impl Codec {
             let (a, b) = (g.iso.apply(lo), g.iso.apply(hi));
             Point::new(a.x.min(b.x), a.y.min(b.y))
         };
-        let bytes = |g: Symmetry, p: Point| -> Option<[u8; 4]> {
-            let q = space.image(g, p).minus(offset(g));
-            let (x, y) = (coord(q.x)?, coord(q.y)?);
-            Some([x[0], x[1], y[0], y[1]])
-        };
+        let bytes = |g: Symmetry, p: Point| self.point(space.image(g, p).minus(offset(g)));
         let points = s.positions.iter().chain(s.memory.iter());
         for &p in points {
             if ties.len() == 1 {
                 break;
             }
-            let mut best: Option<[u8; 4]> = None;
+            let mut best: Option<[u8; POINT_BYTES]> = None;
             let mut keep = 0;
             for t in 0..ties.len() {
                 let Some(b) = bytes(group[ties[t]], p) else {
@@ -496,6 +526,36 @@ mod tests {
         let mut b = vec![0; c.stride()];
         assert!(c.encode_image(&s, Symmetry::IDENTITY, &mut b));
         assert_eq!(c.decode(&b), s);
+    }
+
+    #[test]
+    fn one_byte_coordinates_round_trip_and_pick_the_image_two_bytes_pick() {
+        let wide = Codec::new(3, Space::Grid);
+        let narrow = Codec {
+            narrow: true,
+            ..wide
+        };
+        assert_eq!(wide.stride() - narrow.stride(), 3 * 2 + 2 * MAX_MEMORY);
+        let all = Space::Grid.symmetries(&Iso::ALL);
+        let mut s = state();
+        // The referee's memory may lie outside the robots' box: below their smallest x.
+        s.memory.push(Point::new(-4, 7));
+        for &g in &all {
+            let img = s.transformed(Space::Grid, g);
+            let (mut kn, mut kw) = (Vec::new(), Vec::new());
+            let gn = narrow.canonical(&img, &all, &mut kn).unwrap();
+            let gw = wide.canonical(&img, &all, &mut kw).unwrap();
+            assert_eq!(narrow.decode(&kn), wide.decode(&kw), "{g:?}");
+            assert_eq!(gn, gw);
+        }
+        // A coordinate beyond a signed byte does not fit one, and does fit two.
+        let mut far = state().normalized();
+        far.positions[2] = Point::new(3, 130);
+        let mut b = vec![0; narrow.stride()];
+        assert!(!narrow.encode_image(&far, Symmetry::IDENTITY, &mut b));
+        let mut b = vec![0; wide.stride()];
+        assert!(wide.encode_image(&far, Symmetry::IDENTITY, &mut b));
+        assert_eq!(wide.decode(&b), far);
     }
 
     #[test]

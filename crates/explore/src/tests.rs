@@ -424,3 +424,39 @@ fn the_k_async_adversary_on_a_hand_counted_instance() {
             .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
     }
 }
+
+/// Every state of an exploration in search order, the graph's edges, and whether the search
+/// ended with the narrow codec.
+fn explored(scn: &Scenario, o: Options, narrow: bool) -> (bool, Vec<crate::State>, Vec<u32>) {
+    let mut x = Explorer::new(scn, scn.prepare().unwrap(), o);
+    x.codec.narrow = narrow;
+    x.run(&mut |_, _| {});
+    assert!(x.truncated.is_none());
+    let states = (0..x.states() as u32).map(|i| x.state(i)).collect();
+    (x.codec.narrow, states, x.edges.clone())
+}
+
+#[test]
+fn one_byte_coordinates_explore_the_graph_two_do_and_give_way_to_two_where_they_do_not_fit() {
+    // The same states in the same order, the same representatives and edges.
+    let scn = two_teams(5, 2, 3);
+    let (narrow, a, ea) = explored(&scn, opts(Semantics::Async, true), true);
+    let (_, b, eb) = explored(&scn, opts(Semantics::Async, true), false);
+    assert!(narrow, "a 5 x 5 start fits one byte a coordinate");
+    assert!(a.len() > 100);
+    assert_eq!((a, ea), (b, eb));
+    // Two compass robots 200 apart: the start does not fit one byte, the search starts again
+    // with two and finds what a wide search finds (the far robot walks home: 200 cycles).
+    let text = "[algorithm]\nname = \"compass-gathering\"\n[model]\naxes = \"compass\"\n\
+                [[robots]]\nat = [0, 0]\n[[robots]]\nat = [200, 0]\n";
+    let far = Scenario::from_toml(text, std::path::Path::new("<test>")).unwrap();
+    let wide_box = Options {
+        box_limit: 400,
+        ..opts(Semantics::Async, true)
+    };
+    let (narrow, a, ea) = explored(&far, wide_box.clone(), true);
+    let (_, b, eb) = explored(&far, wide_box, false);
+    assert!(!narrow, "200 does not fit a signed byte");
+    assert!(a.len() > 200, "{}", a.len());
+    assert_eq!((a, ea), (b, eb));
+}

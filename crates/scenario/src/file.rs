@@ -11,6 +11,7 @@ use model::SequentialOrder;
 use model::{Delay, Demon, Policy, World, DEFAULT_LAND, DEFAULT_LOOK};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// Scenario files larger than this are not read.
@@ -30,6 +31,9 @@ pub enum ScenarioError {
         field: String,
         message: String,
     },
+    /// The agent program could not be started as a decision service.
+    #[error("{message}")]
+    Service { message: String },
 }
 
 /// The file as written. Unknown keys are errors, so a typo never silently means a default.
@@ -265,6 +269,20 @@ pub struct Scenario {
 pub struct Prepared {
     pub plugin: &'static dyn Plugin,
     pub configured: Configured,
+    /// The program that decides, where the robogram is one (`external` with an agent
+    /// command): a tool reports its failure and exits 1 (`Prepared::service_failure`).
+    pub service: Option<Arc<decide::ServiceRobogram>>,
+}
+
+impl Prepared {
+    /// The decision service's first failure (a crash, a hang, garbage, two answers to one
+    /// Look), as the message a tool ends with.
+    pub fn service_failure(&self) -> Option<String> {
+        self.service
+            .as_ref()
+            .and_then(|s| s.failure())
+            .map(|e| e.to_string())
+    }
 }
 
 impl Scenario {
@@ -310,25 +328,66 @@ impl Scenario {
         let configured = plugin
             .configure(&self.params, &self.model)
             .map_err(|e| invalid(format!("algorithm.{}", e.field), e.reason))?;
-        Ok(Prepared { plugin, configured })
+        Ok(Prepared {
+            plugin,
+            configured,
+            service: None,
+        })
     }
 
     /// `prepare`, for the tools that decide in this process (the in-process runtime, the
-    /// explorer): an algorithm whose robots are other programs is refused, naming the field.
+    /// explorer): an algorithm whose robots are other programs decides through its agent
+    /// program run as a decision service (`decide`), one program for every robot; without one,
+    /// it is refused, naming the field.
     pub fn prepare_in_process(&self) -> Result<Prepared, ScenarioError> {
-        let p = self.prepare()?;
-        if !p.plugin.decides_in_process() {
-            return Err(ScenarioError::Invalid {
-                path: PathBuf::from("<scenario>"),
-                field: "algorithm.name".into(),
-                message: format!(
-                    "`{}` robots are other programs: only `launch run` runs them, with an agent \
-                     command for every robot",
+        let mut p = self.prepare()?;
+        if p.plugin.decides_in_process() {
+            return Ok(p);
+        }
+        let invalid = |field: String, message: String| ScenarioError::Invalid {
+            path: PathBuf::from("<scenario>"),
+            field,
+            message,
+        };
+        let command = self.agent_command(0).map(<[String]>::to_vec);
+        let Some(command) = command else {
+            return Err(invalid(
+                "agents.command".into(),
+                format!(
+                    "`{}` robots are other programs: give the program (`[agents] command`) so \
+                     that this tool can ask it for decisions",
                     p.plugin.name()
                 ),
-            });
+            ));
+        };
+        if let Some(k) = (1..self.robots()).find(|&k| self.agent_command(k) != Some(&command[..])) {
+            return Err(invalid(
+                format!("robots[{k}].agent"),
+                "the in-process tools ask one program for every robot's decisions: robots \
+                 with programs of their own run only under `launch run`"
+                    .into(),
+            ));
         }
+        let service =
+            decide::shared(&command, &self.decide_setup()).map_err(|e| ScenarioError::Service {
+                message: e.to_string(),
+            })?;
+        p.configured.robogram = service.clone();
+        p.service = Some(service);
         Ok(p)
+    }
+
+    /// The setup a decision service is started with: the agents' setup of a run
+    /// (`docs/wire-abi.md`) without a run.
+    fn decide_setup(&self) -> String {
+        let selection = algorithms::Selection::new(&self.algorithm, &self.params, self.model);
+        serde_json::json!({
+            "run_id": "decide",
+            "robots": self.robots(),
+            "algorithm": selection,
+            "transport": "none",
+        })
+        .to_string()
     }
 
     /// The start as the problem is asked about it.
