@@ -262,7 +262,7 @@ fn external_scenario(n: usize, seed: u64, agents: Option<&[String]>) -> TempFile
 }
 
 #[test]
-fn an_algorithm_only_python_knows_runs_replays_and_is_refused_in_process() {
+fn an_algorithm_only_python_knows_runs_replays_and_is_refused_without_its_program() {
     let Some(py) = python_env() else { return };
     let cmd = vec![
         py.display().to_string(),
@@ -275,20 +275,20 @@ fn an_algorithm_only_python_knows_runs_replays_and_is_refused_in_process() {
     check_run(&report, 7);
     clean(&report);
     assert!(report["moves"].as_u64().unwrap() > 0);
-    // Replay checks the world rules, versions and configurations, taking the recorded moves as
-    // the decisions (no Rust robogram exists for them).
+    // Replay re-decides every recorded Look through the program (a decision service) and
+    // checks the world rules, versions and configurations.
     let out = launch(["replay".as_ref(), log.0.as_os_str()]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // The tools that decide in-process refuse it, naming the field; so does a run whose robots
-    // have no agent command.
-    let out = launch(["sim".as_ref(), scn.0.as_os_str()]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("algorithm.name"));
+    // Without a program, the tools that decide in-process refuse it, naming the field; so does
+    // a run whose robots have no agent command.
     let bare = external_scenario(3, 4, None);
+    let out = launch(["sim".as_ref(), bare.0.as_os_str()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("agents.command"));
     let out = launch(["run".as_ref(), bare.0.as_os_str()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("robots[0].agent"));

@@ -39,12 +39,21 @@ const LABELS: [LabelInfo; 16] = [
 
 const GOALS: [&str; 2] = ["gathering", "none"];
 
-const PARAMS: [ParamInfo; 1] = [ParamInfo {
-    key: "goal",
-    help: "\"gathering\" (every robot on one vertex) or \"none\" (the run ends when every robot \
-           stays put, and that is success); default none",
-    required: false,
-}];
+const PARAMS: [ParamInfo; 2] = [
+    ParamInfo {
+        key: "goal",
+        help: "\"gathering\" (every robot on one vertex) or \"none\" (the run ends when every \
+               robot stays put, and that is success); default none",
+        required: false,
+    },
+    ParamInfo {
+        key: "problem",
+        help: "a registered algorithm whose problem the program solves: its goal, collision \
+               rules, referee and start generator (its own parameters beside this one); \
+               instead of goal",
+        required: false,
+    },
+];
 
 const ROBOT_KEYS: [ParamInfo; 1] = [ParamInfo {
     key: "input",
@@ -165,7 +174,10 @@ impl Plugin for External {
         t
     }
 
-    fn configure(&self, params: &Table, _model: &ModelOptions) -> Result<Configured, ParamError> {
+    fn configure(&self, params: &Table, model: &ModelOptions) -> Result<Configured, ParamError> {
+        if let Some(problem) = params.get("problem") {
+            return configure_as(problem, params, model);
+        }
         params::refuse_unknown(params, &PARAMS)?;
         let goal = params::choice(params, "goal", &GOALS)?.unwrap_or("none");
         Ok(Configured {
@@ -185,6 +197,40 @@ impl Plugin for External {
             model: ModelOptions::default(),
         })
     }
+}
+
+/// The problem of the registered algorithm `problem` names, configured with the other
+/// parameters (its own); the program decides.
+fn configure_as(
+    problem: &toml::Value,
+    params: &Table,
+    model: &ModelOptions,
+) -> Result<Configured, ParamError> {
+    let refuse = |why: String| ParamError::new("problem", why);
+    let name = problem
+        .as_str()
+        .ok_or_else(|| refuse(format!("{problem} is not an algorithm's name")))?;
+    let plugin = crate::find(name)
+        .filter(|p| p.name() != PLUGIN.name())
+        .ok_or_else(|| {
+            refuse(format!(
+                "`{name}` is not a registered algorithm with a problem; registered: {}",
+                crate::names().join(", ")
+            ))
+        })?;
+    if params.contains_key("goal") {
+        return Err(ParamError::new(
+            "goal",
+            format!("the goal is {name}'s: give `problem` or `goal`, not both"),
+        ));
+    }
+    let mut own = params.clone();
+    own.remove("problem");
+    let configured = plugin.configure(&own, model)?;
+    Ok(Configured {
+        robogram: Arc::new(Elsewhere),
+        problem: configured.problem,
+    })
 }
 
 #[cfg(test)]

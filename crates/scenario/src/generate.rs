@@ -36,6 +36,8 @@ pub struct GenSpec {
     pub crash: u32,
     pub params: algorithm::params::Table,
     pub start_from: Option<String>,
+    /// The agent program of every robot (`[agents] command`), for robots that are programs.
+    pub agent: Option<Vec<String>>,
 }
 
 /// The k a generated `bounded` or `k-async` scenario gets when none is asked for.
@@ -51,6 +53,7 @@ impl GenSpec {
             crash: 0,
             params: algorithm::params::Table::new(),
             start_from: None,
+            agent: None,
         }
     }
 
@@ -118,16 +121,23 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
         algorithm: plugin.name().to_string(),
         message,
     };
-    let drawer = match &spec.start_from {
+    // A program that solves a registered problem runs on that problem's starts.
+    let solved = spec.params.get("problem").and_then(|p| p.as_str());
+    let drawer = match spec.start_from.as_deref().or(solved) {
         None => plugin,
+        Some(name) if solved == Some(name) && spec.start_from.is_none() => algorithms::find(name)
+            .ok_or_else(|| {
+            GenerateError::UnknownAlgorithm(name.to_string(), algorithms::names().join(", "))
+        })?,
         Some(name) => {
             let Some(other) = algorithms::find(name) else {
                 return Err(GenerateError::UnknownAlgorithm(
-                    name.clone(),
+                    name.to_string(),
                     algorithms::names().join(", "),
                 ));
             };
             if other.name() != plugin.name()
+                && Some(other.name()) != solved
                 && (other.start_family().is_none() || other.start_family() != plugin.start_family())
             {
                 return Err(refused(format!(
@@ -177,7 +187,10 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
         algorithm: Some(algorithm),
         model: g.model.to_table(),
         pattern: None,
-        agents: None,
+        agents: spec
+            .agent
+            .clone()
+            .map(|command| crate::file::AgentsSection { command }),
         robots: g
             .positions
             .iter()

@@ -72,11 +72,25 @@ pub struct SweepFile {
 }
 
 /// One entry of a sweep's `algorithm` list: a registered name, optionally with `[algorithm]`
-/// parameters after a colon, `key=value` pairs joined by commas (`"bose-apf:rules=peer"`).
+/// parameters after a colon, `key=value` pairs joined by commas (`"bose-apf:rules=peer"`);
+/// for robots that are programs (`external`), also the program, a path without `=`
+/// (`"external:robots/my_rule.py,problem=compass-gathering"`; a `.py` file runs with
+/// `python3`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlgorithmEntry {
     pub name: String,
     pub params: algorithm::params::Table,
+    /// The agent program of every robot.
+    pub agent: Option<Vec<String>>,
+}
+
+/// The command that runs program `path`: a Python file with `python3`, anything else itself.
+fn program_command(path: &str) -> Vec<String> {
+    if path.ends_with(".py") {
+        vec!["python3".into(), path.into()]
+    } else {
+        vec![path.into()]
+    }
 }
 
 impl AlgorithmEntry {
@@ -92,9 +106,14 @@ impl AlgorithmEntry {
             ));
         };
         let mut params = algorithm::params::Table::new();
+        let mut agent = None;
         for pair in rest.into_iter().flat_map(|r| r.split(',')) {
             let Some((k, v)) = pair.split_once('=') else {
-                return Err(format!("`{text}`: `{pair}` is not key=value"));
+                if plugin.decides_in_process() || agent.is_some() || pair.trim().is_empty() {
+                    return Err(format!("`{text}`: `{pair}` is not key=value"));
+                }
+                agent = Some(program_command(pair.trim()));
+                continue;
             };
             let k = k.trim();
             if k == "name" || !plugin.params().iter().any(|p| p.key == k) {
@@ -114,6 +133,7 @@ impl AlgorithmEntry {
         Ok(AlgorithmEntry {
             name: plugin.name().to_string(),
             params,
+            agent,
         })
     }
 }
@@ -122,16 +142,22 @@ impl AlgorithmEntry {
 /// first listed algorithm of its start family, so that algorithms of one family (and variants
 /// of one algorithm) run on the same starts; otherwise its own.
 fn drawer_of(entry: &AlgorithmEntry, all: &[String]) -> String {
-    let family = algorithms::find(&entry.name).and_then(|p| p.start_family());
+    // A program that solves a registered problem draws as that problem's algorithm does.
+    let name = entry
+        .params
+        .get("problem")
+        .and_then(|p| p.as_str())
+        .unwrap_or(&entry.name);
+    let family = algorithms::find(name).and_then(|p| p.start_family());
     all.iter()
         .filter_map(|t| AlgorithmEntry::parse(t).ok())
         .find(|e| {
-            e.name == entry.name
+            e.name == name
                 || (family.is_some()
                     && algorithms::find(&e.name).and_then(|p| p.start_family()) == family)
         })
         .map(|e| e.name)
-        .unwrap_or_else(|| entry.name.clone())
+        .unwrap_or_else(|| name.to_string())
 }
 
 fn default_algorithm() -> Vec<String> {
@@ -431,6 +457,7 @@ impl Sweep {
             .policy(job.policy)
             .start_from(&drawer);
         spec.params = entry.params;
+        spec.agent = entry.agent;
         spec.request.axes = job.point.axes.clone();
         let mut scn = generate(&spec)?;
         scn.max_activations = self.file.max_activations;

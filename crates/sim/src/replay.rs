@@ -1,8 +1,10 @@
 //! Replay: re-executes a run log in-process with the same world rules and the same algorithm,
 //! checking every recorded decision, Look version and configuration. Works for logs of every
-//! runtime and the explorer. It decides nothing itself; for robots that are other programs
-//! (`Plugin::decides_in_process` false) the recorded moves are the decisions, and the world
-//! rules, Look versions and configurations are still checked.
+//! runtime and the explorer. It decides nothing itself; robots that are other programs
+//! (`Plugin::decides_in_process` false) are re-decided by their program as a decision service
+//! where one program decides for all; otherwise (robots with programs of their own) the
+//! recorded moves are the decisions, and the world rules, Look versions and configurations
+//! are still checked.
 
 use algorithm::Occupied;
 use algorithm::{activate, Label};
@@ -118,6 +120,19 @@ pub fn log_scenario(log: &RunLog, origin: &Path) -> Result<Scenario, ScenarioErr
     Scenario::from_toml(&log.scenario, origin)
 }
 
+/// The algorithm as replay re-decides it: a registered robogram, or the robots' one program
+/// as a decision service; robots with programs of their own are not re-decided.
+fn prepare_to_redecide(scn: &Scenario) -> Result<scenario::Prepared, ScenarioError> {
+    let p = scn.prepare()?;
+    if p.plugin.decides_in_process() || scn.agent_command(0).is_none() {
+        return Ok(p);
+    }
+    match scn.prepare_in_process() {
+        Err(ScenarioError::Invalid { .. }) => Ok(p),
+        other => other,
+    }
+}
+
 /// Re-executes a schedule log in-process: every Look recomputes its decision from the
 /// configuration of the version it saw and must agree with the log; every change must produce
 /// the logged configuration.
@@ -146,9 +161,9 @@ pub fn replay_observed(
     observe: &mut dyn FnMut(&ReplayStep),
 ) -> Result<ReplaySummary, ReplayError> {
     let scn = log_scenario(log, Path::new("<run log>"))?;
-    let prepared = scn.prepare()?;
+    let prepared = prepare_to_redecide(&scn)?;
     let robogram = &*prepared.configured.robogram;
-    let decides = prepared.plugin.decides_in_process();
+    let decides = prepared.plugin.decides_in_process() || prepared.service.is_some();
     let mut world = scn.world(&prepared)?;
     let n = world.len();
     let mut history = History::new();
