@@ -379,7 +379,7 @@ impl Scenario {
 
     /// The setup a decision service is started with: the agents' setup of a run
     /// (`docs/wire-abi.md`) without a run.
-    fn decide_setup(&self) -> String {
+    pub fn decide_setup(&self) -> String {
         let selection = algorithms::Selection::new(&self.algorithm, &self.params, self.model);
         serde_json::json!({
             "run_id": "decide",

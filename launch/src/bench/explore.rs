@@ -320,8 +320,24 @@ fn sweep(
     threads: usize,
 ) -> anyhow::Result<ExploreRow> {
     let template = two_teams(robots, apf, 0)?;
+    let work = format!(
+        "every {}+{} start in a {side}x{side} box",
+        robots as i64 - apf,
+        apf
+    );
+    sweep_of(&template, work, side, reduction, threads)
+}
+
+/// Every start of `template`'s robots in a `side` box, on `threads` threads.
+pub fn sweep_of(
+    template: &Scenario,
+    work: String,
+    side: i64,
+    reduction: bool,
+    threads: usize,
+) -> anyhow::Result<ExploreRow> {
     let starts = all_starts(
-        &template,
+        template,
         side,
         &explore::starts::start_group(&template.model),
     )
@@ -353,11 +369,7 @@ fn sweep(
     let (states, transitions, violated, incomplete, bytes) =
         totals.into_inner().unwrap_or_default();
     Ok(ExploreRow {
-        work: format!(
-            "every {}+{} start in a {side}x{side} box",
-            robots as i64 - apf,
-            apf
-        ),
+        work,
         reduction,
         starts: starts.len(),
         states,

@@ -2,6 +2,7 @@
 //! time per Look against N, the in-process runtime's speed and moves against the lower bound;
 //! and the multi-process runtime sweep (`runtime`). Medians, on this machine.
 
+pub mod decide;
 pub mod explore;
 pub mod runtime;
 

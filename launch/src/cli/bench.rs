@@ -37,9 +37,15 @@ pub struct Args {
     /// --sizes), with this interpreter (one with the `robots_agent` package and iceoryx2).
     #[arg(long)]
     python: Option<String>,
-    /// With --explore: threads for the sweeps (default: every core).
+    /// With --explore or --decide: threads for the sweeps (default: every core).
     #[arg(long)]
     threads: Option<usize>,
+    /// Instead: robots as decision services: Looks per second of the Python compass gathering
+    /// through `--decide` (one at a time, batched, cached) against the Rust robogram, and the
+    /// explorer's rate with each on every start of two families, with this interpreter (one
+    /// with the `robots_agent` package).
+    #[arg(long)]
+    decide: Option<String>,
 }
 
 /// One runtime point with the agents on worker hosts (run by `launch bench` inside a
@@ -92,6 +98,22 @@ pub fn run(a: Args) -> CliResult {
             }
             Ok(b) => {
                 print!("{}", launch::bench::explore::explore_table(&b));
+                Ok(ExitCode::SUCCESS)
+            }
+            Err(e) => failed(e),
+        };
+    }
+    if let Some(py) = &a.decide {
+        let threads = a
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        return match launch::bench::decide::decide_bench(py, threads) {
+            Ok(r) if a.json => {
+                super::print_json(&r);
+                Ok(ExitCode::SUCCESS)
+            }
+            Ok(r) => {
+                print!("{}", launch::bench::decide::decide_table(&r));
                 Ok(ExitCode::SUCCESS)
             }
             Err(e) => failed(e),
