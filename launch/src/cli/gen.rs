@@ -61,6 +61,14 @@ pub struct Args {
     /// The adversary crashes this many robots (`[scheduler] crash`).
     #[arg(long, default_value_t = 0)]
     crash: u32,
+    /// With `--algorithm external`: the registered algorithm whose problem the robots' program
+    /// solves (`[algorithm] problem`: its goal, referee, generator and model).
+    #[arg(long)]
+    problem: Option<String>,
+    /// Every robot's program (`[agents] command`), a command line split at spaces, e.g.
+    /// `--agent "python3 robots/my_rule.py"`.
+    #[arg(long)]
+    agent: Option<String>,
 }
 
 /// `--space`: "grid", "line", "ring:N", "grid:WxH", "graph:FILE".
@@ -137,6 +145,12 @@ pub fn run(a: Args) -> CliResult {
     for (k, v) in a.params {
         spec = spec.axis(&k, v);
     }
+    if let Some(problem) = a.problem {
+        spec.params.insert("problem".into(), problem.into());
+    }
+    spec.agent = a
+        .agent
+        .map(|c| c.split_whitespace().map(String::from).collect());
     let scn = generate(&spec)?;
     // A closed pipe is not worth a panic.
     let _ = std::io::stdout().lock().write_all(scn.to_toml().as_bytes());
