@@ -9,7 +9,7 @@ import ctypes
 #: their names, so a client of another release finds no service.
 ICEORYX2_VERSION = "0.10.0"
 #: The version of this ABI (the `robots::` type names and the layouts below).
-ABI_VERSION = 4
+ABI_VERSION = 5
 
 # Service names.
 SNAPSHOT = "robots/snapshot"
