@@ -209,28 +209,72 @@ fn a_second_language_c_with_libc_only_explores_as_the_rust_robogram() {
     let _ = std::fs::remove_dir_all(&dir.0);
 }
 
+/// Robots of the program `command` on a 3-robot start of the APF problem (no two robots on
+/// one vertex), with a compass.
+fn apf_start(command: &[String], seed: u64) -> TempFile {
+    let out = launch_ok([
+        "gen",
+        "--algorithm",
+        "external",
+        "--problem",
+        "bose-apf",
+        "--robots",
+        "3",
+        "--seed",
+        &seed.to_string(),
+        "--agent",
+        &command.join(" "),
+    ]);
+    let mut doc: toml::Table = toml::from_str(&String::from_utf8_lossy(&out.stdout)).unwrap();
+    doc["model"]
+        .as_table_mut()
+        .unwrap()
+        .insert("axes".into(), "compass".into());
+    file_of(&doc, &format!("decide-apf-{seed}.toml"))
+}
+
 #[test]
 fn a_planted_python_bug_is_found_and_its_counterexample_replays_through_the_program() {
     let Some(py) = python_env() else { return };
-    let start = compass_start(5, 1);
-    let scn = as_program(
-        &start,
-        &python_file(&py, "stuck_in_a_row.py", &[]),
-        "decide-bug.toml",
+    let command = python_file(&py, "step_next_to_the_smallest.py", &[]);
+    let scn = apf_start(&command, 1);
+    // Random schedules miss it: two robots must Look before either steps.
+    for seed in 0..8 {
+        let mut doc: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&scn.0).unwrap()).unwrap();
+        doc.insert("seed".into(), seed.into());
+        let one = file_of(&doc, "decide-apf-seed.toml");
+        let r = json_of(&launch([
+            "sim".as_ref(),
+            one.0.as_os_str(),
+            "--json".as_ref(),
+        ]));
+        assert_eq!(r["collisions"], 0, "seed {seed}: {r}");
+    }
+    let explore = |extra: &[&str]| {
+        let cx = TempFile::empty("decide-bug.robolog");
+        let mut args: Vec<std::ffi::OsString> = vec!["explore".into(), scn.0.clone().into()];
+        args.extend(["--counterexample".into(), cx.0.clone().into_os_string()]);
+        args.extend(extra.iter().map(Into::into));
+        let out = launch(args);
+        (out, cx)
+    };
+    // One robot at a time, it never collides (nor forms the pattern: the rule only gathers
+    // next to the smallest robot); under ASYNC some schedule collides.
+    let (out, _) = explore(&["--policy", "sequential"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("no collision                           holds"),
+        "{text}"
     );
-    let cx = TempFile::empty("decide-bug.robolog");
-    let out = launch([
-        "explore".as_ref(),
-        scn.0.as_os_str(),
-        "--counterexample".as_ref(),
-        cx.0.as_os_str(),
-    ]);
+    let (out, cx) = explore(&[]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{text}");
     assert!(
-        text.contains("no terminal state outside the goal     VIOLATED"),
+        text.contains("no collision                           VIOLATED"),
         "{text}"
     );
+    assert!(text.contains("counterexample (path, 16 steps)"), "{text}");
     // The log's scenario names the program: replay asks it again for every recorded Look.
     let out = launch(["replay".as_ref(), cx.0.as_os_str()]);
     assert!(
