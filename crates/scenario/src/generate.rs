@@ -38,6 +38,11 @@ pub struct GenSpec {
     pub start_from: Option<String>,
     /// The agent program of every robot (`[agents] command`), for robots that are programs.
     pub agent: Option<Vec<String>>,
+    /// `[scheduler] events` (ASYNC: how a cycle's Look, Compute and Move make up events).
+    pub events: Option<model::CycleEvents>,
+    /// `[scheduler] byzantine`: how many robots the adversary moves (none when 0), and how.
+    pub byzantine: u32,
+    pub byzantine_strategy: Option<model::ByzantineStrategy>,
 }
 
 /// The k a generated `bounded` or `k-async` scenario gets when none is asked for.
@@ -54,6 +59,9 @@ impl GenSpec {
             params: algorithm::params::Table::new(),
             start_from: None,
             agent: None,
+            events: None,
+            byzantine: 0,
+            byzantine_strategy: None,
         }
     }
 
@@ -182,6 +190,10 @@ pub fn generate(spec: &GenSpec) -> Result<Scenario, GenerateError> {
             kind: spec.policy,
             k: spec.policy.takes_k().then(|| spec.k.unwrap_or(DEFAULT_K)),
             crash: (spec.crash > 0).then_some(spec.crash),
+            events: spec.events,
+            byzantine: (spec.byzantine > 0)
+                .then_some(crate::file::ByzantineEntry::Count(spec.byzantine)),
+            byzantine_strategy: spec.byzantine_strategy,
             ..SchedulerSection::default()
         },
         algorithm: Some(algorithm),
@@ -229,6 +241,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_generated_scenario_carries_the_events_and_byzantine_robots_asked() {
+        let mut spec = GenSpec::new("compass-gathering", 4, 1);
+        spec.events = Some(model::CycleEvents::Separate);
+        spec.byzantine = 1;
+        spec.byzantine_strategy = Some(model::ByzantineStrategy::Nearest);
+        let s = generate(&spec).unwrap();
+        assert_eq!(s.events, model::CycleEvents::Separate);
+        assert_eq!(s.byzantine.len(), 1);
+        assert_eq!(s.byzantine_strategy, model::ByzantineStrategy::Nearest);
+        spec.byzantine = 5;
+        let e = generate(&spec).unwrap_err().to_string();
+        assert!(e.contains("scheduler.byzantine"), "{e}");
     }
 
     #[test]

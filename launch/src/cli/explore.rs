@@ -25,7 +25,7 @@ enum PolicyArg {
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
-enum EventsArg {
+pub(crate) enum EventsArg {
     #[value(name = "look-compute+move")]
     LookComputeThenMove,
     #[value(name = "look+compute+move")]
@@ -35,7 +35,7 @@ enum EventsArg {
 }
 
 impl EventsArg {
-    fn events(self) -> model::CycleEvents {
+    pub(crate) fn events(self) -> model::CycleEvents {
         match self {
             EventsArg::LookComputeThenMove => model::CycleEvents::LookComputeThenMove,
             EventsArg::Separate => model::CycleEvents::Separate,

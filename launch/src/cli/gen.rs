@@ -69,6 +69,21 @@ pub struct Args {
     /// `--agent "python3 robots/my_rule.py"`.
     #[arg(long)]
     agent: Option<String>,
+    /// ASYNC: how a cycle's Look, Compute and Move make up events (`[scheduler] events`).
+    #[arg(long, value_enum)]
+    events: Option<super::explore::EventsArg>,
+    /// The adversary moves this many robots as it likes (`[scheduler] byzantine`).
+    #[arg(long, default_value_t = 0)]
+    byzantine: u32,
+    /// How the Byzantine robots move in runs (`[scheduler] byzantine_strategy`).
+    #[arg(long, value_enum)]
+    byzantine_strategy: Option<ByzantineArg>,
+}
+
+#[derive(Copy, Clone, clap::ValueEnum)]
+enum ByzantineArg {
+    Random,
+    Nearest,
 }
 
 /// `--space`: "grid", "line", "ring:N", "grid:WxH", "graph:FILE".
@@ -151,6 +166,12 @@ pub fn run(a: Args) -> CliResult {
     spec.agent = a
         .agent
         .map(|c| c.split_whitespace().map(String::from).collect());
+    spec.events = a.events.map(super::explore::EventsArg::events);
+    spec.byzantine = a.byzantine;
+    spec.byzantine_strategy = a.byzantine_strategy.map(|b| match b {
+        ByzantineArg::Random => model::ByzantineStrategy::Random,
+        ByzantineArg::Nearest => model::ByzantineStrategy::Nearest,
+    });
     let scn = generate(&spec)?;
     // A closed pipe is not worth a panic.
     let _ = std::io::stdout().lock().write_all(scn.to_toml().as_bytes());
