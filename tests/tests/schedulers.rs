@@ -330,6 +330,41 @@ fn p07_text(events: &str) -> String {
     )
 }
 
+/// The cycle trace shows each cycle's Compute event (an instant on the world-server's row of
+/// its robot, inside the cycle) where Compute is an event of its own, and none where not.
+fn compute_events_in_the_trace(trace: &std::path::Path, events: &str) {
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(trace).unwrap()).unwrap();
+    let all = doc["traceEvents"].as_array().unwrap();
+    let key = |e: &serde_json::Value| (e["args"]["slot"].as_u64(), e["args"]["seq"].as_u64());
+    let cycles: std::collections::HashMap<_, _> = all
+        .iter()
+        .filter(|e| e["name"] == "cycle")
+        .map(|e| {
+            let ts = e["ts"].as_f64().unwrap();
+            (key(e), (ts, ts + e["dur"].as_f64().unwrap()))
+        })
+        .collect();
+    let computes: Vec<&serde_json::Value> = all
+        .iter()
+        .filter(|e| e["name"] == "compute_event")
+        .collect();
+    if events == "look+compute+move" {
+        assert!(!cycles.is_empty());
+        assert_eq!(computes.len(), cycles.len(), "one Compute event a cycle");
+        for c in computes {
+            let (start, end) = cycles[&key(c)];
+            let at = c["ts"].as_f64().unwrap();
+            assert!(
+                start <= at && at <= end,
+                "{c} inside its cycle {start}..{end}"
+            );
+        }
+    } else {
+        assert!(computes.is_empty(), "{events}: no Compute event of its own");
+    }
+}
+
 /// `[scheduler] events`: with Look, Compute and Move apart, P07 gathers in robot processes as
 /// in process (its paper's model); the run logs hold a Compute record for every cycle between
 /// its Look and its landing, with any light change right after it; the multi-process log
@@ -341,7 +376,18 @@ fn look_compute_and_move_apart_in_both_runtimes() {
     for events in ["look+compute+move", "look+compute-move"] {
         let f = TempFile::with("p07-events.toml", p07_text(events).as_bytes());
         let log = TempFile::empty("p07-events.robolog");
-        check_run(&run(&f.0, Some(&log.0)), 3);
+        let trace = TempFile::empty("p07-events-trace.json");
+        let report = run_with(
+            &f.0,
+            &[
+                "--log".into(),
+                log.0.clone().into(),
+                "--trace".into(),
+                trace.0.clone().into(),
+            ],
+        );
+        check_run(&report, 3);
+        compute_events_in_the_trace(&trace.0, events);
         let sim_log = TempFile::empty("p07-events-sim.robolog");
         let out = launch_ok([
             OsString::from("sim"),

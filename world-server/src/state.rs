@@ -32,6 +32,8 @@ struct Received {
     /// The move message and when it arrived (for the cycle trace).
     msg: MoveMsg,
     received_ns: u64,
+    /// When its Compute event was applied (separate events; 0 before, or without them).
+    compute_event_ns: u64,
 }
 
 /// Everything the world-server knows about the run.
@@ -220,6 +222,7 @@ impl WorldServer {
                     seen_version,
                     msg: MoveMsg::default(),
                     received_ns: 0,
+                    compute_event_ns: 0,
                 });
             }
         }
@@ -347,8 +350,8 @@ impl WorldServer {
     fn compute(&mut self, link: &mut dyn WorldLink, e: &LandEntry) -> anyhow::Result<()> {
         let Some(r) = self
             .received
-            .get(e.slot as usize)
-            .and_then(Option::as_ref)
+            .get_mut(e.slot as usize)
+            .and_then(Option::as_mut)
             .filter(|r| r.seq == e.seq)
         else {
             debug!(
@@ -358,6 +361,7 @@ impl WorldServer {
             );
             return Ok(());
         };
+        r.compute_event_ns = monotonic_ns();
         let cycle = Cycle {
             robot: e.slot,
             seq: r.seq,
@@ -538,6 +542,7 @@ impl WorldServer {
             seen_version: m.seen_version,
             msg: m,
             received_ns,
+            compute_event_ns: 0,
         });
         let cycle = Cycle {
             robot: m.slot,
@@ -694,6 +699,7 @@ impl WorldServer {
             land_received_ns,
             applied_ns: 0,
             published_ns: 0,
+            compute_event_ns: r.compute_event_ns,
         }
     }
 

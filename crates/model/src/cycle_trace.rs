@@ -52,6 +52,10 @@ pub struct CycleRecord {
     /// When the snapshot with the move's effect was published (= `applied_ns` for a null move,
     /// which changes nothing and publishes nothing).
     pub published_ns: u64,
+    /// With Look, Compute and Move as separate events: when the world-server applied the
+    /// cycle's Compute event (its light shows from then on), between the move's arrival and
+    /// its landing; 0 where Compute is no event of its own.
+    pub compute_event_ns: u64,
 }
 
 /// Which process a stage runs in (its track in a trace).

@@ -80,6 +80,19 @@ pub fn chrome_trace(records: &[CycleRecord], names: &ProcessNames, labels: &[Lab
                 "injected_land_delay_us": r.land_delay_us,
             },
         }));
+        if r.compute_event_ns != 0 {
+            // Look, Compute and Move apart: the instant the world showed the decided light.
+            events.push(json!({
+                "name": "compute_event",
+                "cat": "event",
+                "ph": "i",
+                "s": "t",
+                "pid": r.world_pid,
+                "tid": tid_of(Track::World),
+                "ts": us(r.compute_event_ns),
+                "args": ids,
+            }));
+        }
         for (def, (a, b)) in STAGES.iter().zip(r.spans()) {
             events.push(json!({
                 "name": def.name,
