@@ -336,3 +336,50 @@ fn a_program_that_crashes_hangs_answers_garbage_or_is_no_function_ends_the_tool_
         }
     }
 }
+
+/// The rows of `launch explore TEMPLATE --all-starts --box 3` without the machine's seconds.
+fn family_rows(template: &Path) -> Vec<String> {
+    let rows = TempFile::empty("decide-family.csv");
+    let out = launch([
+        "explore".as_ref(),
+        template.as_os_str(),
+        "--all-starts".as_ref(),
+        "--box".as_ref(),
+        "3".as_ref(),
+        "--out".as_ref(),
+        rows.0.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&rows.0).unwrap();
+    let mut v: Vec<String> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            // family,start,robots,semantics,states,transitions,depth,seconds,...: drop the
+            // family's identity (it names the algorithm) and the seconds.
+            let cells: Vec<&str> = l.split(',').collect();
+            let n = cells.len();
+            let mut kept: Vec<&str> = cells[1..n - 5].to_vec();
+            kept.extend(&cells[n - 4..]);
+            kept.join(",")
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_start_of_a_family_explores_through_one_shared_python_service_as_in_rust() {
+    let Some(py) = python_env() else { return };
+    let start = compass_start(4, 0);
+    let rust = file_of(&start, "decide-family-rust.toml");
+    let compass = python_module(&py, "robots_agent.examples.compass_gathering");
+    let python = as_program(&start, &compass, "decide-family-py.toml");
+    let (a, b) = (family_rows(&rust.0), family_rows(&python.0));
+    assert!(a.len() > 20, "{}", a.len());
+    assert_eq!(a, b);
+}
