@@ -217,6 +217,39 @@ fn plots_from_batch_results_and_a_trace_are_valid_svg() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir.0);
+    // Several algorithms: one panel each (named), and moves over the lower bound beside the
+    // moves where the problem has a bound.
+    let sweep = TempFile::with(
+        "pictures-sweep-2.toml",
+        b"replicates = 2\nrobots = [4, 6]\nalgorithm = [\"compass-gathering\", \"bose-apf\"]\n",
+    );
+    let two = TempFile::empty("pictures-results-2.csv");
+    let o = launch([
+        OsStr::new("batch"),
+        sweep.0.as_os_str(),
+        OsStr::new("--out"),
+        two.0.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let panels = TempFile::empty("pictures-panels");
+    let o = launch([
+        OsStr::new("plot"),
+        two.0.as_os_str(),
+        OsStr::new("--out"),
+        panels.0.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(panels.0.join("moves_vs_n.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let texts: Vec<&str> = doc.descendants().filter_map(|n| n.text()).collect();
+    for caption in ["compass-gathering", "bose-apf", "lower bound"] {
+        assert!(
+            texts.iter().any(|t| t.trim() == caption),
+            "{caption}: {texts:?}"
+        );
+    }
+    assert!(panels.0.join("moves_over_bound_vs_n.svg").is_file());
+    let _ = std::fs::remove_dir_all(&panels.0);
     // A bad trace: exit 2, and not one plot written (the results were good).
     let bad = TempFile::with("pictures-bad-trace.json", b"{\"traceEvents\": 7}");
     let o = launch([

@@ -19,7 +19,9 @@ pub enum PlotError {
     Draw { path: PathBuf, message: String },
 }
 
-const PALETTE: [RGBColor; 8] = [
+/// Ten colours that stay apart in print (matplotlib's tab10); a series past the tenth reuses
+/// them dashed.
+const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -28,7 +30,74 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
+
+/// Width of the legend column right of each panel (legends stay off the data).
+const LEGEND_WIDTH: u32 = 320;
+/// A series with at most this many points gets markers (a CDF is a curve).
+const MARKED_POINTS: usize = 50;
+
+/// How series `i` of a panel is drawn: its colour, dashed past the palette, and a marker shape.
+#[derive(Copy, Clone)]
+struct Look {
+    color: RGBColor,
+    dashed: bool,
+    marker: usize,
+}
+
+fn look_of(i: usize) -> Look {
+    Look {
+        color: PALETTE[i % PALETTE.len()],
+        dashed: i >= PALETTE.len(),
+        marker: i % 4,
+    }
+}
+
+/// Draws `$draw` with the marker of shape `$l.marker` at `$p` bound to `$m` (one concrete
+/// element type per shape).
+macro_rules! with_marker {
+    ($l:expr, $p:expr, |$m:ident| $draw:expr) => {{
+        let (l, p) = ($l, $p);
+        let fill = l.color.filled();
+        match l.marker {
+            0 => {
+                let $m = Circle::new(p, 4, fill);
+                $draw
+            }
+            1 => {
+                let $m = TriangleMarker::new(p, 5, fill);
+                $draw
+            }
+            2 => {
+                let $m = Cross::new(p, 4, l.color.stroke_width(2));
+                $draw
+            }
+            _ => {
+                let $m = Circle::new(p, 4, l.color.stroke_width(2));
+                $draw
+            }
+        }
+    }};
+}
+
+/// Series whose points are the same drawn as one, named after all of them ("a = b"), so that
+/// no series hides under another.
+fn merge_coinciding(series: &Series) -> Vec<(String, Vec<(f64, f64)>)> {
+    let mut out: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for (name, pts) in series {
+        let pts: Vec<(f64, f64)> = pts.iter().copied().filter(|p| p.1.is_finite()).collect();
+        match out.iter_mut().find(|(_, q)| *q == pts) {
+            Some((n, _)) => {
+                n.push_str(" = ");
+                n.push_str(name);
+            }
+            None => out.push((name.clone(), pts)),
+        }
+    }
+    out
+}
 
 /// Series name → sorted (x, y) points.
 type Series = BTreeMap<String, Vec<(f64, f64)>>;
@@ -68,6 +137,36 @@ fn by_n(rows: &[BatchRow], value: &dyn Fn(&BatchRow) -> Option<f64>) -> Series {
     series
 }
 
+/// `by_n` in one panel per algorithm when the rows hold several (named after it), else one.
+fn by_n_panels(
+    rows: &[BatchRow],
+    value: &dyn Fn(&BatchRow) -> Option<f64>,
+    with_bound: bool,
+) -> Vec<(String, Series)> {
+    let mut algorithms: Vec<&str> = rows.iter().map(|r| r.algorithm.as_str()).collect();
+    algorithms.sort_unstable();
+    algorithms.dedup();
+    algorithms
+        .iter()
+        .map(|&a| {
+            let mine: Vec<BatchRow> = rows.iter().filter(|r| r.algorithm == a).cloned().collect();
+            let mut series = by_n(&mine, value);
+            if with_bound {
+                let bound = by_n(&mine, &|r| r.move_lower_bound.map(|b| b as f64));
+                if let Some(b) = bound.into_values().next() {
+                    series.insert("lower bound".into(), b);
+                }
+            }
+            let name = if algorithms.len() > 1 {
+                a.to_string()
+            } else {
+                String::new()
+            };
+            (name, series)
+        })
+        .collect()
+}
+
 fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
     move |message| PlotError::Draw {
         path: path.to_path_buf(),
@@ -84,12 +183,27 @@ fn line_chart(
     series: &Series,
     log_x: bool,
 ) -> Result<(), PlotError> {
-    let e = draw_err(path);
-    let all: Vec<(f64, f64)> = series
-        .values()
-        .flatten()
-        .copied()
-        .filter(|p| p.1.is_finite())
+    let axes = Axes {
+        x_desc,
+        y_desc,
+        log_x,
+    };
+    panel_chart(path, title, &axes, &[(String::new(), series.clone())])
+}
+
+/// What the axes of every panel of a chart say.
+struct Axes<'a> {
+    x_desc: &'a str,
+    y_desc: &'a str,
+    log_x: bool,
+}
+
+/// The smallest box holding every finite point: (x0, x1, y1), y from 0.
+fn extent(panels: &[(String, Series)]) -> (f64, f64, f64) {
+    let all: Vec<(f64, f64)> = panels
+        .iter()
+        .flat_map(|(_, s)| s.values().flatten().copied())
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
         .collect();
     let (mut x0, mut x1) = all
         .iter()
@@ -103,71 +217,126 @@ fn line_chart(
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }
+    (x0, x1, y1)
+}
+
+/// One chart per panel (one per algorithm when a sweep has several), side by side in rows of
+/// two, every panel on the same axes, each with its legend in a column of its own.
+fn panel_chart(
+    path: &Path,
+    title: &str,
+    axes: &Axes,
+    panels: &[(String, Series)],
+) -> Result<(), PlotError> {
+    let e = draw_err(path);
+    let (x0, x1, y1) = extent(panels);
+    let cols = panels.len().clamp(1, 2);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let (w, h) = (1110 * cols as u32, 520 * rows as u32);
     // Drawn into memory, then written whole (never through a link planted in the folder).
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (860, 520)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-        let mut builder = ChartBuilder::on(&root);
-        builder
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(64);
-        macro_rules! finish {
-            ($chart:expr) => {{
-                let mut chart = $chart;
-                chart
-                    .configure_mesh()
-                    .x_desc(x_desc)
-                    .y_desc(y_desc)
-                    .draw()
-                    .map_err(|x| e(x.to_string()))?;
-                for (i, (name, pts)) in series.iter().enumerate() {
-                    let color = PALETTE[i % PALETTE.len()];
-                    let pts: Vec<(f64, f64)> =
-                        pts.iter().copied().filter(|p| p.1.is_finite()).collect();
-                    chart
-                        .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                        .map_err(|x| e(x.to_string()))?
-                        .label(name.as_str())
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                        });
-                    // Markers only where there are few points (a CDF is a curve).
-                    if pts.len() <= 50 {
-                        chart
-                            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                            .map_err(|x| e(x.to_string()))?;
-                    }
-                }
-                chart
-                    .configure_series_labels()
-                    .position(if log_x {
-                        SeriesLabelPosition::LowerRight
-                    } else {
-                        SeriesLabelPosition::UpperLeft
-                    })
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(|x| e(x.to_string()))?;
-            }};
-        }
-        if log_x {
-            let chart = builder
-                .build_cartesian_2d((x0.max(1e-3)..x1).log_scale(), 0.0..y1)
-                .map_err(|x| e(x.to_string()))?;
-            finish!(chart);
-        } else {
-            let chart = builder
-                .build_cartesian_2d(x0..x1, 0.0..y1)
-                .map_err(|x| e(x.to_string()))?;
-            finish!(chart);
+        let root = root
+            .titled(title, ("sans-serif", 22))
+            .map_err(|x| e(x.to_string()))?;
+        for (area, (name, series)) in root.split_evenly((rows, cols)).iter().zip(panels) {
+            let (plot_area, legend_area) =
+                area.split_horizontally(area.dim_in_pixel().0 - LEGEND_WIDTH);
+            let merged = merge_coinciding(series);
+            draw_panel(&plot_area, name, axes, (x0, x1, y1), &merged).map_err(&e)?;
+            draw_legend(&legend_area, &merged).map_err(&e)?;
         }
         root.present().map_err(|x| e(x.to_string()))?;
     }
     model::input_file::write_atomically(path, svg.as_bytes()).map_err(|x| e(x.to_string()))
+}
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+fn draw_panel(
+    area: &Area,
+    name: &str,
+    axes: &Axes,
+    (x0, x1, y1): (f64, f64, f64),
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), String> {
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .caption(name, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(64);
+    macro_rules! finish {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            chart
+                .configure_mesh()
+                .x_desc(axes.x_desc)
+                .y_desc(axes.y_desc)
+                .draw()
+                .map_err(|x| x.to_string())?;
+            for (i, (_, pts)) in series.iter().enumerate() {
+                let l = look_of(i);
+                let style = l.color.stroke_width(2);
+                if l.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
+                        .map_err(|x| x.to_string())?;
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), style))
+                        .map_err(|x| x.to_string())?;
+                }
+                if pts.len() <= MARKED_POINTS {
+                    for &p in pts {
+                        with_marker!(l, p, |m| chart
+                            .draw_series(std::iter::once(m))
+                            .map_err(|x| x.to_string())?);
+                    }
+                }
+            }
+        }};
+    }
+    if axes.log_x {
+        let chart = builder
+            .build_cartesian_2d((x0.max(1e-3)..x1).log_scale(), 0.0..y1)
+            .map_err(|x| x.to_string())?;
+        finish!(chart);
+    } else {
+        let chart = builder
+            .build_cartesian_2d(x0..x1, 0.0..y1)
+            .map_err(|x| x.to_string())?;
+        finish!(chart);
+    }
+    Ok(())
+}
+
+/// The legend beside a panel: each series' line (dashed where it is), marker and name.
+fn draw_legend(area: &Area, series: &[(String, Vec<(f64, f64)>)]) -> Result<(), String> {
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let l = look_of(i);
+        let y = 60 + 22 * i as i32;
+        let style = l.color.stroke_width(2);
+        let line: Vec<(i32, i32)> = if l.dashed {
+            vec![(8, y), (16, y)]
+        } else {
+            vec![(8, y), (32, y)]
+        };
+        area.draw(&PathElement::new(line, style))
+            .map_err(|x| x.to_string())?;
+        if l.dashed {
+            area.draw(&PathElement::new(vec![(22, y), (32, y)], style))
+                .map_err(|x| x.to_string())?;
+        }
+        if pts.len() <= MARKED_POINTS {
+            with_marker!(l, (20, y), |m| area.draw(&m).map_err(|x| x.to_string())?);
+        }
+        area.draw(&Text::new(name.clone(), (40, y - 7), ("sans-serif", 14)))
+            .map_err(|x| x.to_string())?;
+    }
+    Ok(())
 }
 
 /// Success rate per (policy, runtime), as bars.
@@ -315,32 +484,38 @@ pub fn plot(results: &Path, trace: Option<&Path>, dir: &Path) -> Result<Vec<Path
         message: e.to_string(),
     })?;
     let mut written = Vec::new();
-    let mut moves = by_n(&rows, &|r| Some(r.moves as f64));
-    let bound = by_n(&rows, &|r| r.move_lower_bound.map(|b| b as f64));
-    if let Some(b) = bound.into_values().next() {
-        moves.insert("lower bound".into(), b);
-    }
-    let p = dir.join("moves_vs_n.svg");
-    line_chart(
-        &p,
+    let per_n = |name: &str, title: &str, y: &str, panels: &[(String, Series)]| {
+        let p = dir.join(name);
+        let axes = Axes {
+            x_desc: "robots N",
+            y_desc: y,
+            log_x: false,
+        };
+        panel_chart(&p, title, &axes, panels).map(|()| p)
+    };
+    let moves = by_n_panels(&rows, &|r| Some(r.moves as f64), true);
+    written.push(per_n(
+        "moves_vs_n.svg",
         "moves against N (median of replicates)",
-        "robots N",
         "moves",
         &moves,
-        false,
-    )?;
-    written.push(p);
-    let p = dir.join("epochs_vs_n.svg");
-    let epochs = by_n(&rows, &|r| Some(r.epochs as f64));
-    line_chart(
-        &p,
+    )?);
+    if rows.iter().any(|r| r.moves_over_bound.is_some()) {
+        let over = by_n_panels(&rows, &|r| r.moves_over_bound, false);
+        written.push(per_n(
+            "moves_over_bound_vs_n.svg",
+            "moves over the lower bound against N (median of replicates)",
+            "moves / lower bound",
+            &over,
+        )?);
+    }
+    let epochs = by_n_panels(&rows, &|r| Some(r.epochs as f64), false);
+    written.push(per_n(
+        "epochs_vs_n.svg",
         "epochs against N (median of replicates)",
-        "robots N",
         "epochs",
         &epochs,
-        false,
-    )?;
-    written.push(p);
+    )?);
     let p = dir.join("success_rate.svg");
     success_chart(&p, &rows)?;
     written.push(p);
@@ -350,4 +525,23 @@ pub fn plot(results: &Path, trace: Option<&Path>, dir: &Path) -> Result<Vec<Path
         written.push(p);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coinciding_series_are_one_line_named_after_both_and_the_others_stay_apart() {
+        let mut s = Series::new();
+        s.insert("async".into(), vec![(4.0, 10.0), (6.0, 20.0)]);
+        s.insert("ssync".into(), vec![(4.0, 10.0), (6.0, 20.0)]);
+        s.insert("fsync".into(), vec![(4.0, 10.0), (6.0, 21.0)]);
+        let m = merge_coinciding(&s);
+        let names: Vec<&str> = m.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["async = ssync", "fsync"]);
+        // Past the palette a series is dashed; markers cycle through four shapes.
+        assert!(!look_of(PALETTE.len() - 1).dashed && look_of(PALETTE.len()).dashed);
+        assert_ne!(look_of(0).marker, look_of(1).marker);
+    }
 }
