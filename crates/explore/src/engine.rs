@@ -418,8 +418,14 @@ impl<'a> Explorer<'a> {
         }
         let snapshot = occupied(s, self.lights);
         let robogram = &*self.configured.robogram;
+        // A Byzantine robot's moves are the adversary's (`for_distinct`): its algorithm is
+        // not asked, and its outcomes only hold the place of its frames.
+        let is_byzantine = |i: usize| self.byzantine >> i & 1 == 1;
         let mut asks = Vec::with_capacity(s.positions.len() * self.frames.len());
         for (i, &me) in s.positions.iter().enumerate() {
+            if is_byzantine(i) {
+                continue;
+            }
             for &frame in self.frames {
                 asks.push(Ask {
                     me,
@@ -429,21 +435,34 @@ impl<'a> Explorer<'a> {
                 });
             }
         }
-        let all: Vec<Outcome> = activate_all(robogram, &snapshot, &asks, &self.scn.model)
-            .into_iter()
-            .map(|a| match a {
-                Some(a) => Outcome {
-                    mv: a.world_move,
-                    light: a.decision.light,
-                    label: a.decision.label,
-                },
-                None => Outcome {
-                    mv: Move::Stay,
-                    light: None,
-                    label: Label(u8::MAX),
-                },
-            })
-            .collect();
+        let mut decided = activate_all(robogram, &snapshot, &asks, &self.scn.model).into_iter();
+        let mut all: Vec<Outcome> = Vec::with_capacity(s.positions.len() * self.frames.len());
+        for i in 0..s.positions.len() {
+            for _ in self.frames {
+                let a = if is_byzantine(i) {
+                    None
+                } else {
+                    decided.next().flatten()
+                };
+                all.push(match a {
+                    Some(a) => Outcome {
+                        mv: a.world_move,
+                        light: a.decision.light,
+                        label: a.decision.label,
+                    },
+                    None if is_byzantine(i) => Outcome {
+                        mv: Move::Stay,
+                        light: None,
+                        label: BYZANTINE_LABEL,
+                    },
+                    None => Outcome {
+                        mv: Move::Stay,
+                        light: None,
+                        label: Label(u8::MAX),
+                    },
+                });
+            }
+        }
         let o: Arc<[Outcome]> = all.into();
         self.memo.insert(key.as_slice().into(), o.clone());
         self.memo_key = key;
