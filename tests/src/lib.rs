@@ -256,6 +256,21 @@ where
         .expect("running launch")
 }
 
+/// A compass-gathering start of `n` robots: `launch gen --algorithm compass-gathering
+/// --robots n --seed seed`, parsed.
+pub fn compass_start(n: usize, seed: u64) -> toml::Table {
+    let out = launch_ok([
+        "gen",
+        "--algorithm",
+        "compass-gathering",
+        "--robots",
+        &n.to_string(),
+        "--seed",
+        &seed.to_string(),
+    ]);
+    toml::from_str(&String::from_utf8_lossy(&out.stdout)).unwrap_or_else(|e| panic!("{e}"))
+}
+
 /// `launch ARGS...`, asserting that it succeeded.
 pub fn launch_ok<I, S>(args: I) -> std::process::Output
 where

@@ -8,20 +8,6 @@
 use std::path::{Path, PathBuf};
 use swarm_tests::*;
 
-/// `launch gen --algorithm compass-gathering --robots n --seed seed`, parsed.
-fn compass_start(n: usize, seed: u64) -> toml::Table {
-    let out = launch_ok([
-        "gen",
-        "--algorithm",
-        "compass-gathering",
-        "--robots",
-        &n.to_string(),
-        "--seed",
-        &seed.to_string(),
-    ]);
-    toml::from_str(&String::from_utf8_lossy(&out.stdout)).unwrap()
-}
-
 /// The same start with robots that are `command`, solving compass gathering's problem.
 fn as_program(start: &toml::Table, command: &[String], name: &str) -> TempFile {
     let mut doc = start.clone();

@@ -14,28 +14,13 @@ fn py_command(py: &Path) -> Vec<String> {
     vec![py.display().to_string(), "-m".into(), EXAMPLE.into()]
 }
 
-/// A compass-gathering start of `n` robots; `python(k)` says which robots run in Python.
-/// `launch gen --algorithm compass-gathering --robots n --seed seed`, parsed.
-fn compass_scenario(n: usize, seed: u64) -> toml::Table {
-    let out = launch_ok([
-        "gen",
-        "--algorithm",
-        "compass-gathering",
-        "--robots",
-        &n.to_string(),
-        "--seed",
-        &seed.to_string(),
-    ]);
-    toml::from_str(&String::from_utf8_lossy(&out.stdout)).unwrap()
-}
-
 fn scenario_with_agents(
     n: usize,
     seed: u64,
     py: &Path,
     python: impl Fn(usize) -> bool,
 ) -> TempFile {
-    let mut doc = compass_scenario(n, seed);
+    let mut doc = compass_start(n, seed);
     let cmd = toml::Value::Array(py_command(py).into_iter().map(toml::Value::from).collect());
     for (k, r) in doc["robots"].as_array_mut().unwrap().iter_mut().enumerate() {
         if python(k) {
@@ -120,7 +105,7 @@ fn a_python_robot_crashed_and_restarted_carries_on() {
 /// The slot of the lexicographically smallest start of `launch gen --algorithm
 /// compass-gathering --robots n --seed seed`: the gathering vertex, whose robot never moves.
 fn gathering_slot(n: usize, seed: u64) -> usize {
-    let doc = compass_scenario(n, seed);
+    let doc = compass_start(n, seed);
     let at = |r: &toml::Value| -> (i64, i64) {
         let a = r["at"].as_array().unwrap();
         (a[0].as_integer().unwrap(), a[1].as_integer().unwrap())
