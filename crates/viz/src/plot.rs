@@ -36,6 +36,8 @@ const PALETTE: [RGBColor; 10] = [
 
 /// Width of the legend column right of each panel (legends stay off the data).
 const LEGEND_WIDTH: u32 = 320;
+/// The most ticks a count axis gets.
+const MAX_INTEGER_TICKS: usize = 12;
 /// A series with at most this many points gets markers (a CDF is a curve).
 const MARKED_POINTS: usize = 50;
 
@@ -187,6 +189,7 @@ fn line_chart(
         x_desc,
         y_desc,
         log_x,
+        integer_x: false,
     };
     panel_chart(path, title, &axes, &[(String::new(), series.clone())])
 }
@@ -196,6 +199,8 @@ struct Axes<'a> {
     x_desc: &'a str,
     y_desc: &'a str,
     log_x: bool,
+    /// x is a count (robots N): ticks at whole numbers only.
+    integer_x: bool,
 }
 
 /// The smallest box holding every finite point: (x0, x1, y1), y from 0.
@@ -271,12 +276,21 @@ fn draw_panel(
     macro_rules! finish {
         ($chart:expr) => {{
             let mut chart = $chart;
-            chart
-                .configure_mesh()
-                .x_desc(axes.x_desc)
-                .y_desc(axes.y_desc)
-                .draw()
-                .map_err(|x| x.to_string())?;
+            let mut mesh = chart.configure_mesh();
+            mesh.x_desc(axes.x_desc).y_desc(axes.y_desc);
+            if axes.integer_x {
+                // One tick per whole number when they fit, never between two.
+                let whole = (x1 - x0).round().max(1.0) as usize + 1;
+                mesh.x_labels(whole.min(MAX_INTEGER_TICKS))
+                    .x_label_formatter(&|v: &f64| {
+                        if (v - v.round()).abs() < 1e-6 {
+                            format!("{}", v.round())
+                        } else {
+                            String::new()
+                        }
+                    });
+            }
+            mesh.draw().map_err(|x| x.to_string())?;
             for (i, (_, pts)) in series.iter().enumerate() {
                 let l = look_of(i);
                 let style = l.color.stroke_width(2);
@@ -490,6 +504,7 @@ pub fn plot(results: &Path, trace: Option<&Path>, dir: &Path) -> Result<Vec<Path
             x_desc: "robots N",
             y_desc: y,
             log_x: false,
+            integer_x: true,
         };
         panel_chart(&p, title, &axes, panels).map(|()| p)
     };
