@@ -66,12 +66,12 @@ fn show(d: &Decision) -> String {
     format!("(move {:?}, label {}, light {light})", d.mv, d.label.0)
 }
 
-/// One ask of a batch: its bytes, where its answer goes, and the cached answer it re-checks.
+/// One ask of a batch: its bytes, where its answer goes (the first slot also names the Look in
+/// an error), and the cached answer it re-checks.
 struct Pending {
     key: Box<[u8]>,
     slots: Vec<usize>,
     check: Option<Decision>,
-    look: String,
 }
 
 impl ServiceRobogram {
@@ -124,7 +124,8 @@ impl Inner {
         let mut pending: Vec<Pending> = Vec::new();
         let mut index: FxHashMap<Box<[u8]>, usize> = FxHashMap::default();
         for (slot, &(look, input)) in asks.iter().enumerate() {
-            let mut key = Vec::with_capacity(wire::LOOK_BYTES + 16 * look.cells().len());
+            let mut key =
+                Vec::with_capacity(wire::LOOK_BYTES + wire::CELL_BYTES * look.cells().len());
             if wire::push_look(&mut key, look, input).is_none() {
                 continue;
             }
@@ -149,11 +150,10 @@ impl Inner {
                 key,
                 slots: vec![slot],
                 check,
-                look: describe_look(look, input),
             });
         }
         for chunk in pending.chunks(wire::MAX_BATCH_LOOKS) {
-            if let Err(e) = self.ask(chunk, &mut out) {
+            if let Err(e) = self.ask(chunk, asks, &mut out) {
                 tracing::error!("{e}");
                 crate::note_failure(&e);
                 self.failure = Some(Arc::new(e));
@@ -165,21 +165,32 @@ impl Inner {
         out
     }
 
-    fn ask(&mut self, chunk: &[Pending], out: &mut [Decision]) -> Result<(), ServiceError> {
+    fn ask(
+        &mut self,
+        chunk: &[Pending],
+        asks: &[(&Look, Input)],
+        out: &mut [Decision],
+    ) -> Result<(), ServiceError> {
         let Some(service) = self.service.as_mut() else {
             return Err(ServiceError::Stopped);
         };
         let body: Vec<u8> = chunk.iter().flat_map(|p| p.key.iter().copied()).collect();
-        let describe = |i: usize| chunk.get(i).map_or_else(String::new, |p| p.look.clone());
+        // Looks are named only for an error message.
+        let describe = |i: usize| {
+            chunk.get(i).map_or_else(String::new, |p| {
+                let (look, input) = asks[p.slots[0]];
+                describe_look(look, input)
+            })
+        };
         let answers = service.ask(chunk.len(), &body, &describe)?;
         self.counts.asked += chunk.len() as u64;
         self.counts.batches += 1;
-        for (p, d) in chunk.iter().zip(answers) {
+        for (i, (p, d)) in chunk.iter().zip(answers).enumerate() {
             if let Some(first) = p.check {
                 if first != d {
                     return Err(ServiceError::NotAFunction {
                         command: service.command().to_string(),
-                        look: p.look.clone(),
+                        look: describe(i),
                         first: show(&first),
                         second: show(&d),
                     });
